@@ -1,0 +1,75 @@
+"""``navlab demo``: the built-in demonstration (grows with the package)."""
+
+from __future__ import annotations
+
+import numpy as np
+from rich.console import Console
+from rich.table import Table
+
+from navlab import nvector as nv
+from navlab.earth import WGS72
+from navlab.rotations import zyx2R
+
+
+def nvector_examples() -> list[tuple[str, str]]:
+    """Gade's ten n-vector examples, solved by navlab; returns (example, answer) rows."""
+    r = np.deg2rad
+    rows: list[tuple[str, str]] = []
+
+    nA, nB = nv.lat_lon2n_E(r(1), r(2)), nv.lat_lon2n_E(r(4), r(5))
+    d = nv.delta(nA, nB, z_EA=3, z_EB=6)
+    rows.append(("1 A and B to delta",
+                 f"p_AB_N = {np.array2string(d.p_AB_N, precision=8)} m, "
+                 f"azimuth {np.rad2deg(d.azimuth):.8f}°"))
+
+    n_EB_E, z_EB = nv.unit([1, 2, 3]), -400.0
+    p_BC_B = np.array([3000.0, 2000.0, 100.0])
+    p_BC_E = nv.n_E2R_EN(n_EB_E) @ zyx2R(r(10), r(20), r(30)) @ p_BC_B
+    nC, zC = nv.n_EA_E_and_p_AB_E2n_EB_E(n_EB_E, p_BC_E, z_EB, a=WGS72.a, f=WGS72.f)
+    lat, lon = np.rad2deg(nv.n_E2lat_lon(nC))
+    rows.append(("2 B and delta to C (WGS-72)", f"lat {lat:.8f}°, lon {lon:.8f}°, h {-zC:.8f} m"))
+
+    n, z = nv.p_EB_E2n_EB_E(6371e3 * np.array([0.9, -1.0, 1.1]))
+    lat, lon = np.rad2deg(nv.n_E2lat_lon(n))
+    rows.append(("3 ECEF to n-vector", f"lat {lat:.8f}°, lon {lon:.8f}°, h {-z:.8f} m"))
+
+    p = nv.n_EB_E2p_EB_E(nv.lat_lon2n_E(r(1), r(2)), depth=-3.0)
+    rows.append(("4 n-vector to ECEF", f"p_EB_E = {np.array2string(p, precision=8)} m"))
+
+    nA, nB = nv.lat_lon2n_E(r(88), r(0)), nv.lat_lon2n_E(r(89), r(-170))
+    rows.append(("5 surface distance",
+                 f"great circle {nv.great_circle_distance(nA, nB) / 1e3:.6f} km, "
+                 f"Euclidean {nv.euclidean_distance(nA, nB) / 1e3:.6f} km"))
+
+    n = nv.interpolate(16.0, 10.0, nv.lat_lon2n_E(r(89), r(0)), 20.0,
+                       nv.lat_lon2n_E(r(89), r(180)))
+    lat, lon = np.rad2deg(nv.n_E2lat_lon(n))
+    rows.append(("6 interpolated position", f"lat {lat:.8f}°, lon {lon:.8f}°"))
+
+    pts = nv.lat_lon2n_E(r([90, 60, 50]), r([0, 10, -20]))
+    rows.append(("7 mean position", f"n_EM_E = {np.array2string(nv.mean_horizontal_position(pts), precision=8)}"))
+
+    n = nv.destination(nv.lat_lon2n_E(r(80), r(-90)), r(200), 1000.0)
+    lat, lon = np.rad2deg(nv.n_E2lat_lon(n))
+    rows.append(("8 A and azimuth/distance to B", f"lat {lat:.8f}°, lon {lon:.8f}°"))
+
+    pts = [nv.lat_lon2n_E(r(a), r(b)) for a, b in [(10, 20), (30, 40), (50, 60), (70, 80)]]
+    lat, lon = np.rad2deg(nv.n_E2lat_lon(nv.intersection(*pts)))
+    rows.append(("9 intersection of two paths", f"lat {lat:.8f}°, lon {lon:.8f}°"))
+
+    a1, a2, b = (nv.lat_lon2n_E(r(a), r(c)) for a, c in [(0, 0), (10, 0), (1, 0.1)])
+    rows.append(("10 cross-track distance",
+                 f"{nv.cross_track_distance(a1, a2, b):.8f} m (great circle), "
+                 f"{nv.cross_track_distance(a1, a2, b, method='euclidean'):.8f} m (Euclidean)"))
+    return rows
+
+
+def run_demo(console: Console | None = None) -> None:
+    """Print the n-vector examples (the simulator and estimator demos join as they land)."""
+    console = console or Console()
+    table = Table(title="navlab: Gade's ten n-vector examples")
+    table.add_column("example")
+    table.add_column("navlab's answer")
+    for name, answer in nvector_examples():
+        table.add_row(name, answer)
+    console.print(table)

@@ -1,0 +1,171 @@
+"""The one unit-aware layer: datasheet units ↔ SI (radians, metres, seconds).
+
+Everything inside navlab is SI with angles in radians. Datasheet figures are converted here, at
+the edges (configuration, import, export, plots), and nowhere else. See ``docs/ARCHITECTURE.md``
+(noise units) for the meaning of each figure.
+
+Root-PSD conventions: a white noise of root-PSD ``q`` sampled over ``dt`` has per-sample standard
+deviation ``q / sqrt(dt)`` for a rate (value averaged over the interval) and ``q * sqrt(dt)`` for
+its increment (value integrated over the interval).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+
+import numpy as np
+
+#: Standard gravity [m/s²] — the conversion factor for g, mg and µg (not local gravity).
+G0 = 9.80665
+DEG = math.pi / 180.0
+HOUR = 3600.0
+NMI = 1852.0
+
+# unit name -> factor to SI (rad, m, s and their combinations)
+_FACTORS: dict[str, float] = {
+    # angles
+    "rad": 1.0,
+    "deg": DEG,
+    "mrad": 1e-3,
+    "arcmin": DEG / 60.0,
+    "arcsec": DEG / 3600.0,
+    # angular rates
+    "rad/s": 1.0,
+    "deg/s": DEG,
+    "deg/h": DEG / HOUR,
+    "mrad/s": 1e-3,
+    # angle random walk (root-PSD of rate) -> rad/sqrt(s)
+    "rad/sqrt(s)": 1.0,
+    "deg/sqrt(h)": DEG / 60.0,
+    "deg/s/sqrt(Hz)": DEG,
+    "deg/h/sqrt(Hz)": DEG / HOUR,
+    "rad/s/sqrt(Hz)": 1.0,
+    # gyro rate random walk -> rad/s/sqrt(s)
+    "rad/s/sqrt(s)": 1.0,
+    "deg/h/sqrt(h)": DEG / HOUR / 60.0,
+    "deg/s/sqrt(s)": DEG,
+    "deg/s^2/sqrt(Hz)": DEG,
+    # lengths
+    "m": 1.0,
+    "cm": 1e-2,
+    "mm": 1e-3,
+    "km": 1e3,
+    "nmi": NMI,
+    "ft": 0.3048,
+    # velocities
+    "m/s": 1.0,
+    "cm/s": 1e-2,
+    "mm/s": 1e-3,
+    "km/h": 1e3 / HOUR,
+    "kn": NMI / HOUR,
+    "nmi/h": NMI / HOUR,
+    # accelerations / specific force
+    "m/s^2": 1.0,
+    "g": G0,
+    "mg": G0 * 1e-3,
+    "ug": G0 * 1e-6,
+    # velocity random walk (root-PSD of specific force) -> m/s/sqrt(s)
+    "m/s/sqrt(s)": 1.0,
+    "m/s/sqrt(h)": 1.0 / 60.0,
+    "m/s^2/sqrt(Hz)": 1.0,
+    "ug/sqrt(Hz)": G0 * 1e-6,
+    "mg/sqrt(Hz)": G0 * 1e-3,
+    # accelerometer bias random walk -> m/s^2/sqrt(s)
+    "m/s^2/sqrt(s)": 1.0,
+    "ug/sqrt(Hz)*sqrt(s)": G0 * 1e-6,  # as written in some datasheets: µg/√Hz·√s ≡ µg/√s
+    "ug/sqrt(s)": G0 * 1e-6,
+    "ug/sqrt(h)": G0 * 1e-6 / 60.0,
+    "m/s/h/sqrt(h)": 1.0 / HOUR / 60.0,
+    "m/s^3/sqrt(Hz)": 1.0,
+    # ratios
+    "1": 1.0,
+    "%": 1e-2,
+    "ppm": 1e-6,
+    # time / frequency
+    "s": 1.0,
+    "ms": 1e-3,
+    "us": 1e-6,
+    "min": 60.0,
+    "h": HOUR,
+    "Hz": 1.0,
+    # pressure
+    "Pa": 1.0,
+    "kPa": 1e3,
+    "bar": 1e5,
+    "dbar": 1e4,
+}
+
+_ALIASES = {
+    "°": "deg",
+    "µ": "u",
+    "μ": "u",
+    "√": "sqrt",
+    "²": "^2",
+    "³": "^3",
+    "degrees": "deg",
+    "radians": "rad",
+    "knots": "kn",
+    "hr": "h",
+}
+
+
+def normalize_unit(unit: str) -> str:
+    """Canonical spelling of a unit string: ``'°/√h'`` → ``'deg/sqrt(h)'``, ``'µg'`` → ``'ug'``."""
+    u = unit.strip().replace(" ", "")
+    for k, v in _ALIASES.items():
+        u = u.replace(k, v)
+    # sqrtX -> sqrt(X)
+    u = re.sub(r"sqrt([A-Za-z]+)", r"sqrt(\1)", u)
+    u = u.replace("sqrt((", "sqrt(").replace("))", ")")
+    u = u.replace("·", "*")
+    return u
+
+
+def known_units() -> list[str]:
+    """All unit spellings :func:`to_si` understands (canonical form)."""
+    return sorted(_FACTORS)
+
+
+def unit_factor(unit: str) -> float:
+    """Factor that converts a value in ``unit`` to SI.
+
+    Raises ``ValueError`` naming the unit and listing the known ones when it is not understood.
+    """
+    u = normalize_unit(unit)
+    try:
+        return _FACTORS[u]
+    except KeyError:
+        raise ValueError(
+            f"unknown unit {unit!r}; known units: {', '.join(known_units())}"
+        ) from None
+
+
+def to_si(value, unit: str):
+    """Convert ``value`` given in ``unit`` to SI (radians, metres, seconds)."""
+    out = np.asarray(value, dtype=float) * unit_factor(unit)
+    return float(out) if out.ndim == 0 else out
+
+
+def from_si(value, unit: str):
+    """Convert an SI ``value`` to ``unit``."""
+    out = np.asarray(value, dtype=float) / unit_factor(unit)
+    return float(out) if out.ndim == 0 else out
+
+
+def white_noise_sigma(root_psd: float, dt: float, *, increment: bool = False) -> float:
+    """Per-sample σ of a white noise with root-PSD ``root_psd`` (SI) sampled every ``dt`` s.
+
+    ``increment=False``: σ of the interval-averaged rate, ``q/√dt``;
+    ``increment=True``: σ of the interval-integrated increment, ``q·√dt``.
+    """
+    if dt <= 0:
+        raise ValueError(f"sample interval must be positive, got {dt}")
+    return root_psd * math.sqrt(dt) if increment else root_psd / math.sqrt(dt)
+
+
+def gauss_markov_psd(sigma: float, tau: float) -> float:
+    """Driving white-noise PSD ``2σ²/τ`` of a first-order Gauss–Markov process (σ, τ)."""
+    if tau <= 0:
+        raise ValueError(f"correlation time must be positive, got {tau}")
+    return 2.0 * sigma * sigma / tau
