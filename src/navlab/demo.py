@@ -18,9 +18,13 @@ def nvector_examples() -> list[tuple[str, str]]:
 
     nA, nB = nv.lat_lon2n_E(r(1), r(2)), nv.lat_lon2n_E(r(4), r(5))
     d = nv.delta(nA, nB, z_EA=3, z_EB=6)
-    rows.append(("1 A and B to delta",
-                 f"p_AB_N = {np.array2string(d.p_AB_N, precision=8)} m, "
-                 f"azimuth {np.rad2deg(d.azimuth):.8f}°"))
+    rows.append(
+        (
+            "1 A and B to delta",
+            f"p_AB_N = {np.array2string(d.p_AB_N, precision=8)} m, "
+            f"azimuth {np.rad2deg(d.azimuth):.8f}°",
+        )
+    )
 
     n_EB_E, z_EB = nv.unit([1, 2, 3]), -400.0
     p_BC_B = np.array([3000.0, 2000.0, 100.0])
@@ -37,17 +41,25 @@ def nvector_examples() -> list[tuple[str, str]]:
     rows.append(("4 n-vector to ECEF", f"p_EB_E = {np.array2string(p, precision=8)} m"))
 
     nA, nB = nv.lat_lon2n_E(r(88), r(0)), nv.lat_lon2n_E(r(89), r(-170))
-    rows.append(("5 surface distance",
-                 f"great circle {nv.great_circle_distance(nA, nB) / 1e3:.6f} km, "
-                 f"Euclidean {nv.euclidean_distance(nA, nB) / 1e3:.6f} km"))
+    rows.append(
+        (
+            "5 surface distance",
+            f"great circle {nv.great_circle_distance(nA, nB) / 1e3:.6f} km, "
+            f"Euclidean {nv.euclidean_distance(nA, nB) / 1e3:.6f} km",
+        )
+    )
 
-    n = nv.interpolate(16.0, 10.0, nv.lat_lon2n_E(r(89), r(0)), 20.0,
-                       nv.lat_lon2n_E(r(89), r(180)))
+    n = nv.interpolate(16.0, 10.0, nv.lat_lon2n_E(r(89), r(0)), 20.0, nv.lat_lon2n_E(r(89), r(180)))
     lat, lon = np.rad2deg(nv.n_E2lat_lon(n))
     rows.append(("6 interpolated position", f"lat {lat:.8f}°, lon {lon:.8f}°"))
 
     pts = nv.lat_lon2n_E(r([90, 60, 50]), r([0, 10, -20]))
-    rows.append(("7 mean position", f"n_EM_E = {np.array2string(nv.mean_horizontal_position(pts), precision=8)}"))
+    rows.append(
+        (
+            "7 mean position",
+            f"n_EM_E = {np.array2string(nv.mean_horizontal_position(pts), precision=8)}",
+        )
+    )
 
     n = nv.destination(nv.lat_lon2n_E(r(80), r(-90)), r(200), 1000.0)
     lat, lon = np.rad2deg(nv.n_E2lat_lon(n))
@@ -58,9 +70,13 @@ def nvector_examples() -> list[tuple[str, str]]:
     rows.append(("9 intersection of two paths", f"lat {lat:.8f}°, lon {lon:.8f}°"))
 
     a1, a2, b = (nv.lat_lon2n_E(r(a), r(c)) for a, c in [(0, 0), (10, 0), (1, 0.1)])
-    rows.append(("10 cross-track distance",
-                 f"{nv.cross_track_distance(a1, a2, b):.8f} m (great circle), "
-                 f"{nv.cross_track_distance(a1, a2, b, method='euclidean'):.8f} m (Euclidean)"))
+    rows.append(
+        (
+            "10 cross-track distance",
+            f"{nv.cross_track_distance(a1, a2, b):.8f} m (great circle), "
+            f"{nv.cross_track_distance(a1, a2, b, method='euclidean'):.8f} m (Euclidean)",
+        )
+    )
     return rows
 
 

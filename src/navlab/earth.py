@@ -61,8 +61,14 @@ def sphere(radius: float = 6371e3) -> Ellipsoid:
     return Ellipsoid(float(radius), 0.0, f"sphere R={radius:g} m")
 
 
-ELLIPSOIDS = {"WGS84": WGS84, "WGS-84": WGS84, "GRS80": GRS80, "GRS-80": GRS80, "WGS72": WGS72,
-              "WGS-72": WGS72}
+ELLIPSOIDS = {
+    "WGS84": WGS84,
+    "WGS-84": WGS84,
+    "GRS80": GRS80,
+    "GRS-80": GRS80,
+    "WGS72": WGS72,
+    "WGS-72": WGS72,
+}
 
 
 def ellipsoid(name: str) -> Ellipsoid:

@@ -28,6 +28,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from navlab import _geodesy_kernels as _k
 from navlab.earth import WGS84
 from navlab.rotations import rot_z
 
@@ -46,8 +47,8 @@ __all__ = [
     "R_EN2n_E",
     "closest_point_on_great_circle",
     "cross_track_distance",
-    "delta",
     "deg",
+    "delta",
     "destination",
     "euclidean_distance",
     "great_circle_distance",
@@ -57,10 +58,10 @@ __all__ = [
     "mean_horizontal_position",
     "n_E2R_EN",
     "n_E2lat_lon",
-    "n_E_and_wa2R_EL",
     "n_EA_E_and_n_EB_E2p_AB_E",
     "n_EA_E_and_p_AB_E2n_EB_E",
     "n_EB_E2p_EB_E",
+    "n_E_and_wa2R_EL",
     "p_EB_E2n_EB_E",
     "rad",
     "unit",
@@ -175,12 +176,12 @@ def n_EB_E2p_EB_E(
 ) -> Array:
     """ECEF position ``p_EB_E`` [m] from n-vector and depth (example 4). Exact, closed form."""
     n = unit(_to_e(n_EB_E, R_Ee))
-    z = np.asarray(depth, dtype=float)[..., None]
-    b_a = 1.0 - f  # b/a
-    nx, ny, nz = n[..., 0], n[..., 1], n[..., 2]
-    k = a / np.sqrt(nx * nx + ny * ny + (b_a * nz) ** 2)
-    p_surface = np.stack([k * nx, k * ny, k * b_a * b_a * nz], axis=-1)
-    return _from_e(p_surface - z * n, R_Ee)
+    z = np.asarray(depth, dtype=float)
+    shape = np.broadcast_shapes(n.shape[:-1], z.shape)
+    n = np.ascontiguousarray(np.broadcast_to(n, (*shape, 3))).reshape(-1, 3)
+    z = np.ascontiguousarray(np.broadcast_to(z, shape)).reshape(-1)
+    p = _k.n2p_array(n, z, float(a), float(f))
+    return _from_e(p.reshape((*shape, 3)), R_Ee)
 
 
 def p_EB_E2n_EB_E(
@@ -189,27 +190,13 @@ def p_EB_E2n_EB_E(
     """n-vector and depth ``(n_EB_E, z_EB)`` from ECEF position [m] (example 3).
 
     Exact and non-iterative (Gade 2010, after Vermeille's closed-form solution); valid from deep
-    below the surface to far above it, on and near the polar axis.
+    below the surface to far above it, on and near the polar axis. Compiled (numba).
     """
-    p = _to_e(p_EB_E, R_Ee)
-    x, y, zc = p[..., 0], p[..., 1], p[..., 2]
-    e2 = f * (2.0 - f)
-    R2 = x * x + y * y
-    pp = R2 / (a * a)
-    q = (1.0 - e2) / (a * a) * zc * zc
-    r = (pp + q - e2 * e2) / 6.0
-    s = e2 * e2 * pp * q / (4.0 * r**3)
-    t = np.cbrt(1.0 + s + np.sqrt(s * (2.0 + s)))
-    u = r * (1.0 + t + 1.0 / t)
-    v = np.sqrt(u * u + e2 * e2 * q)
-    w = e2 * (u + v - q) / (2.0 * v)
-    k = np.sqrt(u + v + w * w) - w
-    d = k * np.sqrt(R2) / (k + e2)
-    hyp = np.hypot(d, zc)
-    height = (k + e2 - 1.0) / k * hyp
-    scale = k / (k + e2) / np.where(hyp == 0.0, 1.0, hyp)
-    n_e = np.stack([scale * x, scale * y, zc / np.where(hyp == 0.0, 1.0, hyp)], axis=-1)
-    return _from_e(unit(n_e), R_Ee), -height
+    p = np.ascontiguousarray(_to_e(p_EB_E, R_Ee), dtype=float)
+    n, z = _k.p2n_array(p.reshape(-1, 3), float(a), float(f))
+    n = n.reshape(p.shape)
+    z = z.reshape(p.shape[:-1])
+    return _from_e(n, R_Ee), (z if z.ndim else z[()])
 
 
 def n_EA_E_and_n_EB_E2p_AB_E(
@@ -275,9 +262,15 @@ def delta(
 
     Returns a :class:`Delta` ``(p_AB_N, azimuth)`` with ``.elevation`` and ``.distance``.
     """
-    p_AB_E = n_EA_E_and_n_EB_E2p_AB_E(n_EA_E, n_EB_E, z_EA, z_EB, a, f, R_Ee)
-    R_EN = n_E2R_EN(n_EA_E, R_Ee)
-    p_AB_N = np.einsum("...ji,...j->...i", R_EN, p_AB_E)  # R_NE @ p_AB_E
+    nA, nB = unit(_to_e(n_EA_E, R_Ee)), unit(_to_e(n_EB_E, R_Ee))
+    zA, zB = np.asarray(z_EA, dtype=float), np.asarray(z_EB, dtype=float)
+    shape = np.broadcast_shapes(nA.shape[:-1], nB.shape[:-1], zA.shape, zB.shape)
+
+    def rows(x, trailing=()):
+        return np.ascontiguousarray(np.broadcast_to(x, (*shape, *trailing))).reshape(-1, *trailing)
+
+    p_AB_N = _k.delta_array(rows(nA, (3,)), rows(zA), rows(nB, (3,)), rows(zB), float(a), float(f))
+    p_AB_N = p_AB_N.reshape((*shape, 3))
     return Delta(p_AB_N, np.arctan2(p_AB_N[..., 1], p_AB_N[..., 0]))
 
 
@@ -287,9 +280,7 @@ def delta(
 _R_MEAN = 6371e3
 
 
-def great_circle_distance(
-    n_EA_E: ArrayLike, n_EB_E: ArrayLike, radius: float = _R_MEAN
-) -> Array:
+def great_circle_distance(n_EA_E: ArrayLike, n_EB_E: ArrayLike, radius: float = _R_MEAN) -> Array:
     """Great-circle distance [m] between A and B on a sphere (example 5).
 
     ``atan2(|n_A × n_B|, n_A · n_B)``: accurate for micrometre and for antipodal separations.
@@ -390,8 +381,9 @@ def cross_track_distance(
         return -radius * np.arctan2(sin_ang, np.linalg.norm(_cross(c_E, nB), axis=-1))
     if method == "euclidean":
         return -radius * sin_ang
-    raise ValueError(f"cross_track_distance: method must be 'greatcircle' or 'euclidean', "
-                     f"got {method!r}")
+    raise ValueError(
+        f"cross_track_distance: method must be 'greatcircle' or 'euclidean', got {method!r}"
+    )
 
 
 def closest_point_on_great_circle(

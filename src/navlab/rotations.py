@@ -34,7 +34,7 @@ __all__ = [
 
 
 def skew(v: ArrayLike) -> Array:
-    """Skew-symmetric matrix ``S(v)`` such that ``S(v) @ u == cross(v, u)``; shape ``(..., 3, 3)``."""
+    """Skew-symmetric ``S(v)`` with ``S(v) @ u == cross(v, u)``; shape ``(..., 3, 3)``."""
     v = np.asarray(v, dtype=float)
     S = np.zeros(v.shape[:-1] + (3, 3))
     S[..., 0, 1] = -v[..., 2]
@@ -104,7 +104,9 @@ def R2zyx(R_AB: ArrayLike) -> tuple[Array, Array, Array]:
     cos_y = np.hypot(R[..., 0, 0], R[..., 1, 0])
     y = np.arctan2(-R[..., 2, 0], cos_y)
     lock = cos_y <= 1e3 * np.finfo(float).eps  # a rotation matrix has entries ≤ 1
-    z = np.where(lock, np.arctan2(-R[..., 0, 1], R[..., 1, 1]), np.arctan2(R[..., 1, 0], R[..., 0, 0]))
+    z = np.where(
+        lock, np.arctan2(-R[..., 0, 1], R[..., 1, 1]), np.arctan2(R[..., 1, 0], R[..., 0, 0])
+    )
     x = np.where(lock, 0.0, np.arctan2(R[..., 2, 1], R[..., 2, 2]))
     return z, y, x
 
@@ -125,7 +127,9 @@ def R2xyz(R_AB: ArrayLike) -> tuple[Array, Array, Array]:
     y = np.arctan2(R[..., 0, 2], cos_y)
     lock = cos_y <= 1e3 * np.finfo(float).eps
     x = np.where(lock, 0.0, np.arctan2(-R[..., 1, 2], R[..., 2, 2]))
-    z = np.where(lock, np.arctan2(R[..., 1, 0], R[..., 1, 1]), np.arctan2(-R[..., 0, 1], R[..., 0, 0]))
+    z = np.where(
+        lock, np.arctan2(R[..., 1, 0], R[..., 1, 1]), np.arctan2(-R[..., 0, 1], R[..., 0, 0])
+    )
     return x, y, z
 
 

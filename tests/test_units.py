@@ -1,0 +1,61 @@
+"""The unit layer against hand computations from the datasheet definitions."""
+
+import math
+
+import numpy as np
+import pytest
+
+from navlab.units import (
+    from_si,
+    gauss_markov_psd,
+    normalize_unit,
+    to_si,
+    unit_factor,
+    white_noise_sigma,
+)
+
+
+@pytest.mark.parametrize(
+    ("value", "unit", "si"),
+    [
+        (1.0, "°/√h", math.pi / 180 / 60),  # ARW: 1 °/√h = (π/180)/60 rad/√s
+        (1.0, "deg/h", math.pi / 180 / 3600),
+        (1.0, "°/s/√Hz", math.pi / 180),
+        (1.0, "m/s/√h", 1 / 60),  # VRW
+        (70.0, "µg/√Hz", 70 * 9.80665e-6),
+        (30.0, "µg", 30 * 9.80665e-6),
+        (1.0, "mg", 9.80665e-3),
+        (1.0, "°/h/√h", math.pi / 180 / 3600 / 60),  # rate random walk
+        (200.0, "ppm", 2e-4),
+        (0.2, "%", 2e-3),
+        (1.0, "kn", 1852 / 3600),
+        (1.0, "arcsec", math.pi / 180 / 3600),
+        (1.0, "mm/s", 1e-3),
+    ],
+)
+def test_datasheet_units(value, unit, si):
+    assert to_si(value, unit) == pytest.approx(si, rel=1e-15)
+    assert from_si(si, unit) == pytest.approx(value, rel=1e-15)
+
+
+def test_spellings_are_equivalent():
+    assert normalize_unit("°/√h") == "deg/sqrt(h)"
+    assert unit_factor("deg/sqrt(h)") == unit_factor("°/√h") == unit_factor("deg / sqrt h")
+    assert unit_factor("ug") == unit_factor("µg") == unit_factor("μg")
+
+
+def test_arrays_and_unknown_units():
+    np.testing.assert_allclose(to_si([1.0, 2.0], "deg"), np.deg2rad([1.0, 2.0]), rtol=1e-15)
+    with pytest.raises(ValueError, match="unknown unit 'furlong'"):
+        unit_factor("furlong")
+
+
+def test_white_noise_and_gauss_markov_conventions():
+    q, dt = 0.01, 0.005
+    assert white_noise_sigma(q, dt) == pytest.approx(q / math.sqrt(dt))
+    assert white_noise_sigma(q, dt, increment=True) == pytest.approx(q * math.sqrt(dt))
+    assert gauss_markov_psd(2.0, 100.0) == pytest.approx(0.08)
+    with pytest.raises(ValueError):
+        white_noise_sigma(q, 0.0)
+    with pytest.raises(ValueError):
+        gauss_markov_psd(1.0, -1.0)
