@@ -378,3 +378,45 @@ def test_property_delta_inverse(lat_deg, lon_deg, dn, de, dd):
     p_AB_E = nv.n_E2R_EN(nA) @ p_AB_N
     nB, zB = nv.n_EA_E_and_p_AB_E2n_EB_E(nA, p_AB_E, 100.0)
     np.testing.assert_allclose(nv.delta(nA, nB, 100.0, zB).p_AB_N, p_AB_N, atol=2e-8)
+
+
+def test_spherical_examples_against_the_nvector_package_full_precision():
+    """Examples 5, 8, 9, 10 on random arrays: agreement with an independent implementation."""
+    rng = np.random.default_rng(11)
+    m = 200
+    nA = nv.unit(rng.normal(size=(m, 3)))
+    nB = nv.unit(rng.normal(size=(m, 3)))
+    nC = nv.unit(rng.normal(size=(m, 3)))
+    nD = nv.unit(rng.normal(size=(m, 3)))
+    az, s = rng.uniform(-np.pi, np.pi, m), rng.uniform(1.0, 1e7, m)
+
+    def deg_close(n1, n2):
+        # compare as positions in degrees of arc
+        assert np.max(np.rad2deg(nv.great_circle_distance(n1, n2, 1.0))) < DEG_TOL
+
+    ref = ref_nv.n_EA_E_distance_and_azimuth2n_EB_E(nA.T, s / R_MEAN, az, R_Ee=R_EE_REF).T
+    deg_close(nv.destination(nA, az, s, R_MEAN), ref)
+    deg_close(
+        nv.intersection(nA, nB, nC, nD),
+        _nearer(ref_nv.intersect((nA.T, nB.T), (nC.T, nD.T)).T, nA + nB + nC + nD),
+    )
+    deg_close(
+        nv.closest_point_on_great_circle(nA, nB, nC),
+        ref_nv.closest_point_on_great_circle((nA.T, nB.T), nC.T).T,
+    )
+    np.testing.assert_allclose(
+        nv.cross_track_distance(nA, nB, nC, R_MEAN),
+        ref_nv.cross_track_distance((nA.T, nB.T), nC.T, radius=R_MEAN).ravel(),
+        rtol=1e-12,
+        atol=1e-6,
+    )
+    np.testing.assert_allclose(
+        nv.euclidean_distance(nA, nB, R_MEAN),
+        ref_nv.euclidean_distance(nA.T, nB.T, R_MEAN).ravel(),
+        rtol=1e-14,
+    )
+
+
+def _nearer(n, towards):
+    """Of ±n, the one nearer ``towards`` (the convention navlab documents for intersection)."""
+    return np.where(np.sum(n * towards, axis=-1, keepdims=True) < 0, -n, n)

@@ -59,3 +59,28 @@ def test_white_noise_and_gauss_markov_conventions():
         white_noise_sigma(q, 0.0)
     with pytest.raises(ValueError):
         gauss_markov_psd(1.0, -1.0)
+
+
+def test_parse_quantity_forms_and_errors():
+    from navlab.units import parse_quantity
+
+    assert parse_quantity("0.005 deg/h", "angular_rate") == pytest.approx(
+        0.005 * math.pi / 180 / 3600
+    )
+    np.testing.assert_allclose(
+        parse_quantity({"value": [1, 2, 3], "unit": "cm"}, "length"), [0.01, 0.02, 0.03]
+    )
+    assert parse_quantity(3, "length") == 3.0  # bare numbers are SI
+    np.testing.assert_allclose(parse_quantity(["1 deg", "2 deg"], "angle"), np.deg2rad([1, 2]))
+    with pytest.raises(
+        ValueError, match=r"imu\.gyro\.bias: unit 'm' is for length, but this is angular rate"
+    ):
+        parse_quantity("5 m", "angular_rate", where="imu.gyro.bias")
+    with pytest.raises(ValueError, match="has no unit"):
+        parse_quantity("5", "angle")
+    with pytest.raises(ValueError, match="unknown unit 'furlong'; units for length"):
+        parse_quantity("5 furlong", "length")
+    with pytest.raises(ValueError, match="finite"):
+        parse_quantity(float("nan"), "length")
+    with pytest.raises(ValueError, match="exactly the keys"):
+        parse_quantity({"value": 1}, "length")

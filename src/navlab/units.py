@@ -96,6 +96,45 @@ _FACTORS: dict[str, float] = {
     "dbar": 1e4,
 }
 
+# unit -> physical dimension, so a value in a unit of the wrong kind is rejected by name
+_DIMENSION_UNITS: dict[str, tuple[str, ...]] = {
+    "angle": ("rad", "deg", "mrad", "arcmin", "arcsec"),
+    "angular_rate": ("rad/s", "deg/s", "deg/h", "mrad/s"),
+    "angle_random_walk": (
+        "rad/sqrt(s)",
+        "deg/sqrt(h)",
+        "deg/s/sqrt(Hz)",
+        "deg/h/sqrt(Hz)",
+        "rad/s/sqrt(Hz)",
+    ),
+    "rate_random_walk": ("rad/s/sqrt(s)", "deg/h/sqrt(h)", "deg/s/sqrt(s)", "deg/s^2/sqrt(Hz)"),
+    "length": ("m", "cm", "mm", "km", "nmi", "ft"),
+    "velocity": ("m/s", "cm/s", "mm/s", "km/h", "kn", "nmi/h"),
+    "acceleration": ("m/s^2", "g", "mg", "ug"),
+    "velocity_random_walk": (
+        "m/s/sqrt(s)",
+        "m/s/sqrt(h)",
+        "m/s^2/sqrt(Hz)",
+        "ug/sqrt(Hz)",
+        "mg/sqrt(Hz)",
+    ),
+    "acceleration_random_walk": (
+        "m/s^2/sqrt(s)",
+        "ug/sqrt(Hz)*sqrt(s)",
+        "ug/sqrt(s)",
+        "ug/sqrt(h)",
+        "m/s/h/sqrt(h)",
+        "m/s^3/sqrt(Hz)",
+    ),
+    "ratio": ("1", "%", "ppm"),
+    "time": ("s", "ms", "us", "min", "h"),
+    "frequency": ("Hz",),
+    "pressure": ("Pa", "kPa", "bar", "dbar"),
+}
+_DIMENSION: dict[str, str] = {u: d for d, us in _DIMENSION_UNITS.items() for u in us}
+# the SI unit a bare number is taken to be in, per dimension
+SI_UNIT = {d: us[0] for d, us in _DIMENSION_UNITS.items()}
+
 _ALIASES = {
     "°": "deg",
     "µ": "u",
@@ -169,3 +208,58 @@ def gauss_markov_psd(sigma: float, tau: float) -> float:
     if tau <= 0:
         raise ValueError(f"correlation time must be positive, got {tau}")
     return 2.0 * sigma * sigma / tau
+
+
+def dimension(unit: str) -> str:
+    """Physical dimension of ``unit`` (``'angular_rate'`` for ``'°/h'``, ...)."""
+    u = normalize_unit(unit)
+    unit_factor(u)  # raises for unknown units
+    return _DIMENSION[u]
+
+
+def parse_quantity(value, dim: str, where: str = ""):
+    """A configuration value → SI float or array, checking its dimension.
+
+    Accepted: a bare number or list of numbers (taken as SI: ``SI_UNIT[dim]``), a string
+    ``"0.005 deg/h"``, a mapping ``{"value": [0.1, 0, 0], "unit": "m"}``, or a list of strings.
+    Raises ``ValueError`` naming ``where`` for unknown units, wrong dimensions or non-numbers.
+    """
+    if dim not in _DIMENSION_UNITS:
+        raise ValueError(f"unknown dimension {dim!r}")
+    try:
+        if isinstance(value, dict):
+            if set(value) != {"value", "unit"}:
+                raise ValueError("a quantity mapping needs exactly the keys 'value' and 'unit'")
+            return _convert(value["value"], str(value["unit"]), dim)
+        if isinstance(value, str):
+            num, _, unit = value.strip().partition(" ")
+            if not unit:
+                raise ValueError(f"{value!r} has no unit; write e.g. '{num} {SI_UNIT[dim]}'")
+            return _convert(float(num), unit, dim)
+        if isinstance(value, list | tuple) and value and all(isinstance(v, str) for v in value):
+            return np.array([parse_quantity(v, dim, where) for v in value])
+        if isinstance(value, bool):
+            raise ValueError(f"expected a number, got {value!r}")
+        arr = np.asarray(value, dtype=float)
+        if not np.all(np.isfinite(arr)):
+            raise ValueError("must be finite")
+        return float(arr) if arr.ndim == 0 else arr
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{where}: {exc}" if where else str(exc)) from None
+
+
+def _convert(value, unit: str, dim: str):
+    u = normalize_unit(unit)
+    allowed = ", ".join(_DIMENSION_UNITS[dim])
+    if u not in _FACTORS:
+        raise ValueError(f"unknown unit {unit!r}; units for {dim.replace('_', ' ')}: {allowed}")
+    got = _DIMENSION[u]
+    if got != dim:
+        raise ValueError(
+            f"unit {unit!r} is for {got.replace('_', ' ')}, but this is "
+            f"{dim.replace('_', ' ')} (units: {allowed})"
+        )
+    arr = np.asarray(value, dtype=float)
+    if not np.all(np.isfinite(arr)):
+        raise ValueError("must be finite")
+    return to_si(arr, u)

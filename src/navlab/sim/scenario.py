@@ -1,0 +1,275 @@
+"""Scenario files: the validated description of a simulation (trajectory, IMU, aiding sensors).
+
+A scenario is YAML. Every physical value carries its unit — ``"0.005 deg/h"``, ``"2 m/s"``,
+``{value: [0.1, 0, 0.3], unit: m}`` — and is converted to SI here (``navlab.units``); a bare
+number is taken as SI. Unknown keys, wrong units, negative σ, zero durations, … are rejected
+with one message per problem naming the key path (:class:`ScenarioError`).
+
+The schema (top level): ``name``, ``description``, ``seed``, ``trajectory`` (``start`` plus
+``segments`` and/or a ``pattern``), ``imu`` (``rate``, ``preset``, overrides), ``sensors`` (a
+mapping of stream name → sensor spec with a ``kind``). See ``docs/scenarios.md``.
+"""
+
+from __future__ import annotations
+
+from functools import partial
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import numpy as np
+import yaml
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, model_validator
+
+from navlab.units import parse_quantity
+
+__all__ = [
+    "Scenario",
+    "ScenarioError",
+    "SensorSpec",
+    "TimesSpec",
+    "load_scenario",
+    "shipped_scenarios",
+]
+
+
+class ScenarioError(ValueError):
+    """A scenario file that cannot be used; the message names the file and every bad key."""
+
+
+def _q(dim: str, value: Any) -> Any:
+    return parse_quantity(value, dim)
+
+
+def _q3(dim: str, value: Any) -> Any:
+    out = np.atleast_1d(parse_quantity(value, dim))
+    if out.shape == (1,):
+        out = np.repeat(out, 3)
+    if out.shape != (3,):
+        raise ValueError(f"expected 3 components, got {out.size}")
+    return tuple(float(x) for x in out)
+
+
+def _interval_list(value: Any) -> Any:
+    if value is None:
+        return []
+    out = []
+    for i, pair in enumerate(value):
+        if not isinstance(pair, list | tuple) or len(pair) != 2:
+            raise ValueError(f"item {i}: an interval is a pair [start, end], got {pair!r}")
+        a, b = (parse_quantity(x, "time", where=f"item {i}") for x in pair)
+        if not b > a:
+            raise ValueError(f"item {i}: interval end {b} s must be after its start {a} s")
+        out.append((a, b))
+    return out
+
+
+def Q(dim: str):
+    """A scalar quantity of dimension ``dim`` (SI float after validation)."""
+    return Annotated[float, BeforeValidator(partial(_q, dim))]
+
+
+def Q3(dim: str):
+    """A 3-vector quantity of dimension ``dim`` (a scalar is broadcast to 3 components)."""
+    return Annotated[tuple[float, float, float], BeforeValidator(partial(_q3, dim))]
+
+
+Intervals = Annotated[list[tuple[float, float]], BeforeValidator(_interval_list)]
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, arbitrary_types_allowed=True)
+
+
+# --------------------------------------------------------------------------------------------
+# trajectory
+
+
+class StartSpec(_Model):
+    """Initial position, attitude (of B relative to N) and forward speed."""
+
+    lat: Q("angle")
+    lon: Q("angle")
+    height: Q("length") = 0.0
+    roll: Q("angle") = 0.0
+    pitch: Q("angle") = 0.0
+    yaw: Q("angle") = 0.0
+    v_EB_B: Q3("velocity") = (0.0, 0.0, 0.0)
+    wander_azimuth: Q("angle") = 0.0
+
+    @model_validator(mode="after")
+    def _lat_range(self) -> StartSpec:
+        if abs(self.lat) > np.pi / 2 + 1e-12:
+            raise ValueError(f"lat must be within ±90°, got {np.rad2deg(self.lat):.6g}°")
+        return self
+
+
+class SegmentSpec(_Model):
+    """A segment of Gade's parameterisation: ω_LB_B and d/dt(v_EB_B), constant over ``duration``."""
+
+    duration: Annotated[Q("time"), Field(gt=0)]
+    omega_LB_B: Q3("angular_rate") = (0.0, 0.0, 0.0)
+    dv_EB_B_dt: Q3("acceleration") = (0.0, 0.0, 0.0)
+    name: str = ""
+
+
+class PatternSpec(_Model):
+    """A named pattern from :mod:`navlab.sim.patterns` with its parameters (with units)."""
+
+    type: Literal[
+        "straight_line",
+        "static",
+        "circle",
+        "figure_eight",
+        "lawnmower",
+        "waypoints",
+        "aircraft",
+        "car",
+    ]
+    params: dict[str, Any] = Field(default_factory=dict)
+
+
+class TrajectorySpec(_Model):
+    start: StartSpec
+    segments: list[SegmentSpec] = Field(default_factory=list)
+    pattern: PatternSpec | None = None
+
+    @model_validator(mode="after")
+    def _something(self) -> TrajectorySpec:
+        if not self.segments and self.pattern is None:
+            raise ValueError("give 'segments' or a 'pattern' (the trajectory has zero duration)")
+        return self
+
+
+# --------------------------------------------------------------------------------------------
+# measurement times
+
+
+class TimesSpec(_Model):
+    """When a sensor measures: a rate (or piecewise rates, or explicit times), minus dropouts."""
+
+    rate: Annotated[Q("frequency"), Field(gt=0)] | None = None
+    rates: list[tuple[Q("time"), Annotated[Q("frequency"), Field(gt=0)]]] | None = None
+    times: list[Q("time")] | None = None
+    start: Q("time") | None = None
+    end: Q("time") | None = None
+    dropouts: Intervals = Field(default_factory=list)
+    latency: Q("time") = 0.0
+    jitter: Annotated[Q("time"), Field(ge=0)] = 0.0
+
+    @model_validator(mode="after")
+    def _one_source(self) -> TimesSpec:
+        given = [k for k in ("rate", "rates", "times") if getattr(self, k) is not None]
+        if len(given) != 1:
+            raise ValueError(f"give exactly one of rate, rates, times (got {given or 'none'})")
+        if self.times is not None and np.any(np.diff(self.times) <= 0):
+            raise ValueError("times must be strictly increasing")
+        if self.rates is not None and np.any(np.diff([r[0] for r in self.rates]) <= 0):
+            raise ValueError("rates: piece start times must be strictly increasing")
+        return self
+
+
+# --------------------------------------------------------------------------------------------
+# IMU
+
+
+Sigma = Annotated[float, Field(ge=0)]
+
+
+class ImuScenarioSpec(_Model):
+    """The IMU: sample rate, mounting, an error preset and datasheet overrides."""
+
+    rate: Annotated[Q("frequency"), Field(gt=0)]
+    preset: Literal["navigation", "tactical", "consumer", "perfect"] = "navigation"
+    mounting_rpy: Q3("angle") = (0.0, 0.0, 0.0)
+    gyro: dict[str, Any] = Field(default_factory=dict)
+    accel: dict[str, Any] = Field(default_factory=dict)
+
+
+# --------------------------------------------------------------------------------------------
+# aiding sensors
+
+
+class SensorSpec(_Model):
+    """One aiding sensor: kind, measurement times, installation and its error parameters.
+
+    ``errors`` holds the kind's parameters with units (validated by the sensor simulator's
+    parameter conversion, which names the key on error).
+    """
+
+    kind: Literal[
+        "gnss_position",
+        "gnss_velocity",
+        "gnss_heading",
+        "dvl",
+        "dvl_water",
+        "depth",
+        "compass",
+        "zupt",
+        "usbl",
+        "range",
+    ]
+    times: TimesSpec
+    lever_arm: Q3("length") = (0.0, 0.0, 0.0)
+    mounting_rpy: Q3("angle") = (0.0, 0.0, 0.0)
+    outages: Intervals = Field(default_factory=list)
+    errors: dict[str, Any] = Field(default_factory=dict)
+
+
+class Scenario(_Model):
+    """A validated scenario (all values SI)."""
+
+    name: str
+    description: str = ""
+    seed: Annotated[int, Field(ge=0)] = 0
+    trajectory: TrajectorySpec
+    imu: ImuScenarioSpec
+    sensors: dict[str, SensorSpec] = Field(default_factory=dict)
+    truth_rate: Annotated[Q("frequency"), Field(gt=0)] | None = None
+
+
+def _format_errors(exc: ValidationError, source: str) -> str:
+    lines = [f"{source}: {exc.error_count()} problem(s) in the scenario:"]
+    for err in exc.errors():
+        loc = ".".join(str(p) for p in err["loc"]) or "(top level)"
+        msg = err["msg"].removeprefix("Value error, ")
+        if err["type"] == "extra_forbidden":
+            msg = "unknown key (check its spelling against docs/scenarios.md)"
+        elif err["type"] == "missing":
+            msg = "required key is missing"
+        lines.append(f"  {loc}: {msg}")
+    return "\n".join(lines)
+
+
+def parse_scenario(data: Any, source: str = "<scenario>") -> Scenario:
+    """Validate a scenario given as a mapping (e.g. parsed YAML); raise :class:`ScenarioError`."""
+    if not isinstance(data, dict):
+        raise ScenarioError(f"{source}: a scenario is a mapping of keys, got {type(data).__name__}")
+    try:
+        return Scenario.model_validate(data)
+    except ValidationError as exc:
+        raise ScenarioError(_format_errors(exc, source)) from None
+
+
+def load_scenario(path: str | Path) -> tuple[Scenario, str]:
+    """Read and validate a scenario YAML file; returns ``(scenario, text)``.
+
+    ``path`` may also be the name of a shipped scenario (see :func:`shipped_scenarios`).
+    """
+    p = Path(path)
+    if not p.exists() and str(path) in shipped_scenarios():
+        p = shipped_scenarios()[str(path)]
+    try:
+        text = p.read_text()
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot read the scenario file ({exc.strerror})") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ScenarioError(f"{path}: not valid YAML: {exc}") from None
+    return parse_scenario(data, str(path)), text
+
+
+def shipped_scenarios() -> dict[str, Path]:
+    """The example scenarios shipped with navlab: name → path."""
+    folder = Path(__file__).resolve().parent.parent / "scenarios"
+    return {p.stem: p for p in sorted(folder.glob("*.yaml"))}
