@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import typer
 
 app = typer.Typer(
@@ -18,6 +20,24 @@ def demo() -> None:
     from navlab.demo import run_demo
 
     run_demo()
+
+
+@app.command()
+def info(
+    file: Path = typer.Argument(..., help="navlab dataset or result file (HDF5)."),
+) -> None:
+    """Summarise a dataset/result file: streams, kinds, counts, spans, rates, fields, truth."""
+    from rich.console import Console
+
+    from navlab.data import DatasetError, info_text
+    from navlab.data.summary import styled
+
+    try:
+        text = info_text(file)
+    except DatasetError as e:
+        typer.echo(f"navlab info: {e}", err=True)
+        raise typer.Exit(code=1) from None
+    Console(highlight=False, soft_wrap=True).print(styled(text))
 
 
 @app.command()
