@@ -41,6 +41,57 @@ def info(
 
 
 @app.command()
+def simulate(
+    scenario: str = typer.Argument(..., help="Scenario YAML file, or the name of a shipped one."),
+    output: Path = typer.Option(..., "-o", "--output", help="Dataset file to write (HDF5)."),
+    plots: Path | None = typer.Option(None, "--plots", help="Folder for truth/measurement plots."),
+) -> None:
+    """Simulate a scenario: trajectory, IMU and aiding sensors, written as a navlab dataset."""
+    from rich.console import Console
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from navlab.data import write_dataset
+    from navlab.sim.run import simulate as run_simulation
+    from navlab.sim.scenario import ScenarioError, load_scenario
+
+    console = Console(stderr=True)
+    try:
+        scn, text = load_scenario(scenario)
+    except ScenarioError as exc:
+        console.print(f"[red]error:[/red] {exc}", markup=True, highlight=False)
+        raise typer.Exit(2) from None
+    with Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        TimeElapsedColumn(),
+        console=console,
+        transient=True,
+    ) as bar:
+        task = bar.add_task(f"simulating {scn.name}", total=1.0)
+
+        def progress(stage: str, frac: float) -> None:
+            bar.update(task, completed=frac, description=f"simulating {scn.name}: {stage}")
+
+        try:
+            result = run_simulation(scn, text, progress=progress)
+        except ValueError as exc:
+            console.print(f"[red]error:[/red] {scenario}: {exc}", highlight=False)
+            raise typer.Exit(2) from None
+        bar.update(task, description="writing")
+        write_dataset(output, result.dataset)
+    ds = result.dataset
+    console.print(
+        f"wrote {output}: {len(ds.streams)} streams, "
+        f"{result.trajectory.duration:g} s of {scn.name!r}"
+    )
+    if plots is not None:
+        from navlab.plots import save_simulation_plots
+
+        paths = save_simulation_plots(ds.truth, ds.streams, plots, ds.truth.sensor_errors)
+        console.print(f"plots: {', '.join(str(p) for p in paths)}")
+
+
+@app.command()
 def version() -> None:
     """Print the navlab version."""
     from navlab import __version__

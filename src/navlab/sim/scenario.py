@@ -112,31 +112,172 @@ class SegmentSpec(_Model):
     name: str = ""
 
 
-class PatternSpec(_Model):
-    """A named pattern from :mod:`navlab.sim.patterns` with its parameters (with units)."""
+# pattern parameter name -> dimension (values with units are converted to SI by name)
+PATTERN_PARAM_DIMS = {
+    "duration": "time",
+    "length": "length",
+    "speed": "velocity",
+    "angle": "angle",
+    "rate": "angular_rate",
+    "ramp_time": "time",
+    "roll_rate": "angular_rate",
+    "pitch": "angle",
+    "g": "acceleration",
+    "radius": "length",
+    "line_length": "length",
+    "spacing": "length",
+    "turn_radius": "length",
+    "delta_height": "length",
+    "max_climb_rate": "velocity",
+    "pitch_rate": "angular_rate",
+    "max_pitch": "angle",
+    "v0": "velocity",
+    "v1": "velocity",
+    "max_accel": "acceleration",
+    "max_turn_rate": "angular_rate",
+    "lat": "angle",
+    "lon": "angle",
+    "height": "length",
+    "heading": "angle",
+    "rotate_speed": "velocity",
+    "cruise_speed": "velocity",
+    "cruise_height": "length",
+    "takeoff_accel": "acceleration",
+    "climb_rate": "velocity",
+    "turn_rate": "angular_rate",
+    "cruise_time": "time",
+    "descent_rate": "velocity",
+    "accel": "acceleration",
+    "block": "length",
+    "turns": "ratio",
+}
+#: patterns that give segments to append after the start / previous segments
+SEGMENT_PATTERNS = (
+    "static",
+    "straight_line",
+    "turn",
+    "circle",
+    "figure_eight",
+    "lawnmower",
+    "climb",
+    "speed_change",
+)
+#: patterns that give a whole trajectory (with their own start)
+TRAJECTORY_PATTERNS = ("waypoints", "aircraft", "car")
 
-    type: Literal[
-        "straight_line",
-        "static",
-        "circle",
-        "figure_eight",
-        "lawnmower",
-        "waypoints",
-        "aircraft",
-        "car",
+
+def _pattern_params(name: str, raw: dict[str, Any]) -> dict[str, Any]:
+    """Convert and check a pattern's parameters against its function's signature."""
+    import inspect
+
+    from navlab.sim import patterns
+
+    sig = inspect.signature(getattr(patterns, name))
+    out: dict[str, Any] = {}
+    for key, value in raw.items():
+        if key not in sig.parameters:
+            known = ", ".join(sig.parameters)
+            raise ValueError(f"{key}: unknown parameter of pattern {name!r} (known: {known})")
+        if key == "points":
+            out[key] = _waypoint_rows(value, raw.get("frame", "geodetic"))
+        elif key in PATTERN_PARAM_DIMS and not isinstance(value, bool):
+            dim = PATTERN_PARAM_DIMS[key]
+            v = parse_quantity(value, dim, where=key)
+            out[key] = v.tolist() if isinstance(v, np.ndarray) else v
+        else:
+            out[key] = value
+    missing = [
+        k
+        for k, p in sig.parameters.items()
+        if p.default is inspect.Parameter.empty and k not in out
     ]
-    params: dict[str, Any] = Field(default_factory=dict)
+    if missing:
+        raise ValueError(f"pattern {name!r} needs {', '.join(missing)}")
+    return out
+
+
+def _waypoint_rows(rows: Any, frame: str) -> list[list[float]]:
+    dims = ("angle", "angle", "length") if frame == "geodetic" else ("length",) * 3
+    if not isinstance(rows, list) or len(rows) < 2:
+        raise ValueError("points: give at least two waypoints [[lat, lon, height], ...]")
+    out = []
+    for i, row in enumerate(rows):
+        if not isinstance(row, list | tuple) or len(row) != 3:
+            raise ValueError(f"points.{i}: a waypoint has 3 values, got {row!r}")
+        out.append(
+            [parse_quantity(v, d, where=f"points.{i}") for v, d in zip(row, dims, strict=True)]
+        )
+    return out
+
+
+class PatternStep(BaseModel):
+    """A step built by a pattern helper: ``{pattern: lawnmower, line_length: 1 km, ...}``."""
+
+    model_config = ConfigDict(extra="allow", frozen=True)
+    pattern: Literal[SEGMENT_PATTERNS]  # type: ignore[valid-type]
+
+    @model_validator(mode="after")
+    def _convert(self) -> PatternStep:
+        object.__setattr__(
+            self,
+            "__pydantic_extra__",
+            _pattern_params(self.pattern, dict(self.__pydantic_extra__ or {})),
+        )
+        return self
+
+    @property
+    def params(self) -> dict[str, Any]:
+        return dict(self.__pydantic_extra__ or {})
+
+
+class TrajectoryPattern(BaseModel):
+    """A whole trajectory from a pattern: ``{type: car, lat: 40 deg, lon: -105 deg, ...}``."""
+
+    model_config = ConfigDict(extra="allow", frozen=True)
+    type: Literal[TRAJECTORY_PATTERNS]  # type: ignore[valid-type]
+
+    @model_validator(mode="after")
+    def _convert(self) -> TrajectoryPattern:
+        object.__setattr__(
+            self,
+            "__pydantic_extra__",
+            _pattern_params(self.type, dict(self.__pydantic_extra__ or {})),
+        )
+        return self
+
+    @property
+    def params(self) -> dict[str, Any]:
+        return dict(self.__pydantic_extra__ or {})
+
+
+def _segment_item(value: Any) -> Any:
+    if isinstance(value, dict) and "pattern" in value:
+        return PatternStep.model_validate(value)
+    return SegmentSpec.model_validate(value)
+
+
+SegmentItem = Annotated[SegmentSpec | PatternStep, BeforeValidator(_segment_item)]
 
 
 class TrajectorySpec(_Model):
-    start: StartSpec
-    segments: list[SegmentSpec] = Field(default_factory=list)
-    pattern: PatternSpec | None = None
+    """``start`` + ``segments`` (raw segments and pattern steps), or a whole-trajectory
+    ``pattern``; ``t0`` the start time on the dataset clock; ``max_step`` the integrator step."""
+
+    start: StartSpec | None = None
+    segments: list[SegmentItem] = Field(default_factory=list)
+    pattern: TrajectoryPattern | None = None
+    t0: Q("time") = 0.0
+    max_step: Annotated[Q("time"), Field(gt=0)] = 0.01
 
     @model_validator(mode="after")
     def _something(self) -> TrajectorySpec:
-        if not self.segments and self.pattern is None:
-            raise ValueError("give 'segments' or a 'pattern' (the trajectory has zero duration)")
+        if self.pattern is not None:
+            if self.start is not None or self.segments:
+                raise ValueError("give either a whole-trajectory 'pattern' or 'start' + 'segments'")
+        elif self.start is None:
+            raise ValueError("'start' is required (or a whole-trajectory 'pattern')")
+        elif not self.segments:
+            raise ValueError("give at least one segment (the trajectory has zero duration)")
         return self
 
 

@@ -1,0 +1,405 @@
+"""Run a scenario: trajectory → truth → IMU and aiding sensors → a :class:`navlab.data.Dataset`.
+
+The dataset has the same format as converted real logs (``navlab.data``): an ``imu`` stream of
+increments, one stream per aiding sensor, and the truth (navigation at ``truth_rate`` and the true
+sensor errors) for scoring estimators.
+
+Random numbers: every sensor draws from ``sensor_rng(seed, <stream name>, <process>)``, so the
+same seed gives bit-identical numbers and adding a sensor changes no other sensor's numbers.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import os
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from navlab import __version__
+from navlab.rotations import zyx2R
+from navlab.sim import aiding, patterns
+from navlab.sim.imu import AccelSpec, GyroSpec, ImuSpec, imu_preset, simulate_imu
+from navlab.sim.scenario import (
+    ImuScenarioSpec,
+    PatternStep,
+    Scenario,
+    SensorSpec,
+    TimesSpec,
+    TrajectorySpec,
+)
+from navlab.sim.seeding import sensor_rng
+from navlab.sim.timing import MeasurementTimes
+from navlab.sim.trajectory import InitialState, Segment, Trajectory
+from navlab.units import parse_quantity
+
+Progress = Callable[[str, float], None]
+
+__all__ = ["SimulationResult", "build_imu_spec", "build_sensor", "build_trajectory", "simulate"]
+
+#: truth fields written to the dataset (enough to score position, velocity and attitude)
+TRUTH_FIELDS = (
+    "n_EB_E",
+    "z_EB",
+    "p_EB_E",
+    "v_EB_E",
+    "v_EB_N",
+    "R_NB",
+    "R_EB",
+    "omega_IB_B",
+    "f_IB_B",
+)
+
+
+# --------------------------------------------------------------------------------------------
+# trajectory
+
+
+def build_trajectory(spec: TrajectorySpec) -> Trajectory:
+    """The :class:`Trajectory` of a scenario's trajectory section."""
+    if spec.pattern is not None:
+        traj = getattr(patterns, spec.pattern.type)(**spec.pattern.params)
+        if spec.t0 != traj.t0 or spec.max_step != traj.max_step:
+            traj = Trajectory(traj.initial, traj.segments, t0=spec.t0, max_step=spec.max_step)
+        return traj
+    s = spec.start
+    initial = InitialState(
+        lat=s.lat,
+        lon=s.lon,
+        height=s.height,
+        roll=s.roll,
+        pitch=s.pitch,
+        yaw=s.yaw,
+        v_EB_B=s.v_EB_B,
+        wander_azimuth=s.wander_azimuth,
+    )
+    segments: list[Segment] = []
+    for item in spec.segments:
+        if isinstance(item, PatternStep):
+            out = getattr(patterns, item.pattern)(**item.params)
+            segments.extend(out[0] if isinstance(out, tuple) else out)
+        else:
+            segments.append(
+                Segment(item.duration, item.omega_LB_B, item.dv_EB_B_dt, name=item.name)
+            )
+    return Trajectory(initial, segments, t0=spec.t0, max_step=spec.max_step)
+
+
+# --------------------------------------------------------------------------------------------
+# IMU
+
+
+def build_imu_spec(spec: ImuScenarioSpec) -> ImuSpec:
+    """The IMU error specification: the preset with the scenario's datasheet overrides."""
+    base = imu_preset(spec.preset)
+    try:
+        gyro = GyroSpec(**(base.gyro.model_dump() | spec.gyro))
+        accel = AccelSpec(**(base.accel.model_dump() | spec.accel))
+    except Exception as exc:  # pydantic ValidationError: re-raise naming the section
+        raise ValueError(f"imu: {exc}") from None
+    return ImuSpec(name=base.name, gyro=gyro, accel=accel)
+
+
+# --------------------------------------------------------------------------------------------
+# aiding sensors
+
+_PARAMS = {
+    "gnss_position": aiding.GnssPositionParams,
+    "gnss_velocity": aiding.GnssVelocityParams,
+    "gnss_heading": aiding.GnssHeadingParams,
+    "dvl": aiding.DvlParams,
+    "dvl_water": aiding.DvlWaterParams,
+    "depth": aiding.DepthParams,
+    "compass": aiding.CompassParams,
+    "zupt": aiding.ZuptParams,
+    "usbl": aiding.UsblParams,
+    "range": aiding.RangeParams,
+}
+_SIMULATE = {
+    "gnss_position": aiding.simulate_gnss_position,
+    "gnss_velocity": aiding.simulate_gnss_velocity,
+    "gnss_heading": aiding.simulate_gnss_heading,
+    "dvl": aiding.simulate_dvl,
+    "dvl_water": aiding.simulate_dvl_water,
+    "depth": aiding.simulate_depth,
+    "compass": aiding.simulate_compass,
+    "zupt": aiding.simulate_zupt,
+    "usbl": aiding.simulate_usbl,
+    "range": aiding.simulate_range,
+}
+# error-parameter name -> dimension, per sensor kind (values with units are converted by name)
+_ERROR_DIMS: dict[str, dict[str, str]] = {
+    "gnss_position": {
+        "sigma_N": "length",
+        "gm_sigma_N": "length",
+        "gm_tau": "time",
+        "report_factor": "ratio",
+    },
+    "gnss_velocity": {"sigma_N": "velocity", "report_factor": "ratio"},
+    "gnss_heading": {"baseline_length": "length", "sigma": "angle"},
+    "dvl": {
+        "scale_sigma": "ratio",
+        "bias_sigma": "velocity",
+        "misalignment_sigma": "angle",
+        "sigma": "velocity",
+        "seabed": "length",
+        "altitude_sigma": "length",
+        "min_range": "length",
+        "max_range": "length",
+        "lock_loss_prob": "ratio",
+    },
+    "depth": {"sigma": "length", "bias_sigma": "length", "bias": "length", "scale_sigma": "ratio"},
+    "compass": {"sigma": "angle", "gm_sigma": "angle", "gm_tau": "time", "bias_sigma": "angle"},
+    "zupt": {"sigma": "velocity", "speed_threshold": "velocity", "rate_threshold": "angular_rate"},
+    "usbl": {
+        "ship_depth": "length",
+        "k_h": "ratio",
+        "k_v": "ratio",
+        "gm_tau": "time",
+        "report_factor": "ratio",
+        "sigma0_h": "length",
+        "sigma0_v": "length",
+        "gm_sigma_h": "length",
+        "gm_sigma_v": "length",
+    },
+    "range": {
+        "c_true": "velocity",
+        "c_assumed": "velocity",
+        "turnaround": "time",
+        "sigma": "length",
+    },
+}
+_ERROR_DIMS["dvl_water"] = _ERROR_DIMS["dvl"] | {"current_N": "velocity"}
+
+
+def _convert_errors(kind: str, name: str, errors: dict[str, Any]) -> dict[str, Any]:
+    dims = _ERROR_DIMS.get(kind, {})
+    out: dict[str, Any] = {}
+    for key, value in errors.items():
+        where = f"sensors.{name}.errors.{key}"
+        if key in dims and not isinstance(value, bool):
+            out[key] = parse_quantity(value, dims[key], where=where)
+        elif key == "ship" and isinstance(value, list | tuple) and len(value) == 2:
+            out[key] = tuple(parse_quantity(v, "angle", where=where) for v in value)
+        elif key == "p_EO_E":
+            out[key] = parse_quantity(value, "length", where=where)
+        elif key == "transponder":  # (lat, lon, depth) with units
+            lat, lon, depth = (
+                parse_quantity(v, d, where=where)
+                for v, d in zip(value, ("angle", "angle", "length"), strict=True)
+            )
+            from navlab import nvector as nv
+
+            out["p_EO_E"] = nv.n_EB_E2p_EB_E(nv.lat_lon2n_E(lat, lon), depth)
+        else:
+            out[key] = value
+    return out
+
+
+def build_times(spec: TimesSpec) -> MeasurementTimes:
+    """The simulator's :class:`MeasurementTimes` of a scenario ``times`` section."""
+    return MeasurementTimes(
+        rate_hz=spec.rate,
+        rates=spec.rates,
+        explicit=spec.times,
+        dropouts=spec.dropouts,
+        latency=spec.latency,
+        jitter_sigma=spec.jitter,
+    )
+
+
+def build_sensor(name: str, spec: SensorSpec):
+    """``(params, times)`` of one scenario sensor; errors name ``sensors.<name>...``."""
+    cls = _PARAMS[spec.kind]
+    kwargs = _convert_errors(spec.kind, name, spec.errors)
+    R_BS = zyx2R(spec.mounting_rpy[2], spec.mounting_rpy[1], spec.mounting_rpy[0])
+    try:
+        params = cls(
+            name=name, p_BS_B=spec.lever_arm, R_BS=R_BS, outages=tuple(spec.outages), **kwargs
+        )
+    except TypeError as exc:
+        known = ", ".join(sorted(_ERROR_DIMS.get(spec.kind, {})))
+        raise ValueError(f"sensors.{name}.errors: {exc} (known for {spec.kind}: {known})") from None
+    except ValueError as exc:
+        raise ValueError(f"sensors.{name}.errors: {exc}") from None
+    return params, build_times(spec.times)
+
+
+# --------------------------------------------------------------------------------------------
+# the run
+
+
+@dataclass
+class SimulationResult:
+    """A simulated dataset and the objects that made it (for plots and further analysis)."""
+
+    dataset: Any
+    trajectory: Trajectory
+    imu_spec: ImuSpec
+    sensors: dict[str, Any] = field(default_factory=dict)
+
+
+def _imu_times(traj: Trajectory, rate: float) -> np.ndarray:
+    n = int(np.floor(traj.duration * rate + 1e-9))
+    return traj.t0 + np.arange(n + 1) / rate
+
+
+def _truth_stride(imu_rate: float, truth_rate: float | None) -> int:
+    target = truth_rate if truth_rate is not None else min(imu_rate, 20.0)
+    return max(1, round(imu_rate / target))
+
+
+def _created_utc() -> str:
+    """Creation time: ``SOURCE_DATE_EPOCH`` when set (reproducible builds), else now (UTC)."""
+    epoch = os.environ.get("SOURCE_DATE_EPOCH")
+    when = (
+        _dt.datetime.fromtimestamp(int(epoch), _dt.UTC)
+        if epoch
+        else _dt.datetime.now(_dt.UTC).replace(microsecond=0)
+    )
+    return when.strftime("%Y-%m-%dT%H:%M:%SZ")
+
+
+def simulate(
+    scenario: Scenario, scenario_text: str = "", *, progress: Progress | None = None
+) -> SimulationResult:
+    """Simulate ``scenario``; ``progress(stage, fraction)`` is called as the work proceeds."""
+    from navlab.data import Dataset, Provenance, Series, Stream, Truth
+
+    def report(stage: str, frac: float) -> None:
+        if progress is not None:
+            progress(stage, frac)
+
+    seed = scenario.seed
+    sensors = {name: build_sensor(name, spec) for name, spec in scenario.sensors.items()}
+    imu_spec = build_imu_spec(scenario.imu)
+    traj = build_trajectory(scenario.trajectory)
+    report("trajectory", 0.0)
+
+    # IMU: exact increments over the sample grid, then the error model
+    t_imu = _imu_times(traj, scenario.imu.rate)
+    truth_imu, inc = traj.simulate(t_imu)
+    report("trajectory", 0.5)
+    R_BS_imu = zyx2R(*scenario.imu.mounting_rpy[::-1])
+    R_SB = R_BS_imu.T
+    dtheta_S = inc.dtheta_IB_B @ R_SB.T
+    dv_S = inc.dv_IB_B @ R_SB.T
+    imu = simulate_imu(imu_spec, t_imu[1:], inc.dt, dtheta_S, dv_S, sensor_rng(seed, "imu"))
+    streams: dict[str, Stream] = {
+        "imu": Stream(
+            name="imu",
+            kind="imu",
+            t=imu.t,
+            fields={"dt": imu.dt, "dtheta": imu.dtheta, "dv": imu.dv},
+            R_BS=R_BS_imu,
+            p_BS_B=np.zeros(3),
+            params={
+                "spec": imu_spec.model_dump_json(),
+                "preset": imu_spec.name,
+                "rate_hz": scenario.imu.rate,
+            },
+        )
+    }
+    report("imu", 0.6)
+
+    # aiding sensors: one truth evaluation at all their true times
+    t0, t1 = traj.t0, traj.t_end
+    times = {
+        name: mt.times(t0, t1, sensor_rng(seed, name, "times")) for name, (_, mt) in sensors.items()
+    }
+    sensor_errors: dict[str, Series] = {}
+    if times:
+        t_all = np.concatenate([st.t_true for st in times.values()])
+        t_unique, inverse = np.unique(t_all, return_inverse=True)
+        truth_all = traj.truth(t_unique) if t_unique.size else None
+        start = 0
+        for k, (name, (params, _)) in enumerate(sensors.items()):
+            st = times[name]
+            idx = inverse[start : start + st.t_true.size]
+            start += st.t_true.size
+            tr = _TruthRows(truth_all, idx)
+            out = _SIMULATE[params_kind(params)](tr, params, seed, st.t_stamp)
+            streams[name] = out.to_stream()
+            sensor_errors[name] = _error_series(out)
+            report(f"sensor {name}", 0.6 + 0.3 * (k + 1) / len(sensors))
+
+    # truth: navigation at a subset of the IMU times, and the IMU's true errors there
+    stride = _truth_stride(scenario.imu.rate, scenario.truth_rate)
+    sel = slice(0, None, stride)
+    arrays = {f: np.asarray(getattr(truth_imu, f))[sel] for f in TRUTH_FIELDS}
+    imu_t = imu.truth
+    rows = slice(stride - 1, None, stride)  # IMU samples end at t_imu[1:]
+    sensor_errors["imu"] = Series(
+        imu.t[rows],
+        {"gyro_bias": imu_t.gyro_bias[rows], "acc_bias": imu_t.accel_bias[rows]},
+        attrs={
+            "gyro_scale": imu_t.gyro_scale_factor,
+            "acc_scale": imu_t.accel_scale_factor,
+            "gyro_matrix": imu_t.gyro_matrix,
+            "acc_matrix": imu_t.accel_matrix,
+        },
+        units={"gyro_bias": "rad/s", "acc_bias": "m/s^2"},
+        frames={"gyro_bias": "S", "acc_bias": "S"},
+        name="errors.imu",
+    )
+    truth = Truth(truth_imu.t[sel], arrays, name="truth")
+    truth.sensor_errors = sensor_errors
+    ds = Dataset(
+        streams,
+        truth=truth,
+        meta={
+            "scenario": scenario.name,
+            "description": scenario.description,
+            "simulator": f"navlab {__version__}",
+        },
+        provenance=Provenance(
+            config_text=scenario_text,
+            seed=seed,
+            created_utc=_created_utc(),
+            command="navlab simulate",
+        ),
+    )
+    report("done", 1.0)
+    return SimulationResult(ds, traj, imu_spec, {n: p for n, (p, _) in sensors.items()})
+
+
+def _error_series(out):
+    """True errors of one sensor as a Series: per-sample arrays (in the unit of the stream's
+    measurement field) and constants (e.g. a drawn scale factor) as attributes."""
+    from navlab.data import Series
+    from navlab.data.kinds import default_unit_frame, get_kind
+
+    meas = get_kind(out.kind).measurement
+    unit = (default_unit_frame(meas[0]) or ("1", ""))[0] if meas else "1"
+    per_sample, constants = {}, {}
+    for key, v in out.true_errors.items():
+        v = np.asarray(v)
+        if v.ndim >= 1 and len(v) == len(out.t) and len(out.t) > 1:
+            per_sample[key] = v
+        else:
+            constants[key] = v
+    units = {k: unit for k in per_sample if default_unit_frame(k) is None}
+    return Series(
+        out.t, per_sample, units=units, attrs=constants, name=f"errors.{out.name}", allow_nan=True
+    )
+
+
+def params_kind(params) -> str:
+    """The stream kind simulated for a parameter object."""
+    for kind, cls in _PARAMS.items():
+        if type(params) is cls:
+            return kind
+    raise TypeError(f"no simulator for {type(params).__name__}")
+
+
+class _TruthRows:
+    """A view of selected rows of a truth object (duck-typed as the simulators expect)."""
+
+    def __init__(self, truth, idx: np.ndarray) -> None:
+        self._truth = truth
+        self._idx = idx
+
+    def __getattr__(self, name: str):
+        return np.asarray(getattr(self._truth, name))[self._idx]
