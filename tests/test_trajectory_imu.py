@@ -28,8 +28,8 @@ _F = earth.WGS84.f
 _E2 = earth.WGS84.e2
 _W = earth.OMEGA_IE
 _GE = earth.GAMMA_E
-_KS = earth._K_SOMIGLIANA
-_MG = earth._M_WGS84
+_KS = earth.K_SOMIGLIANA
+_MG = earth.M_WGS84
 
 
 def _derivative_weights(nodes: np.ndarray, s: float) -> np.ndarray:

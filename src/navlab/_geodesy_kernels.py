@@ -11,6 +11,12 @@ import math
 import numba
 import numpy as np
 
+from navlab.earth import normal_gravity_sin2
+
+#: WGS-84 normal gravity [m/s²] of (sin²lat, height), compiled: the same formula as
+#: :func:`navlab.earth.normal_gravity`, shared by the simulator's and the INS's kernels.
+normal_gravity_scalar = numba.njit(cache=True, inline="always")(normal_gravity_sin2)
+
 
 @numba.njit(cache=True, inline="always")
 def p2n_point(x: float, y: float, zc: float, a: float, f: float):

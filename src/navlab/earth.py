@@ -82,8 +82,25 @@ def ellipsoid(name: str) -> Ellipsoid:
 # WGS-84 normal gravity (NIMA TR8350.2, 3rd ed., eqs. 4-1 and 4-3, Table 3.4)
 GAMMA_E = 9.7803253359  # normal gravity at the equator [m/s²]
 GAMMA_P = 9.8321849378  # normal gravity at the poles [m/s²]
-_K_SOMIGLIANA = 0.00193185265241  # (b·γp)/(a·γe) − 1
-_M_WGS84 = 0.00344978650684  # ω²a²b/GM
+K_SOMIGLIANA = 0.00193185265241  # (b·γp)/(a·γe) − 1
+M_WGS84 = 0.00344978650684  # ω²a²b/GM
+_A84, _F84, _E2_84 = (
+    6378137.0,
+    1.0 / 298.257223563,
+    (1.0 / 298.257223563) * (2.0 - 1.0 / 298.257223563),
+)
+
+
+def normal_gravity_sin2(sin2_lat, height):
+    """WGS-84 normal gravity [m/s²] from sin²(latitude) and height [m] — the formula of
+    :func:`normal_gravity` in plain arithmetic, so it also runs compiled (numba) and on complex
+    numbers (complex-step derivatives)."""
+    g0 = GAMMA_E * (1.0 + K_SOMIGLIANA * sin2_lat) / (1.0 - _E2_84 * sin2_lat) ** 0.5
+    return g0 * (
+        1.0
+        - 2.0 / _A84 * (1.0 + _F84 + M_WGS84 - 2.0 * _F84 * sin2_lat) * height
+        + 3.0 / (_A84 * _A84) * height * height
+    )
 
 
 def normal_gravity(lat: ArrayLike, height: ArrayLike = 0.0) -> Array:
@@ -94,11 +111,8 @@ def normal_gravity(lat: ArrayLike, height: ArrayLike = 0.0) -> Array:
     the centrifugal acceleration (gravity, not gravitation) and acts along the ellipsoid normal
     (downwards).
     """
-    a, f = WGS84.a, WGS84.f
     s2 = np.sin(np.asarray(lat, dtype=float)) ** 2
-    h = np.asarray(height, dtype=float)
-    gamma0 = GAMMA_E * (1.0 + _K_SOMIGLIANA * s2) / np.sqrt(1.0 - WGS84.e2 * s2)
-    return gamma0 * (1.0 - 2.0 / a * (1.0 + f + _M_WGS84 - 2.0 * f * s2) * h + 3.0 / a**2 * h * h)
+    return normal_gravity_sin2(s2, np.asarray(height, dtype=float))
 
 
 def gravity_n_E(n_E: ArrayLike, depth: ArrayLike = 0.0) -> Array:

@@ -25,15 +25,7 @@ import math
 import numba
 import numpy as np
 
-from navlab import earth as _earth
-from navlab.earth import GAMMA_E, WGS84
-
-# WGS-84 normal gravity constants, derived from the defining ones in navlab.earth
-_A_G = WGS84.a
-_F_G = WGS84.f
-_E2_G = WGS84.e2
-_K_G = _earth._K_SOMIGLIANA  # the same constants as earth.normal_gravity (simulator)
-_M_G = _earth._M_WGS84
+from navlab._geodesy_kernels import normal_gravity_scalar
 
 #: number of accumulator slots filled by :func:`nav_loop` (see ``strapdown.Accumulated``)
 N_ACC = 1 + 3 + 3 + 9 + 3 + 9 + 9
@@ -42,12 +34,7 @@ N_ACC = 1 + 3 + 3 + 9 + 3 + 9 + 9
 @numba.njit(cache=True)
 def gravity(nz, height):
     """WGS-84 normal gravity magnitude [m/s²]; ``nz`` = sin(latitude), ``height`` [m]."""
-    s2 = nz * nz
-    g0 = GAMMA_E * (1.0 + _K_G * s2) / math.sqrt(1.0 - _E2_G * s2)
-    return g0 * (
-        1.0 - 2.0 / _A_G * (1.0 + _F_G + _M_G - 2.0 * _F_G * s2) * height
-        + 3.0 / (_A_G * _A_G) * height * height
-    )
+    return normal_gravity_scalar(nz * nz, height)
 
 
 @numba.njit(cache=True)

@@ -24,10 +24,9 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from navlab.earth import OMEGA_IE, WGS84, Ellipsoid
+from navlab.earth import OMEGA_IE, WGS84, Ellipsoid, normal_gravity_sin2
 from navlab.rotations import R2rotvec, rotvec2R, skew
 
-from . import _kernels
 from .strapdown import Accumulated, Compensation, NavState
 
 Array = NDArray[np.float64]
@@ -78,12 +77,8 @@ def _K_L(R_EL, z, a, e2):
 
 
 def _gamma(nz, h):
-    """WGS-84 normal gravity, the kernel's formula in complex-safe numpy."""
-    s2 = nz * nz
-    g0 = _kernels.GAMMA_E * (1.0 + _kernels._K_G * s2) / np.sqrt(1.0 - _kernels._E2_G * s2)
-    a = _kernels._A_G
-    f = _kernels._F_G
-    return g0 * (1.0 - 2.0 / a * (1.0 + f + _kernels._M_G - 2.0 * f * s2) * h + 3.0 / a**2 * h * h)
+    """WGS-84 normal gravity (complex-safe: the same formula as the kernel)."""
+    return normal_gravity_sin2(nz * nz, h)
 
 
 def _dKv(R_EL, z, v, a, e2) -> Array:

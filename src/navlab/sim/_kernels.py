@@ -25,6 +25,7 @@ import numba
 import numpy as np
 
 from navlab import earth
+from navlab._geodesy_kernels import normal_gravity_scalar
 
 NX = 28
 #: Number of derived quantities returned by :func:`derived_many` per sample.
@@ -34,22 +35,6 @@ _A = earth.WGS84.a
 _F = earth.WGS84.f
 _E2 = earth.WGS84.e2
 _OMEGA = earth.OMEGA_IE
-_GAMMA_E = earth.GAMMA_E
-_K_SOM = earth._K_SOMIGLIANA
-_M_GRAV = earth._M_WGS84
-
-
-@numba.njit(cache=True)
-def normal_gravity_scalar(sin2_lat: float, height: float) -> float:
-    """WGS-84 normal gravity [m/s²]; the scalar twin of :func:`navlab.earth.normal_gravity`.
-
-    Same formula and constants (NIMA TR8350.2 eqs. 4-1, 4-3); a test checks the two agree.
-    """
-    g0 = _GAMMA_E * (1.0 + _K_SOM * sin2_lat) / math.sqrt(1.0 - _E2 * sin2_lat)
-    return g0 * (
-        1.0 - 2.0 / _A * (1.0 + _F + _M_GRAV - 2.0 * _F * sin2_lat) * height
-        + 3.0 / (_A * _A) * height * height
-    )
 
 
 @numba.njit(cache=True)
