@@ -1,0 +1,211 @@
+"""Doppler velocity log: bottom track and water track with lever arm, misalignment, scale factor,
+bias and sea-current states.
+
+Bottom track (kind ``dvl``): ``v_meas = (I + diag(ŝ)) R̂_mis R_SB u_B + b̂``,
+``u_B = v_EB_B + ω_EB_B × p_BS_B = R_BE v_ES_E`` (the sensor point's velocity over ground, in B).
+Water track (kind ``dvl_water``): ``u_B = R_BE (v_ES_E − R_EN ĉ_N)`` with the sea current
+``ĉ_N = v_EW_N`` (in N at B) as a state block.
+
+Own blocks (each enabled by its σ; random constant, or random walk with ``*_psd``):
+``"<stream>.scale"`` δs [1], ``"<stream>.bias"`` δb [m/s] (in S), ``"<stream>.misalignment"`` δm
+[rad] with ``R_mis,true = exp(S(δm)) R̂_mis`` (feedback ``R̂_mis ← exp(S(δm̂)) R̂_mis``), and for
+water track ``"<current>.v_EW_N"`` [m/s] (Gauss–Markov with ``current_tau`` or random walk with
+``current_psd``). Derivations: ``docs/measurement_models.md``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from navlab.estimation.blocks import StateBlock
+from navlab.rotations import R2rotvec, rotvec2R, skew
+
+from .base import Linearization, NavContext
+from .position_fix import (
+    OMEGA_IE_E,
+    S_OMEGA_IE_E,
+    check_gyro_blocks,
+    check_kind,
+    check_uncertainty,
+    make_block,
+    n_frame_jacobian,
+    nav_R_EN,
+    nav_R_NL,
+    omega_true_jacobian,
+    read_mounting,
+    read_sample,
+    take_feedback,
+)
+
+Array = NDArray[np.float64]
+
+__all__ = ["DvlBottomTrack", "DvlWaterTrack"]
+
+_XYZ = ("x", "y", "z")
+
+
+class DvlBottomTrack:
+    """DVL bottom-track velocity ``v_ES_S`` (field ``v_S``, σ (N,3)).
+
+    ``scale_sigma``, ``bias_sigma`` [m/s], ``misalignment_sigma`` [rad]: initial σ (3,) of the
+    own blocks (``None``: block not estimated, its estimate stays at the initial value);
+    ``*_psd``: random-walk root-PSDs (0: random constant). ``scale0``, ``bias0``,
+    ``misalignment0`` (rotation vector): initial estimates. ``gyro_blocks``: IMU blocks whose
+    coupling through ``ω × l`` goes into H (default none; see :class:`~.gnss.GnssVelocity`).
+    ``sigma`` (3,) [m/s] overrides the stream's σ.
+    """
+
+    kinds: tuple[str, ...] = ("dvl",)
+
+    def __init__(self, stream: Any, *, scale_sigma: ArrayLike | None = None,
+                 bias_sigma: ArrayLike | None = None,
+                 misalignment_sigma: ArrayLike | None = None, scale_psd: ArrayLike = 0.0,
+                 bias_psd: ArrayLike = 0.0, misalignment_psd: ArrayLike = 0.0,
+                 scale0: ArrayLike = 0.0, bias0: ArrayLike = 0.0,
+                 misalignment0: ArrayLike = 0.0, gyro_blocks: Sequence[str] = (),
+                 sigma: ArrayLike | None = None, min_quality: int = 1) -> None:
+        who = type(self).__name__
+        self.name = check_kind(stream, self.kinds, who)
+        self.R_BS, self.p_BS_B = read_mounting(stream, who)
+        if "v_S" not in stream.fields:
+            raise ValueError(f"{who}: stream {self.name!r} has no field 'v_S'")
+        self.gyro_blocks = check_gyro_blocks(gyro_blocks, who)
+        self._sigma = check_uncertainty(stream, 3, sigma, who)
+        self.min_quality = int(min_quality)
+        self.scale = _vec3(scale0, f"{who}.scale0")
+        self.bias = _vec3(bias0, f"{who}.bias0")
+        self.R_mis = rotvec2R(_vec3(misalignment0, f"{who}.misalignment0"))
+        self._blocks: dict[str, StateBlock] = {}
+        for what, s0, q in (("scale", scale_sigma, scale_psd), ("bias", bias_sigma, bias_psd),
+                            ("misalignment", misalignment_sigma, misalignment_psd)):
+            if s0 is not None:
+                nm = f"{self.name}.{what}"
+                self._blocks[nm] = make_block(nm, _XYZ, s0, q)
+
+    @property
+    def misalignment(self) -> Array:
+        """Rotation vector of the estimated ``R_mis`` [rad]."""
+        return R2rotvec(self.R_mis)
+
+    def blocks(self) -> list[StateBlock]:
+        return list(self._blocks.values())
+
+    # the velocity of S in B that the DVL sees (over ground / through water) and ∂/∂δx
+    def _u_B(self, ctx: NavContext, jacobian: bool) -> tuple[Array, dict[str, Array]]:
+        nav = ctx.nav
+        R_EL, R_BE = nav.R_EL, nav.R_EB.T
+        l = self.p_BS_B
+        w = np.asarray(ctx.omega_IB_B, dtype=float)
+        v_E = R_EL @ nav.v_EB_L
+        u = R_BE @ v_E + skew(w) @ l - skew(R_BE @ OMEGA_IE_E) @ l
+        if not jacobian:
+            return u, {}
+        H = {"vel": R_BE @ R_EL,
+             "att": R_BE @ skew(v_E) @ R_EL + skew(l) @ R_BE @ S_OMEGA_IE_E @ R_EL}
+        for b, J in omega_true_jacobian(ctx, self.gyro_blocks).items():
+            H[b] = -skew(l) @ J
+        return u, H
+
+    def _evaluate(self, ctx: NavContext, jacobian: bool) -> tuple[Array, dict[str, Array]]:
+        u, dU = self._u_B(ctx, jacobian)
+        mu = self.R_mis @ (self.R_BS.T @ u)
+        h = (1.0 + self.scale) * mu + self.bias
+        if not jacobian:
+            return h, {}
+        D = np.diag(1.0 + self.scale)
+        A = D @ self.R_mis @ self.R_BS.T
+        H = {k: A @ J for k, J in dU.items()}
+        nm = self.name
+        if f"{nm}.scale" in self._blocks:
+            H[f"{nm}.scale"] = np.diag(mu)
+        if f"{nm}.bias" in self._blocks:
+            H[f"{nm}.bias"] = np.eye(3)
+        if f"{nm}.misalignment" in self._blocks:
+            H[f"{nm}.misalignment"] = -D @ skew(mu)
+        return h, H
+
+    def predict(self, ctx: NavContext, stream: Any = None, i: int | None = None) -> Array:
+        """Measured velocity (3,) [m/s] in S."""
+        return self._evaluate(ctx, False)[0]
+
+    def jacobian(self, ctx: NavContext) -> dict[str, Array]:
+        return self._evaluate(ctx, True)[1]
+
+    def linearize(self, ctx: NavContext, stream: Any, i: int) -> Linearization | None:
+        s = read_sample(stream, i, "v_S", 3, self._sigma, self.min_quality)
+        if s is None:
+            return None
+        z, R = s
+        h, H = self._evaluate(ctx, True)
+        return Linearization(z - h, H, R, f"{self.name}[{i}]")
+
+    def apply_feedback(self, dx: Mapping[str, ArrayLike]) -> None:
+        """``ŝ += δs``, ``b̂ += δb``, ``R̂_mis ← exp(S(δm)) R̂_mis`` for the blocks present."""
+        nm = self.name
+        if f"{nm}.scale" in self._blocks and (d := take_feedback(dx, f"{nm}.scale", 3)) is not None:
+            self.scale = self.scale + d
+        if f"{nm}.bias" in self._blocks and (d := take_feedback(dx, f"{nm}.bias", 3)) is not None:
+            self.bias = self.bias + d
+        if f"{nm}.misalignment" in self._blocks and (
+                d := take_feedback(dx, f"{nm}.misalignment", 3)) is not None:
+            self.R_mis = rotvec2R(d) @ self.R_mis
+
+
+class DvlWaterTrack(DvlBottomTrack):
+    """DVL water-track velocity ``v_WS_S`` (kind ``dvl_water``) with the sea current
+    ``v_EW_N`` (north, east, down, in N at B) as block ``"<current_name>.v_EW_N"``.
+
+    ``current_sigma`` (3,) [m/s]: initial σ (stationary σ with ``current_tau`` [s] for a
+    Gauss–Markov current; else random walk with ``current_psd`` [m/s/√s], or constant);
+    ``current0``: initial estimate. Other options as :class:`DvlBottomTrack`.
+    """
+
+    kinds = ("dvl_water",)
+
+    def __init__(self, stream: Any, *, current_sigma: ArrayLike = (0.5, 0.5, 0.0),
+                 current_psd: ArrayLike = 0.0, current_tau: float | None = None,
+                 current0: ArrayLike = 0.0, current_name: str = "current",
+                 **kwargs: Any) -> None:
+        super().__init__(stream, **kwargs)
+        self.current_block = f"{current_name}.v_EW_N"
+        self.current = _vec3(current0, f"{type(self).__name__}.current0")
+        self._blocks[self.current_block] = make_block(
+            self.current_block, ("north", "east", "down"), current_sigma, current_psd,
+            current_tau)
+
+    def _u_B(self, ctx: NavContext, jacobian: bool) -> tuple[Array, dict[str, Array]]:
+        nav = ctx.nav
+        u, H = super()._u_B(ctx, jacobian)
+        R_BE = nav.R_EB.T
+        R_EN = nav_R_EN(nav)
+        c_E = R_EN @ self.current
+        u = u - R_BE @ c_E
+        if not jacobian:
+            return u, H
+        H["att"] = H["att"] - R_BE @ skew(c_E) @ nav.R_EL
+        Hp = np.zeros((3, 3))
+        Hp[:, :2] = R_BE @ R_EN @ skew(self.current) @ n_frame_jacobian(nav, nav_R_NL(nav, R_EN))
+        H["pos"] = Hp
+        H[self.current_block] = -R_BE @ R_EN
+        return u, H
+
+    def apply_feedback(self, dx: Mapping[str, ArrayLike]) -> None:
+        """As :class:`DvlBottomTrack`, plus ``ĉ += δc``."""
+        super().apply_feedback(dx)
+        d = take_feedback(dx, self.current_block, 3)
+        if d is not None:
+            self.current = self.current + d
+
+
+def _vec3(x: ArrayLike, what: str) -> Array:
+    try:
+        a = np.broadcast_to(np.asarray(x, dtype=float), (3,)).copy()
+    except ValueError:
+        raise ValueError(f"{what} must be a scalar or 3 values, got {x!r}") from None
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{what} must be finite, got {a}")
+    return a
