@@ -1,0 +1,41 @@
+"""Pre-processing of imported streams (thesis Paper IV §4.1 "Preproc"); docs/importers.md.
+
+Each step returns a new stream (never deleting data silently) and a :class:`Report`
+(``as_dict()``, rich-printable):
+
+- :func:`check_time`/:func:`check_stream_time` — order, duplicates, gaps, jitter; repairs;
+- :func:`shift_time`, :func:`set_mounting`, :func:`apply_mounting` — time offset, R_BS, lever arm;
+- :func:`detect_wild_points` — robust local-polynomial innovation test, flags ``quality = 0``;
+- :func:`detect_static` — static (ZUPT) intervals from IMU data and a ``zupt`` stream.
+"""
+
+from navlab.preproc.mounting import MountingReport, apply_mounting, set_mounting, shift_time
+from navlab.preproc.report import Report
+from navlab.preproc.static import StaticReport, detect_static, moving_variance
+from navlab.preproc.timecheck import (
+    POLICIES,
+    TimeReport,
+    check_stream_time,
+    check_time,
+    time_statistics,
+)
+from navlab.preproc.wildpoints import WildPointReport, detect_wild_points, loo_innovations
+
+__all__ = [
+    "POLICIES",
+    "MountingReport",
+    "Report",
+    "StaticReport",
+    "TimeReport",
+    "WildPointReport",
+    "apply_mounting",
+    "check_stream_time",
+    "check_time",
+    "detect_static",
+    "detect_wild_points",
+    "loo_innovations",
+    "moving_variance",
+    "set_mounting",
+    "shift_time",
+    "time_statistics",
+]
