@@ -48,6 +48,8 @@ TRUTH_FIELDS = (
     "v_EB_N",
     "R_NB",
     "R_EB",
+    "R_EL",
+    "R_LB",
     "omega_IB_B",
     "f_IB_B",
 )
