@@ -92,6 +92,29 @@ def simulate(
 
 
 @app.command()
+def report(
+    result: Path = typer.Argument(..., help="Estimator result file (HDF5, kind 'result')."),
+    output: Path = typer.Option(..., "-o", "--output", help="Folder for index.html and plots."),
+    dataset: Path | None = typer.Option(None, "--dataset", help="Dataset: measurements, truth."),
+    reference: str | None = typer.Option(
+        None, "--reference", help="Dataset stream with positions to score against."
+    ),
+    title: str | None = typer.Option(None, "--title", help="Page title."),
+) -> None:
+    """HTML report of a result: NavLab plots, innovation and error statistics, summary.json."""
+    from navlab.data import DatasetError
+    from navlab.report import make_report
+
+    try:
+        files = make_report(result, output, dataset=dataset, reference=reference, title=title)
+    except (DatasetError, OSError, KeyError, ValueError) as e:
+        msg = e.args[0] if isinstance(e, KeyError) and e.args else e
+        typer.echo(f"navlab report: {msg}", err=True)
+        raise typer.Exit(code=1) from None
+    typer.echo(f"wrote {files.index} ({len(files.plots)} plots) and {files.summary_json}")
+
+
+@app.command()
 def version() -> None:
     """Print the navlab version."""
     from navlab import __version__

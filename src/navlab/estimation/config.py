@@ -1,0 +1,273 @@
+"""Estimator configuration (pydantic, YAML): dataset, streams and models, IMU error model,
+initialisation, filter settings, outputs.
+
+Numbers are in the unit named by the key (``_deg``, ``_m``, ``_s`` …); the IMU error model uses
+the simulator's :class:`navlab.sim.imu.ImuSpec` (a preset name or a spec in datasheet units), so
+the filter's noise PSDs and bias models come from the same figures that generated the data.
+Unknown keys are refused; every error names its key path (:class:`ConfigError`).
+
+Example::
+
+    dataset: car.h5
+    imu: {stream: imu, spec: tactical, bias_model: auto}
+    streams:
+      gnss: {model: gnss_position}
+    init: {mode: given, lat_deg: 59.9, lon_deg: 10.7, sigma_pos_m: [3, 3, 5],
+           sigma_vel_mps: 0.1, sigma_att_deg: [0.5, 0.5, 2]}
+    filter: {gate_prob: 0.9999, max_interval_s: 1.0, output_rate_hz: 10}
+    outputs: {result: car_result.h5, csv: car.csv}
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+from navlab import units
+from navlab.sim.imu import ImuSpec, imu_preset
+
+__all__ = [
+    "ConfigError",
+    "EstimatorConfig",
+    "FilterConfig",
+    "ImuErrorModel",
+    "ImuModelConfig",
+    "InitConfig",
+    "OutputConfig",
+    "StreamConfig",
+    "load_config",
+    "parse_config",
+]
+
+
+class ConfigError(ValueError):
+    """An invalid estimator configuration; the message names every offending key path."""
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+def _vec3(value: Any) -> tuple[float, float, float]:
+    a = np.broadcast_to(np.asarray(value, dtype=float), (3,)) if np.ndim(value) == 0 \
+        else np.asarray(value, dtype=float)
+    if a.shape != (3,):
+        raise ValueError(f"expected a number or 3 numbers, got {value!r}")
+    if not np.all(np.isfinite(a)) or np.any(a < 0):
+        raise ValueError(f"expected finite values >= 0, got {value!r}")
+    return (float(a[0]), float(a[1]), float(a[2]))
+
+
+@dataclass(frozen=True)
+class ImuErrorModel:
+    """The filter's IMU error model in SI, per axis.
+
+    ``gyro_arw`` [rad/√s], ``acc_vrw`` [m/s/√s] white-noise root-PSDs; ``*_bias_sigma`` initial
+    σ of the bias states [rad/s], [m/s²]; ``*_bias_model`` ``random_constant``,
+    ``random_walk`` (driving root-PSD ``*_bias_q``) or ``gauss_markov`` (``*_bias_tau`` [s],
+    driving root-PSD ``*_bias_q = √(2σ²/τ)``); ``*_scale_sigma`` [-] initial σ of the
+    scale-factor states (estimated when ``scale_factors``).
+    """
+
+    gyro_arw: float
+    acc_vrw: float
+    gyro_bias_sigma: float
+    acc_bias_sigma: float
+    gyro_bias_model: str = "random_constant"
+    acc_bias_model: str = "random_constant"
+    gyro_bias_q: float = 0.0
+    acc_bias_q: float = 0.0
+    gyro_bias_tau: float | None = None
+    acc_bias_tau: float | None = None
+    scale_factors: bool = False
+    gyro_scale_sigma: float = 0.0
+    acc_scale_sigma: float = 0.0
+
+    @classmethod
+    def from_spec(cls, spec: ImuSpec, bias_model: str = "auto", scale_factors: bool = False,
+                  noise_factor: float = 1.0) -> ImuErrorModel:
+        """Filter model from a datasheet spec.
+
+        The true bias of :func:`navlab.sim.imu.simulate_imu` is turn-on (random constant σ_c)
+        + Gauss–Markov (σ_m, τ) + random walk (q_r). ``auto`` models it as a random walk with
+        ``q² = 2σ_m²/τ + q_r²`` and initial σ² = σ_c² + σ_m² (exact over t ≪ τ, conservative
+        beyond), or a random constant when there is no instability or random walk.
+        ``gauss_markov`` uses the GM part only (τ, σ² = σ_c² + σ_m² initially);
+        ``random_constant`` ignores the driving noise. ``noise_factor`` scales the white noises.
+        """
+        g, a = spec.gyro.to_si(), spec.accel.to_si()
+        out: dict[str, Any] = {"gyro_arw": g.white * noise_factor,
+                               "acc_vrw": a.white * noise_factor,
+                               "scale_factors": scale_factors,
+                               "gyro_scale_sigma": g.scale_factor,
+                               "acc_scale_sigma": a.scale_factor}
+        for key, tr in (("gyro", g), ("acc", a)):
+            out[f"{key}_bias_sigma"] = math.hypot(tr.bias, tr.bias_instability)
+            gm_q2 = units.gauss_markov_psd(tr.bias_instability, tr.bias_tau) \
+                if tr.bias_instability > 0 else 0.0
+            model = bias_model
+            if model == "auto":
+                model = "random_walk" if gm_q2 > 0 or tr.bias_random_walk > 0 else \
+                    "random_constant"
+            if model == "random_walk":
+                out[f"{key}_bias_q"] = math.sqrt(gm_q2 + tr.bias_random_walk**2)
+            elif model == "gauss_markov":
+                if tr.bias_instability <= 0:
+                    raise ValueError(f"bias_model gauss_markov: the {key} spec has no "
+                                     "bias_instability")
+                out[f"{key}_bias_q"] = math.sqrt(gm_q2)
+                out[f"{key}_bias_tau"] = tr.bias_tau
+            elif model != "random_constant":
+                raise ValueError(f"unknown bias_model {bias_model!r}")
+            out[f"{key}_bias_model"] = model
+        return cls(**out)
+
+
+class ImuModelConfig(_Strict):
+    """``stream``: the IMU stream name; ``spec``: preset name or :class:`ImuSpec` fields;
+    ``bias_model``: ``auto`` | ``random_constant`` | ``random_walk`` | ``gauss_markov``;
+    ``scale_factors``: estimate scale-factor errors; ``noise_factor``: scales ARW/VRW."""
+
+    stream: str = "imu"
+    spec: str | ImuSpec = "tactical"
+    bias_model: Literal["auto", "random_constant", "random_walk", "gauss_markov"] = "auto"
+    scale_factors: bool = False
+    noise_factor: float = Field(1.0, gt=0)
+
+    @field_validator("spec", mode="before")
+    @classmethod
+    def _spec(cls, v: Any) -> Any:
+        if isinstance(v, str):
+            return imu_preset(v)
+        return v
+
+    def error_model(self) -> ImuErrorModel:
+        spec = self.spec if isinstance(self.spec, ImuSpec) else imu_preset(self.spec)
+        return ImuErrorModel.from_spec(spec, self.bias_model, self.scale_factors,
+                                       self.noise_factor)
+
+
+class StreamConfig(_Strict):
+    """One aiding stream: the registered ``model`` name and its keyword ``options``."""
+
+    model: str
+    options: dict[str, Any] = Field(default_factory=dict)
+    enabled: bool = True
+
+
+class InitConfig(_Strict):
+    """Initial state. ``mode``: ``given`` (the values here), ``alignment`` (coarse alignment on
+    the first ``alignment_s`` seconds of IMU data at the given position; ``yaw_deg`` and
+    ``sigma_yaw_deg`` are used when the gyros cannot find north) or ``truth`` (the dataset's
+    truth at the start, for simulations). σ: position N-E-D [m], velocity N-E-D [m/s],
+    attitude about the N axes (tilt x, tilt y, heading) [deg]."""
+
+    mode: Literal["given", "alignment", "truth"] = "given"
+    t0_s: float | None = None
+    lat_deg: float = 0.0
+    lon_deg: float = 0.0
+    height_m: float = 0.0
+    v_EB_N_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    roll_deg: float = 0.0
+    pitch_deg: float = 0.0
+    yaw_deg: float | None = None
+    wander_azimuth_deg: float = 0.0
+    sigma_pos_m: tuple[float, float, float] = (10.0, 10.0, 10.0)
+    sigma_vel_mps: tuple[float, float, float] = (0.1, 0.1, 0.1)
+    sigma_att_deg: tuple[float, float, float] = (1.0, 1.0, 5.0)
+    sigma_yaw_deg: float | None = None
+    alignment_s: float = Field(60.0, gt=0)
+
+    @field_validator("sigma_pos_m", "sigma_vel_mps", "sigma_att_deg", mode="before")
+    @classmethod
+    def _sig(cls, v: Any) -> Any:
+        return _vec3(v)
+
+    @field_validator("lat_deg")
+    @classmethod
+    def _lat(cls, v: float) -> float:
+        if not -90.0 <= v <= 90.0:
+            raise ValueError(f"latitude must be within ±90°, got {v}")
+        return v
+
+
+class FilterConfig(_Strict):
+    """Filter settings. ``gate_prob``: χ² gate probability (``null``: no gate);
+    ``iekf_iterations``: 1 = EKF; ``max_interval_s``: longest interval over which F is held
+    constant (longer gaps are split and Φ, Q_d accumulated); ``discretization``: ``van_loan``
+    (exact for constant F) or ``series`` (``series_order``); ``output_rate_hz``: rate of the
+    navigation output (``null``: every IMU sample); ``smoother``: run the RTS smoother."""
+
+    gate_prob: float | None = Field(0.9999, gt=0, lt=1)
+    iekf_iterations: int = Field(1, ge=1, le=50)
+    max_interval_s: float = Field(1.0, gt=0)
+    discretization: Literal["van_loan", "series"] = "van_loan"
+    series_order: int = Field(3, ge=1, le=8)
+    output_rate_hz: float | None = Field(None, gt=0)
+    smoother: bool = True
+
+
+class OutputConfig(_Strict):
+    """Output files (relative paths are relative to the configuration file's folder)."""
+
+    result: str | None = None
+    csv: str | None = None
+    csv_solution: Literal["filter", "smoother"] = "smoother"
+    csv_point: str = "imu"
+
+
+class EstimatorConfig(_Strict):
+    """The whole estimator configuration."""
+
+    dataset: str | None = None
+    imu: ImuModelConfig = Field(default_factory=ImuModelConfig)
+    streams: dict[str, StreamConfig] = Field(default_factory=dict)
+    init: InitConfig = Field(default_factory=InitConfig)
+    filter: FilterConfig = Field(default_factory=FilterConfig)
+    outputs: OutputConfig = Field(default_factory=OutputConfig)
+
+
+def _format_errors(exc: ValidationError, source: str) -> str:
+    lines = [f"{source}: {exc.error_count()} problem(s) in the estimator configuration:"]
+    for err in exc.errors():
+        loc = ".".join(str(p) for p in err["loc"]) or "(top level)"
+        msg = err["msg"].removeprefix("Value error, ")
+        if err["type"] == "extra_forbidden":
+            msg = "unknown key (check its spelling against docs/estimator.md)"
+        elif err["type"] == "missing":
+            msg = "required key is missing"
+        lines.append(f"  {loc}: {msg}")
+    return "\n".join(lines)
+
+
+def parse_config(data: Any, source: str = "<config>") -> EstimatorConfig:
+    """Validate a configuration mapping (e.g. parsed YAML); raise :class:`ConfigError`."""
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{source}: a configuration is a mapping of keys, got "
+                          f"{type(data).__name__}")
+    try:
+        return EstimatorConfig.model_validate(data)
+    except ValidationError as exc:
+        raise ConfigError(_format_errors(exc, source)) from None
+
+
+def load_config(path: str | Path) -> tuple[EstimatorConfig, str]:
+    """Read and validate a YAML configuration file; returns ``(config, text)``."""
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read the configuration ({exc.strerror})") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML: {exc}") from None
+    return parse_config(data, str(path)), text

@@ -1,0 +1,793 @@
+"""The INS/Kalman filter loop and the smoothing of navigation (NavLab, Gade 2018 Paper IV §3).
+
+:func:`run_filter` integrates the strapdown navigation equations (:func:`navlab.ins.propagate`,
+compiled) at IMU rate in chunks between measurement epochs and propagates the error-state
+covariance once per chunk: Φ and Q_d come from ``F`` and ``Q`` at the chunk's
+:class:`~navlab.ins.strapdown.Accumulated` means (Van Loan by default), chunks longer than
+``max_interval_s`` are split and their transitions accumulated. Measurements of all aiding
+streams are merged in time order; a measurement between two IMU samples splits that IMU
+increment proportionally (constant rate within the sample), so the navigation state is exactly at
+the measurement time. Each measurement is linearised by its model, gated and processed; after
+the epoch's updates all estimated errors are fed back (:func:`navlab.ins.apply_correction`, the
+models' ``apply_feedback``) with the reset Jacobian :func:`navlab.ins.reset_jacobian`.
+
+Every epoch stores what the smoother needs (:class:`~navlab.estimation.storage.EpochStorage`)
+plus the pre-reset nominal navigation state; every output sample (IMU rate or
+``output_rate_hz``) stores the filtered navigation, its covariance and the partial transition
+``Φ(t, t_k)``, ``Q_d(t, t_k)`` from the last epoch. :func:`smooth` runs the RTS smoother on the
+epochs and gives the smoothed navigation at the output samples with
+:func:`~navlab.estimation.smoother.interpolate` (exact partial transitions). Derivations and
+choices: ``docs/estimator.md``.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from navlab import nvector as nv
+from navlab.earth import WGS84
+from navlab.estimation.blocks import ErrorState, StateBlock, random_constant
+from navlab.estimation.config import EstimatorConfig, FilterConfig, ImuErrorModel, InitConfig
+from navlab.estimation.discretize import accumulate, accumulate_steps, discretize
+from navlab.estimation.kalman import KalmanFilter
+from navlab.estimation.models.base import NavContext
+from navlab.estimation.smoother import interpolate, rts_smooth
+from navlab.ins import (
+    Compensation,
+    F_ins,
+    NavState,
+    Q_state,
+    apply_correction,
+    coarse_alignment,
+    integrate,
+    propagate,
+    reset_jacobian,
+)
+from navlab.rotations import rot_z, rotvec2R
+
+Array = NDArray[np.float64]
+
+__all__ = [
+    "FilterInit",
+    "FilterRun",
+    "SmoothedRun",
+    "build_layout",
+    "correct_arrays",
+    "init_from_config",
+    "nav_state_at",
+    "pos_jacobian_NED",
+    "run_estimator",
+    "run_filter",
+    "smooth",
+]
+
+INS_BLOCKS = ("pos", "vel", "att", "gyro_bias", "acc_bias", "gyro_scale", "acc_scale")
+NAV_KEYS = ("R_EL", "z_EB", "v_EB_L", "R_LB")
+
+
+# --------------------------------------------------------------------------- initial state
+
+
+def pos_jacobian_NED(R_EL: Array, z_EB: Array, ellipsoid=WGS84) -> Array:
+    """``∂(δp_N, δp_E, δp_D)/∂(δθ_x, δθ_y, δz)`` [m/rad, m/rad, 1] (..., 3, 3).
+
+    The ``pos`` error block is the small rotation ``δθ`` (in L) of the n-vector plus the depth
+    error; a rotation ``ω`` (in N) moves the position by ``[−ω_y (M+h), ω_x (N+h), δz]``."""
+    R_EL = np.asarray(R_EL, dtype=float)
+    n = -R_EL[..., :, 2]
+    lat = nv.n_E2lat_lon(n)[0]
+    h = -np.asarray(z_EB, dtype=float)
+    M = ellipsoid.meridian_radius(lat) + h
+    N = ellipsoid.transverse_radius(lat) + h
+    R_NL = np.swapaxes(nv.n_E2R_EN(n), -1, -2) @ R_EL
+    J = np.zeros((*np.shape(h), 3, 3))
+    # δθ_N = R_NL δθ_L (horizontal; R_NL is a rotation about down)
+    J[..., 0, :2] = -M[..., None] * R_NL[..., 1, :2]
+    J[..., 1, :2] = N[..., None] * R_NL[..., 0, :2]
+    J[..., 2, 2] = 1.0
+    return J
+
+
+@dataclass
+class FilterInit:
+    """Initial navigation state and its uncertainty.
+
+    ``nav``: the initial :class:`~navlab.ins.NavState` (its ``t`` is the start time);
+    ``sigma_pos_N`` N-E-D [m], ``sigma_vel_N`` [m/s], ``sigma_att_N`` [rad] (tilt about north,
+    tilt about east, heading); ``P_att`` optionally the full attitude covariance in N [rad²];
+    ``comp``: initial IMU compensation (default zero)."""
+
+    nav: NavState
+    sigma_pos_N: Array
+    sigma_vel_N: Array
+    sigma_att_N: Array
+    comp: Compensation = field(default_factory=Compensation)
+    P_att: Array | None = None
+
+    def block_P0(self) -> dict[str, Array]:
+        """Initial covariances of the ``pos``, ``vel``, ``att`` blocks (in the L conventions)."""
+        R_NL = self.nav.R_NL
+        J = pos_jacobian_NED(self.nav.R_EL, self.nav.z_EB)
+        Ji = np.linalg.inv(J)
+        out = {}
+        for name, sig in (("pos", self.sigma_pos_N), ("vel", self.sigma_vel_N),
+                          ("att", self.sigma_att_N)):
+            s = np.broadcast_to(np.asarray(sig, dtype=float), (3,))
+            if not np.all(np.isfinite(s)) or np.any(s < 0):
+                raise ValueError(f"FilterInit: sigma of {name!r} must be finite and >= 0, "
+                                 f"got {s}")
+            D = np.diag(s**2)
+            if name == "att" and self.P_att is not None:
+                D = np.asarray(self.P_att, dtype=float)
+            out[name] = Ji @ D @ Ji.T if name == "pos" else R_NL.T @ D @ R_NL
+            out[name] = 0.5 * (out[name] + out[name].T)
+        return out
+
+
+def init_from_config(cfg: InitConfig, imu_stream: Any, imu_model: ImuErrorModel,
+                     truth: Any = None) -> FilterInit:
+    """:class:`FilterInit` from the ``init`` section: given values, coarse alignment on the
+    first ``alignment_s`` of IMU data, or the truth at the start (simulations)."""
+    t, dt, dth, dv = _imu_arrays(imu_stream)
+    t_start = float(t[0] - dt[0]) if cfg.t0_s is None else float(cfg.t0_s)
+    deg = np.deg2rad
+    s_pos, s_vel = np.array(cfg.sigma_pos_m), np.array(cfg.sigma_vel_mps)
+    s_att = deg(np.array(cfg.sigma_att_deg))
+    if cfg.mode == "truth":
+        if truth is None:
+            raise ValueError("init.mode: 'truth' needs a dataset with truth")
+        i = int(np.searchsorted(np.asarray(truth.t), t_start - 1e-9))
+        if i >= len(truth.t) or abs(float(truth.t[i]) - t_start) > 1e-6:
+            raise ValueError(f"init.mode 'truth': the truth has no sample at t0 = {t_start} s")
+        R_EL = np.asarray(truth.R_EL[i])
+        nav = NavState(t_start, R_EL, float(truth.z_EB[i]), R_EL.T @ np.asarray(truth.v_EB_E[i]),
+                       np.asarray(truth.R_LB[i]))
+        return FilterInit(nav, s_pos, s_vel, s_att)
+    lat, lon = deg(cfg.lat_deg), deg(cfg.lon_deg)
+    if cfg.mode == "given":
+        if cfg.yaw_deg is None:
+            raise ValueError("init.yaw_deg: required with init.mode 'given'")
+        nav = NavState.from_lat_lon(t_start, lat, lon, cfg.height_m, v_EB_N=cfg.v_EB_N_mps,
+                                    roll=deg(cfg.roll_deg), pitch=deg(cfg.pitch_deg),
+                                    yaw=deg(cfg.yaw_deg),
+                                    wander_azimuth=deg(cfg.wander_azimuth_deg))
+        return FilterInit(nav, s_pos, s_vel, s_att)
+    # alignment
+    sel = (t - dt >= t_start - 1e-9) & (t <= t_start + cfg.alignment_s + 1e-9)
+    if sel.sum() < 2:
+        raise ValueError(f"init.alignment_s: fewer than 2 IMU samples in the window "
+                         f"[{t_start}, {t_start + cfg.alignment_s}] s")
+    al = coarse_alignment(dt[sel], dth[sel], dv[sel], lat, cfg.height_m,
+                          gyro_bias_sigma=imu_model.gyro_bias_sigma,
+                          acc_bias_sigma=imu_model.acc_bias_sigma, gyro_arw=imu_model.gyro_arw,
+                          acc_vrw=imu_model.acc_vrw,
+                          yaw=None if cfg.yaw_deg is None else deg(cfg.yaw_deg),
+                          sigma_yaw=None if cfg.sigma_yaw_deg is None else deg(cfg.sigma_yaw_deg))
+    t_al = float(t[sel][-1])
+    nav = al.nav_state(t_al, lat, lon, cfg.height_m, deg(cfg.wander_azimuth_deg))
+    return FilterInit(nav, s_pos, s_vel, np.sqrt(np.diag(al.P_att)), P_att=al.P_att)
+
+
+# --------------------------------------------------------------------------- layout
+
+
+def build_layout(init: FilterInit, imu: ImuErrorModel, models: Sequence[Any]) -> ErrorState:
+    """Error-state layout: INS blocks (``pos``, ``vel``, ``att``, the IMU bias blocks whose σ
+    or driving noise is non-zero, optional scale factors) followed by every model's blocks.
+
+    F and Q of the INS blocks come from :func:`navlab.ins.F_ins` / :func:`navlab.ins.Q_state`
+    through ``F_terms``/``Q_terms`` (the blocks themselves have zero F, Q)."""
+    P0 = init.block_P0()
+    blocks: list[StateBlock] = []
+    for name in ("pos", "vel", "att"):
+        b = random_constant(name, ("x", "y", "z"), 0.0)
+        blocks.append(StateBlock(name, b.components, P0[name], b.F, b.Q))
+    for name, sig, q in (("gyro_bias", imu.gyro_bias_sigma, imu.gyro_bias_q),
+                         ("acc_bias", imu.acc_bias_sigma, imu.acc_bias_q)):
+        if sig > 0 or q > 0:
+            blocks.append(random_constant(name, ("x", "y", "z"), sig))
+    if imu.scale_factors:
+        for name, sig in (("gyro_scale", imu.gyro_scale_sigma),
+                          ("acc_scale", imu.acc_scale_sigma)):
+            if sig <= 0:
+                raise ValueError(f"imu.scale_factors: the spec's {name} σ is 0")
+            blocks.append(random_constant(name, ("x", "y", "z"), sig))
+    for m in models:
+        for b in m.blocks():
+            if b.name in INS_BLOCKS:
+                raise ValueError(f"model {m.name!r}: block name {b.name!r} is reserved for the "
+                                 "INS")
+            blocks.append(b)
+    tau_g = imu.gyro_bias_tau if imu.gyro_bias_model == "gauss_markov" else None
+    tau_a = imu.acc_bias_tau if imu.acc_bias_model == "gauss_markov" else None
+
+    def F_terms(ctx: NavContext) -> dict:
+        return F_ins(ctx.nav, comp=ctx.comp, mean=ctx.mean, scale_factors=imu.scale_factors,
+                     gyro_bias_tau=tau_g, acc_bias_tau=tau_a)
+
+    def Q_terms(ctx: NavContext) -> dict:
+        Qs = Q_state(ctx.nav, ctx.comp, gyro_arw=imu.gyro_arw, acc_vrw=imu.acc_vrw,
+                     gyro_bias_rw=imu.gyro_bias_q, acc_bias_rw=imu.acc_bias_q, mean=ctx.mean)
+        # R q² Rᵀ is symmetric only to rounding; the layout checks symmetry element-wise
+        return {k: (0.5 * (v + v.T) if k[0] == k[1] else v) for k, v in Qs.items()}
+
+    return ErrorState(blocks, F_terms=F_terms, Q_terms=Q_terms, ignore_absent=True)
+
+
+# --------------------------------------------------------------------------- IMU data
+
+
+def _imu_arrays(imu: Any) -> tuple[Array, Array, Array, Array]:
+    """``t, dt, dtheta, dv`` of an IMU stream (``navlab.data.Stream`` of kind ``imu`` or any
+    object with ``t, dt, dtheta, dv``), increments rotated to B with the stream's ``R_BS``."""
+    fields = getattr(imu, "fields", None)
+    if fields is not None:
+        try:
+            dt, dth, dv = fields["dt"], fields["dtheta"], fields["dv"]
+        except KeyError as e:
+            raise ValueError(f"IMU stream {getattr(imu, 'name', '?')!r}: missing field "
+                             f"{e.args[0]!r}") from None
+    else:
+        dt, dth, dv = imu.dt, imu.dtheta, imu.dv
+    t = np.asarray(imu.t, dtype=float)
+    dt = np.broadcast_to(np.asarray(dt, dtype=float), t.shape).copy()
+    dth = np.asarray(dth, dtype=float)
+    dv = np.asarray(dv, dtype=float)
+    R_BS = getattr(imu, "R_BS", None)
+    if R_BS is not None and not np.allclose(R_BS, np.eye(3), rtol=0, atol=1e-15):
+        R_BS = np.asarray(R_BS, dtype=float)
+        dth, dv = dth @ R_BS.T, dv @ R_BS.T
+    if t.ndim != 1 or t.size < 1:
+        raise ValueError("IMU stream: t must be (N,) with N >= 1")
+    for name, a in (("dtheta", dth), ("dv", dv)):
+        if a.shape != (t.size, 3):
+            raise ValueError(f"IMU stream field {name!r}: expected shape ({t.size}, 3), got "
+                             f"{a.shape}")
+        bad = ~np.isfinite(a).all(axis=1)
+        if bad.any():
+            raise ValueError(f"IMU stream field {name!r}: non-finite value in row "
+                             f"{int(np.argmax(bad))}")
+    if np.any(~(dt > 0)):
+        i = int(np.argmax(~(dt > 0)))
+        raise ValueError(f"IMU stream field 'dt': must be positive, row {i} has {dt[i]}")
+    if t.size > 1 and np.any(np.diff(t) <= 0):
+        raise ValueError(f"IMU stream t: not increasing at row "
+                         f"{int(np.argmax(np.diff(t) <= 0)) + 1}")
+    if t.size > 1:  # the intervals (t − dt, t] must tile the time axis: no gaps, no overlaps
+        gap = (t[1:] - dt[1:]) - t[:-1]
+        bad = np.abs(gap) > 1e-6 * dt[1:] + 1e-9 * np.maximum(1.0, np.abs(t[1:]))
+        if bad.any():
+            i = int(np.argmax(bad)) + 1
+            raise ValueError(f"IMU stream t/dt: row {i} covers ({t[i] - dt[i]:.9g}, {t[i]:.9g}] "
+                             f"but the previous sample ended at {t[i - 1]:.9g} (gap/overlap of "
+                             f"{gap[i - 1]:.3g} s); the navigation cannot cross IMU gaps")
+    return t, dt, np.ascontiguousarray(dth), np.ascontiguousarray(dv)
+
+
+class _ImuCursor:
+    """Hands out IMU increments over ``(t_cur, T]``, splitting samples at arbitrary times."""
+
+    def __init__(self, t: Array, dt: Array, dth: Array, dv: Array, t0: float,
+                 out_idx: Array) -> None:
+        self.t, self.dt, self.dth, self.dv = t, dt, dth, dv
+        self.start = t - dt
+        self.tol = 1e-6 * float(np.min(dt))
+        self.t_cur = float(t0)
+        self.is_out = np.zeros(t.size, dtype=bool)
+        self.is_out[out_idx] = True
+
+    def take(self, T: float) -> tuple[Array, Array, Array, Array, Array]:
+        """Rows covering ``(t_cur, T]``: ``t_end, dt, dtheta, dv, output_flag``."""
+        tol = self.tol
+        lo = int(np.searchsorted(self.t, self.t_cur + tol, side="right"))
+        hi = int(np.searchsorted(self.t, T - tol, side="left"))  # sample containing/ending T
+        hi = min(hi, self.t.size - 1)
+        idx = np.arange(lo, hi + 1)
+        if idx.size == 0 or T <= self.t_cur + tol:
+            self.t_cur = max(self.t_cur, T)
+            return (np.zeros(0), np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3)),
+                    np.zeros(0, dtype=bool))
+        a = np.maximum(self.start[idx], self.t_cur)
+        b = np.minimum(self.t[idx], T)
+        b = np.where(np.abs(b - self.t[idx]) <= tol, self.t[idx], b)
+        full_end = b == self.t[idx]
+        seg = b - a
+        keep = seg > tol
+        idx, a, b, seg, full_end = idx[keep], a[keep], b[keep], seg[keep], full_end[keep]
+        frac = seg / self.dt[idx]
+        self.t_cur = float(b[-1]) if b.size else max(self.t_cur, T)
+        if abs(self.t_cur - T) <= tol:
+            self.t_cur = T
+        return (b, seg, self.dth[idx] * frac[:, None], self.dv[idx] * frac[:, None],
+                self.is_out[idx] & full_end)
+
+
+# --------------------------------------------------------------------------- run
+
+
+@dataclass
+class FilterRun:
+    """Everything the filter produced.
+
+    Epochs (N): ``epoch_t``; ``epoch_nav`` the pre-reset nominal navigation arrays
+    (``R_EL`` (N,3,3), ``z_EB`` (N,), ``v_EB_L`` (N,3), ``R_LB`` (N,3,3)) the smoother's
+    ``dx`` refers to; ``epoch_est_pre``/``epoch_est_post`` the nominal sensor-error estimates
+    per block before/after the reset (IMU blocks: the compensation; model blocks: the sum of
+    their feedback). Outputs (M): ``out_t``, ``out_k`` (epoch of each sample's last reset),
+    ``out_nav`` (filtered navigation arrays), ``out_omega_IB_B`` [rad/s] (compensated),
+    ``out_Phi``, ``out_Qd`` (M, n, n) partial transitions from epoch ``out_k``, ``out_P``
+    (M, n, n) filter covariance, ``out_est`` filtered sensor-error estimates per block.
+    ``skipped``: per stream, samples not processed and why; ``kf`` the filter (its
+    ``records`` are the innovations, ``rejected`` the gated ones).
+    """
+
+    layout: ErrorState
+    kf: KalmanFilter
+    models: list
+    epoch_t: Array
+    epoch_nav: dict[str, Array]
+    epoch_est_pre: dict[str, Array]
+    epoch_est_post: dict[str, Array]
+    out_t: Array
+    out_k: Array
+    out_nav: dict[str, Array]
+    out_omega_IB_B: Array
+    out_Phi: Array
+    out_Qd: Array
+    out_P: Array
+    out_est: dict[str, Array]
+    skipped: dict[str, dict[str, int]]
+    lever_arms: dict[str, Array]
+    imu_model: ImuErrorModel
+    timing: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def storage(self):
+        return self.kf.storage
+
+    @property
+    def sensor_blocks(self) -> tuple[str, ...]:
+        """Names of the non-navigation blocks (IMU errors and model blocks)."""
+        return tuple(n for n in self.layout.names if n not in ("pos", "vel", "att"))
+
+
+class _Recorder:
+    def __init__(self) -> None:
+        self.rows: dict[str, list] = {}
+
+    def add(self, **kw: Any) -> None:
+        for k, v in kw.items():
+            self.rows.setdefault(k, []).append(v)
+
+    def cat(self, key: str, shape: tuple[int, ...]) -> Array:
+        parts = self.rows.get(key, [])
+        return np.concatenate(parts, axis=0) if parts else np.zeros((0, *shape))
+
+
+def _nav_row(nav: NavState) -> dict[str, Array]:
+    return {"R_EL": nav.R_EL[None].copy(), "z_EB": np.array([nav.z_EB]),
+            "v_EB_L": nav.v_EB_L[None].copy(), "R_LB": nav.R_LB[None].copy()}
+
+
+def _rates(nav: NavState) -> tuple[Array, Array]:
+    if nav.prev_dt > 0:
+        return nav.prev_dtheta / nav.prev_dt, nav.prev_dv / nav.prev_dt
+    return np.zeros(3), np.zeros(3)
+
+
+def run_filter(imu_stream: Any, aiding_streams: Mapping[str, Any] | Sequence[Any],
+               models: Sequence[Any], init: FilterInit,
+               config: EstimatorConfig | FilterConfig | None = None,
+               imu_model: ImuErrorModel | None = None) -> FilterRun:
+    """Run the INS/Kalman filter over the whole record.
+
+    ``imu_stream``: IMU increments (stream of kind ``imu``); ``aiding_streams``: streams by name
+    (or a list); ``models``: one :class:`~navlab.estimation.models.base.MeasurementModel` per
+    stream to use (``model.name`` = stream name); ``init``: :class:`FilterInit`; ``config``: an
+    :class:`EstimatorConfig` (its ``filter`` and ``imu`` sections are used) or a
+    :class:`FilterConfig` together with ``imu_model``.
+    """
+    import time
+
+    tic = time.perf_counter()
+    if config is None:
+        config = FilterConfig()
+    if isinstance(config, EstimatorConfig):
+        fcfg = config.filter
+        imu_model = config.imu.error_model() if imu_model is None else imu_model
+    else:
+        fcfg = config
+    if imu_model is None:
+        raise ValueError("run_filter: give imu_model (or an EstimatorConfig with an imu section)")
+    if not isinstance(aiding_streams, Mapping):
+        aiding_streams = {s.name: s for s in aiding_streams}
+    models = list(models)
+    names = [m.name for m in models]
+    if len(set(names)) != len(names):
+        raise ValueError(f"run_filter: two models consume the same stream ({names})")
+    for m in models:
+        if m.name not in aiding_streams:
+            raise KeyError(f"run_filter: model for stream {m.name!r}, but there is no such "
+                           f"stream; streams are {sorted(aiding_streams)}")
+    t_imu, dt_imu, dth_imu, dv_imu = _imu_arrays(imu_stream)
+    t0 = float(init.nav.t)
+    t_last = float(t_imu[-1])
+    if not (t_imu[0] - dt_imu[0] - 1e-9 <= t0 < t_last):
+        raise ValueError(f"run_filter: initial time {t0} s is outside the IMU record "
+                         f"[{t_imu[0] - dt_imu[0]}, {t_last}] s")
+    # output samples: every IMU sample or every k-th one
+    every = 1
+    if fcfg.output_rate_hz is not None:
+        every = max(1, round(1.0 / (fcfg.output_rate_hz * float(np.median(dt_imu)))))
+    out_idx = np.flatnonzero((np.arange(t_imu.size) % every == every - 1) & (t_imu > t0))
+    cur = _ImuCursor(t_imu, dt_imu, dth_imu, dv_imu, t0, out_idx)
+
+    layout = build_layout(init, imu_model, models)
+    n = layout.n
+    kf = KalmanFilter(layout, t0=t0, gate_prob=fcfg.gate_prob)
+    nav = init.nav.copy()
+    comp = init.comp.copy()
+    model_blocks = {m.name: [b.name for b in m.blocks()] for m in models}
+    est_names = [nm for nm in layout.names if nm not in ("pos", "vel", "att")]
+    comp_attr = {"gyro_bias": "bias_g", "acc_bias": "bias_a", "gyro_scale": "scale_g",
+                 "acc_scale": "scale_a"}
+    est = {nm: (getattr(comp, comp_attr[nm]).copy() if nm in comp_attr
+                else np.zeros(layout.block(nm).n)) for nm in est_names}
+    gm_decay = {nm: tau for nm, model, tau in
+                (("gyro_bias", imu_model.gyro_bias_model, imu_model.gyro_bias_tau),
+                 ("acc_bias", imu_model.acc_bias_model, imu_model.acc_bias_tau))
+                if model == "gauss_markov" and nm in layout}
+
+    # ---- merged measurement schedule
+    skipped: dict[str, dict[str, int]] = {m.name: {} for m in models}
+    ev_t, ev_m, ev_i = [], [], []
+    for j, m in enumerate(models):
+        ts = np.asarray(aiding_streams[m.name].t, dtype=float)
+        ok = (ts >= t0 - 1e-9) & (ts <= t_last + 1e-9)
+        if (~ok).any():
+            skipped[m.name]["outside the IMU record or before the start"] = int((~ok).sum())
+        idx = np.flatnonzero(ok)
+        ev_t.append(ts[idx])
+        ev_m.append(np.full(idx.size, j))
+        ev_i.append(idx)
+    ev_t_a = np.concatenate(ev_t) if ev_t else np.zeros(0)
+    ev_m_a = np.concatenate(ev_m).astype(int) if ev_m else np.zeros(0, int)
+    ev_i_a = np.concatenate(ev_i).astype(int) if ev_i else np.zeros(0, int)
+    order = np.lexsort((ev_i_a, ev_m_a, ev_t_a))
+    ev_t_a, ev_m_a, ev_i_a = ev_t_a[order], ev_m_a[order], ev_i_a[order]
+    tol = cur.tol
+    # group measurements closer than tol into one epoch
+    if ev_t_a.size:
+        new = np.concatenate([[True], np.diff(ev_t_a) > tol])
+        gid = np.cumsum(new) - 1
+        g_t = ev_t_a[new]
+    else:
+        gid = np.zeros(0, int)
+        g_t = np.zeros(0)
+    g_start = np.searchsorted(gid, np.arange(g_t.size))
+    g_stop = np.append(g_start[1:], gid.size)
+
+    rec_e = _Recorder()
+    rec_o = _Recorder()
+
+    state = {"nav": nav, "comp": comp}
+
+    def record_output(nav_rows: dict[str, Array], omega: Array, Phi: Array, Qd: Array,
+                      t_rows: Array) -> None:
+        Pr = kf.P  # post-reset covariance of the current epoch
+        P = Phi @ Pr @ np.swapaxes(Phi, -1, -2) + Qd
+        rec_o.add(t=t_rows, k=np.full(t_rows.size, kf.epoch), omega=omega, Phi=Phi, Qd=Qd,
+                  P=0.5 * (P + np.swapaxes(P, -1, -2)), **nav_rows,
+                  **{f"est.{nm}": np.broadcast_to(est[nm], (t_rows.size, est[nm].size)).copy()
+                     for nm in est_names})
+
+    def propagate_to(T: float, epoch_at_T: bool) -> tuple[Array, Array, list]:
+        """Navigation and (Φ, Q_d) from the current time to T; records outputs before T and
+        returns the deferred output at T (when T is an epoch)."""
+        t_end, seg, dth, dv, is_out = cur.take(T)
+        Phi_acc, Qd_acc = np.eye(n), np.zeros((n, n))
+        deferred: list = []
+        if t_end.size == 0:
+            return Phi_acc, Qd_acc, deferred
+        start = t_end - seg
+        sub = np.floor((start - start[0]) / fcfg.max_interval_s + 1e-9).astype(int)
+        bounds = np.flatnonzero(np.diff(np.concatenate([[-1], sub, [sub[-1] + 1]])))
+        for a, b in itertools.pairwise(bounds):
+            nav0, comp0 = state["nav"], state["comp"]
+            chunk = (None, seg[a:b], dth[a:b], dv[a:b])
+            nav1, mean = propagate(nav0, chunk, comp0)
+            nav1.t = float(t_end[b - 1])
+            Tsub = float(seg[a:b].sum())
+            ctx = NavContext(nav1.t, nav1, comp0, mean.omega_IB_B, mean.f_IB_B, mean, Tsub)
+            F, Q = layout.F(ctx), layout.Q(ctx)
+            Phi_s, Qd_s = discretize(F, Q, Tsub, fcfg.discretization, fcfg.series_order)
+            outs = np.flatnonzero(is_out[a:b])
+            if epoch_at_T and outs.size and b == t_end.size and outs[-1] == b - a - 1 \
+                    and abs(t_end[-1] - T) <= tol:
+                deferred = [True]
+                outs = outs[:-1]
+            if outs.size:
+                last = int(outs[-1]) + 1
+                sol = integrate(nav0, None, seg[a:a + last], dth[a:a + last], dv[a:a + last],
+                                bias_g=comp0.bias_g, bias_a=comp0.bias_a, scale_g=comp0.scale_g,
+                                scale_a=comp0.scale_a)
+                steps_dt = seg[a:a + last]
+                uniq, inv = np.unique(np.round(steps_dt, 12), return_inverse=True)
+                PQ = [discretize(F, Q, float(u), fcfg.discretization, fcfg.series_order)
+                      for u in uniq]
+                Ph = np.stack([PQ[i][0] for i in inv])
+                Qh = np.stack([PQ[i][1] for i in inv])
+                Pp, Qp = accumulate_steps(Ph, Qh, partial=True)
+                Pp, Qp = Pp[outs], Qp[outs]
+                Phi_t = Pp @ Phi_acc
+                Qd_t = Pp @ Qd_acc @ np.swapaxes(Pp, -1, -2) + Qp
+                rows = {"R_EL": sol.R_EL[outs], "z_EB": sol.z_EB[outs],
+                        "v_EB_L": sol.v_EB_L[outs], "R_LB": sol.R_LB[outs]}
+                comp_arr = comp0
+                # compensated rate of each output row (its own increment)
+                i_rows = a + outs
+                om = (dth[i_rows] - comp_arr.bias_g * seg[i_rows, None]) / (
+                    1.0 + comp_arr.scale_g) / seg[i_rows, None]
+                record_output(rows, om, Phi_t, Qd_t, t_end[i_rows])
+            Phi_acc, Qd_acc = accumulate(Phi_acc, Qd_acc, Phi_s, Qd_s)
+            state["nav"] = nav1
+            for nm, tau in gm_decay.items():  # nominal of a GM bias follows its mean
+                attr = comp_attr[nm]
+                c = state["comp"]
+                setattr(c, attr, getattr(c, attr) * np.exp(-Tsub / tau))
+                est[nm] = getattr(c, attr).copy()
+        state["nav"].t = float(T)
+        return Phi_acc, Qd_acc, deferred
+
+    def do_updates(g: int) -> None:
+        nv_, cp_ = state["nav"], state["comp"]
+        om, fb = _rates(nv_)
+        ctx = NavContext(float(g_t[g]), nv_, cp_, om, fb)
+        for e in range(g_start[g], g_stop[g]):
+            m = models[ev_m_a[e]]
+            i = int(ev_i_a[e])
+            stream = aiding_streams[m.name]
+            lin = m.linearize(ctx, stream, i)
+            if lin is None:
+                key = "invalid (model returned None)"
+                skipped[m.name][key] = skipped[m.name].get(key, 0) + 1
+                continue
+            try:
+                if fcfg.iekf_iterations > 1:
+                    _iterated_update(kf, m, ctx, stream, i, lin, fcfg.iekf_iterations)
+                else:
+                    kf.update(m.name, lin.residual, lin.H, lin.R)
+            except (ValueError, np.linalg.LinAlgError) as exc:
+                raise type(exc)(f"stream {m.name!r} sample {i} (t = {g_t[g]} s): {exc}") from None
+
+    def finish_epoch(deferred: list) -> None:
+        nv_ = state["nav"]
+        rec_e.add(t=np.array([kf.t]), **_nav_row(nv_),
+                  **{f"pre.{nm}": est[nm][None].copy() for nm in est_names})
+        x = kf.x
+        if np.any(x != 0):
+            out = kf.take_feedback(G=lambda d: reset_jacobian(
+                {k: d[k] for k in ("pos", "att") if k in d}))
+            ins = {k: v for k, v in out.items() if k in INS_BLOCKS}
+            state["nav"], state["comp"] = apply_correction(nv_, state["comp"], ins)
+            for m in models:
+                mine = {b: out[b] for b in model_blocks[m.name]}
+                if mine:
+                    m.apply_feedback(mine)
+            for nm in est_names:
+                est[nm] = est[nm] + out[nm]
+        rec_e.add(**{f"post.{nm}": est[nm][None].copy() for nm in est_names})
+        if deferred:
+            om, _ = _rates(state["nav"])
+            record_output(_nav_row(state["nav"]), om[None], np.eye(n)[None],
+                          np.zeros((1, n, n)), np.array([kf.t]))
+
+    # ---- the loop
+    gi = 0
+    if g_t.size and g_t[0] <= t0 + tol:
+        do_updates(0)
+        gi = 1
+    finish_epoch([])
+    for g in range(gi, g_t.size):
+        Phi, Qd, deferred = propagate_to(float(g_t[g]), True)
+        kf.predict(Phi, Qd, float(g_t[g]))
+        do_updates(g)
+        finish_epoch(deferred)
+    if t_last > state["nav"].t + tol:
+        propagate_to(t_last, False)
+    kf.finish()
+
+    N3 = (3,)
+    out_nav = {"R_EL": rec_o.cat("R_EL", (3, 3)), "z_EB": rec_o.cat("z_EB", ()),
+               "v_EB_L": rec_o.cat("v_EB_L", N3), "R_LB": rec_o.cat("R_LB", (3, 3))}
+    epoch_nav = {"R_EL": rec_e.cat("R_EL", (3, 3)), "z_EB": rec_e.cat("z_EB", ()),
+                 "v_EB_L": rec_e.cat("v_EB_L", N3), "R_LB": rec_e.cat("R_LB", (3, 3))}
+    lever = {nm: np.asarray(getattr(s, "p_BS_B", np.zeros(3)), dtype=float)
+             for nm, s in aiding_streams.items()}
+    return FilterRun(
+        layout=layout, kf=kf, models=models, epoch_t=rec_e.cat("t", ()), epoch_nav=epoch_nav,
+        epoch_est_pre={nm: rec_e.cat(f"pre.{nm}", (layout.block(nm).n,)) for nm in est_names},
+        epoch_est_post={nm: rec_e.cat(f"post.{nm}", (layout.block(nm).n,)) for nm in est_names},
+        out_t=rec_o.cat("t", ()), out_k=rec_o.cat("k", ()).astype(int), out_nav=out_nav,
+        out_omega_IB_B=rec_o.cat("omega", N3), out_Phi=rec_o.cat("Phi", (n, n)),
+        out_Qd=rec_o.cat("Qd", (n, n)), out_P=rec_o.cat("P", (n, n)),
+        out_est={nm: rec_o.cat(f"est.{nm}", (layout.block(nm).n,)) for nm in est_names},
+        skipped={k: v for k, v in skipped.items() if v}, lever_arms=lever, imu_model=imu_model,
+        timing={"filter_s": time.perf_counter() - tic})
+
+
+def _iterated_update(kf: KalmanFilter, m: Any, ctx: NavContext, stream: Any, i: int, lin: Any,
+                     iterations: int) -> None:
+    """Iterated update: the INS blocks enter ``h`` non-linearly (the model re-linearised at the
+    corrected navigation state), the model's own blocks linearly (the model keeps their
+    estimates)."""
+    lay = kf.layout
+    ins = [nm for nm in lay.names if nm in INS_BLOCKS]
+    z_raw = np.asarray(m.predict(ctx), dtype=float) + np.asarray(lin.residual, dtype=float)
+
+    def ctx_at(x: Array) -> NavContext:
+        d = {nm: x[lay.slice(nm)] for nm in ins}
+        nav_c, comp_c = apply_correction(ctx.nav, ctx.comp, d)
+        return NavContext(ctx.t, nav_c, comp_c, ctx.omega_IB_B, ctx.f_IB_B)
+
+    own = [nm for nm in lin.H if nm not in INS_BLOCKS]
+
+    def h(x: Array) -> Array:
+        y = np.asarray(m.predict(ctx_at(x)), dtype=float)
+        for nm in own:
+            y = y + np.asarray(lin.H[nm]) @ x[lay.slice(nm)]
+        return y
+
+    def jac(x: Array) -> Any:
+        li = m.linearize(ctx_at(x), stream, i)
+        return li.H if li is not None else lin.H
+
+    kf.update(m.name, z_raw, lin.H, lin.R, h=h, jac=jac, iterations=iterations)
+
+
+# --------------------------------------------------------------------------- smoothing
+
+
+def correct_arrays(nav: Mapping[str, Array], dx: Mapping[str, Array]) -> dict[str, Array]:
+    """Vectorised :func:`navlab.ins.apply_correction` of the navigation blocks: arrays
+    ``R_EL`` (M,3,3), ``z_EB`` (M,), ``v_EB_L`` (M,3), ``R_LB`` (M,3,3) corrected by ``dx``
+    blocks ``pos``, ``vel``, ``att`` (M,3) each."""
+    p = np.asarray(dx["pos"], dtype=float)
+    dth = p.copy()
+    dth[:, 2] = 0.0
+    R_EL0 = np.asarray(nav["R_EL"])
+    R_EL = R_EL0 @ rotvec2R(dth)
+    v_E = np.einsum("kij,kj->ki", R_EL0, np.asarray(nav["v_EB_L"]) + dx["vel"])
+    R_EB = R_EL0 @ rotvec2R(np.asarray(dx["att"], dtype=float)) @ np.asarray(nav["R_LB"])
+    R_LE = np.swapaxes(R_EL, -1, -2)
+    return {"R_EL": R_EL, "z_EB": np.asarray(nav["z_EB"]) + p[:, 2],
+            "v_EB_L": np.einsum("kij,kj->ki", R_LE, v_E), "R_LB": R_LE @ R_EB}
+
+
+@dataclass
+class SmoothedRun:
+    """Smoothed navigation and sensor errors.
+
+    At the epochs: ``epoch_nav`` (arrays as :class:`FilterRun`), ``epoch_P`` (N, n, n),
+    ``epoch_est`` per sensor block. At the output samples: ``out_nav``, ``out_P`` (M, n, n),
+    ``out_est``. ``result`` is the :class:`~navlab.estimation.smoother.SmootherResult`."""
+
+    result: Any
+    epoch_nav: dict[str, Array]
+    epoch_P: Array
+    epoch_est: dict[str, Array]
+    out_nav: dict[str, Array]
+    out_P: Array
+    out_est: dict[str, Array]
+    timing: dict[str, float] = field(default_factory=dict)
+
+
+def smooth(run: FilterRun, block: int = 2048) -> SmoothedRun:
+    """RTS smoothing of ``run``: the smoothed total state at the epochs
+    (``nom_k ⊕ δx_s(k)``, pre-reset nominal) and at every output sample
+    (``nom(t) ⊕ δx_s(t)`` with the exact interpolation of ``smoother.interpolate``)."""
+    import time
+
+    tic = time.perf_counter()
+    lay = run.layout
+    st = run.storage
+    res = rts_smooth(st, lay, keep_cov=True, block=block)
+
+    def blocks_of(dx: Array) -> dict[str, Array]:
+        return {nm: dx[:, lay.slice(nm)] for nm in lay.names}
+
+    dxe = blocks_of(res.dx)
+    epoch_nav = correct_arrays(run.epoch_nav, dxe)
+    epoch_est = {nm: run.epoch_est_pre[nm] + dxe[nm] for nm in run.epoch_est_pre}
+    M = run.out_t.size
+    if M:
+        k = run.out_k
+        N = len(st)
+        kn = np.minimum(k + 1, N - 1)
+        Phi_all = st.read("Phi")
+        Phi_k1t = Phi_all[kn] @ np.linalg.inv(run.out_Phi)
+        dxo, Po = interpolate(res, st, k, run.out_Phi, run.out_Qd, Phi_k1t=Phi_k1t, cov=True)
+        dxo_b = blocks_of(dxo)
+        out_nav = correct_arrays(run.out_nav, dxo_b)
+        out_est = {nm: run.epoch_est_post[nm][k] + dxo_b[nm] for nm in run.epoch_est_post}
+    else:
+        n = lay.n
+        Po = np.zeros((0, n, n))
+        out_nav = {k_: v[:0] for k_, v in run.out_nav.items()}
+        out_est = {nm: v[:0] for nm, v in run.out_est.items()}
+    return SmoothedRun(res, epoch_nav, res.P, epoch_est, out_nav, Po, out_est,
+                       {"smoother_s": time.perf_counter() - tic})
+
+
+def nav_state_at(arrays: Mapping[str, Array], i: int, t: float = 0.0) -> NavState:
+    """Row ``i`` of navigation arrays as a :class:`~navlab.ins.NavState`."""
+    return NavState(t, arrays["R_EL"][i], float(arrays["z_EB"][i]), arrays["v_EB_L"][i],
+                    arrays["R_LB"][i])
+
+
+def wander_R_NL(R_EL: Array) -> Array:
+    """``R_NL`` of navigation arrays (M,3,3)."""
+    n = -np.asarray(R_EL)[..., :, 2]
+    R_NL = np.swapaxes(nv.n_E2R_EN(n), -1, -2) @ np.asarray(R_EL)
+    wa = np.arctan2(R_NL[..., 1, 0], R_NL[..., 0, 0])
+    return rot_z(wa)
+
+
+# --------------------------------------------------------------------------- pipeline
+
+
+def run_estimator(config: EstimatorConfig, config_text: str = "", *, base_dir: Any = None,
+                  dataset: Any = None) -> Any:
+    """The whole pipeline from a configuration: read the dataset, build the models from the
+    registry, initialise, filter, smooth, write the outputs; returns the
+    :class:`~navlab.estimation.result.Result`. Relative paths are relative to ``base_dir``.
+    ``dataset``: an already loaded :class:`~navlab.data.Dataset` (then ``config.dataset`` only
+    names it for the hash, if the file exists)."""
+    from pathlib import Path
+
+    from navlab.data import read_dataset
+    from navlab.estimation.models import build_model
+    from navlab.estimation.result import dataset_hash, export_csv, make_result
+
+    base = Path(base_dir) if base_dir is not None else Path(".")
+    path = None if config.dataset is None else base / config.dataset
+    if dataset is None:
+        if path is None:
+            raise ValueError("dataset: no dataset path in the configuration")
+        dataset = read_dataset(path)
+    streams = dataset.streams
+    if config.imu.stream not in streams:
+        raise KeyError(f"imu.stream: no stream {config.imu.stream!r} in the dataset; streams "
+                       f"are {sorted(streams)}")
+    imu_model = config.imu.error_model()
+    imu = streams[config.imu.stream]
+    models, used = [], {}
+    for name, sc in config.streams.items():
+        if not sc.enabled:
+            continue
+        if name not in streams:
+            raise KeyError(f"streams.{name}: no such stream in the dataset; streams are "
+                           f"{sorted(streams)}")
+        try:
+            models.append(build_model(sc.model, streams[name], **sc.options))
+        except (TypeError, ValueError, KeyError) as e:
+            raise type(e)(f"streams.{name}: {e}") from None
+        used[name] = streams[name]
+    init = init_from_config(config.init, imu, imu_model, dataset.truth)
+    run = run_filter(imu, used, models, init, config, imu_model=imu_model)
+    sm = smooth(run) if config.filter.smoother else None
+    h = dataset_hash(path) if path is not None and path.is_file() else ""
+    res = make_result(run, sm, config_text=config_text, dataset_hash=h)
+    out = config.outputs
+    if out.result:
+        res.write(base / out.result)
+    if out.csv:
+        export_csv(res, base / out.csv, solution=out.csv_solution if sm is not None else "filter",
+                   point=out.csv_point)
+    return res

@@ -1,0 +1,325 @@
+"""The estimator result: filtered and smoothed navigation, σ, sensor errors, innovations.
+
+:func:`make_result` turns a :class:`~navlab.estimation.ins_filter.FilterRun` (and its
+:class:`~navlab.estimation.ins_filter.SmoothedRun`) into a :class:`Result` of plain arrays:
+per solution (``filter``, ``smoother``) the time series at the output samples of ``t`` [s],
+``lat``/``lon`` [rad], ``height`` [m], ``n_EB_E``, ``z_EB`` [m], ``v_EB_N`` [m/s],
+``roll``/``pitch``/``yaw`` [rad] (z-y-x Euler angles of ``R_NB``), ``omega_IB_B`` [rad/s],
+their σ (position N-E-D [m], velocity N-E-D [m/s], Euler angles [rad] from the attitude-error
+covariance), and every sensor-error block with its σ. Innovations per stream (``t``,
+``innovation``, ``S``, ``nis``, ``accepted``, ``threshold``), the rejected measurements, the
+configuration text and the dataset's SHA-256 complete it.
+
+:meth:`Result.write`/:meth:`Result.read` use the navlab HDF5 container (``kind="result"``,
+series ``filter``, ``smoother``, ``innovations/<stream>``, ``rejected``);
+:func:`export_csv` writes one solution as CSV with the fixed header :data:`CSV_HEADER`.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from navlab import nvector as nv
+from navlab.data import Dataset, Provenance, Series, read_dataset
+from navlab.earth import OMEGA_IE
+from navlab.rotations import R2zyx, zyx2R
+
+Array = NDArray[np.float64]
+
+__all__ = [
+    "CSV_HEADER",
+    "Result",
+    "Solution",
+    "dataset_hash",
+    "euler_jacobian",
+    "export_csv",
+    "make_result",
+    "solution_from_arrays",
+]
+
+CSV_HEADER = ("time_s,lat_deg,lon_deg,height_m,vel_n_mps,vel_e_mps,vel_d_mps,roll_deg,pitch_deg,"
+              "yaw_deg,sd_north_m,sd_east_m,sd_down_m,sd_vel_n_mps,sd_vel_e_mps,sd_vel_d_mps,"
+              "sd_roll_deg,sd_pitch_deg,sd_yaw_deg")
+
+_IMU_UNITS = {"gyro_bias": "rad/s", "acc_bias": "m/s^2", "gyro_scale": "1", "acc_scale": "1"}
+_NAV_ARRAYS = ("n_EB_E", "z_EB", "lat", "lon", "height", "v_EB_N", "roll", "pitch", "yaw",
+               "omega_IB_B", "sigma_p_EB_N", "sigma_v_EB_N", "sigma_rpy")
+
+
+def dataset_hash(path: str | Path) -> str:
+    """SHA-256 (hex) of the dataset file's bytes."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def euler_jacobian(roll: Array, pitch: Array, yaw: Array) -> Array:
+    """``E`` (..., 3, 3) with ``ε_N = E [δroll, δpitch, δyaw]`` for a small rotation ``ε_N``
+    applied on the left, ``R_NB,true = exp(S(ε_N)) R_NB`` (``R_NB = zyx2R(yaw, pitch, roll)``).
+    Singular at pitch = ±90°."""
+    del roll
+    cy, sy = np.cos(yaw), np.sin(yaw)
+    cp, sp = np.cos(pitch), np.sin(pitch)
+    E = np.zeros((*np.shape(yaw), 3, 3))
+    E[..., 0, 0], E[..., 1, 0], E[..., 2, 0] = cy * cp, sy * cp, -sp
+    E[..., 0, 1], E[..., 1, 1] = -sy, cy
+    E[..., 2, 2] = 1.0
+    return E
+
+
+@dataclass
+class Solution:
+    """One navigation solution (filter or smoother) at the output samples (M)."""
+
+    t: Array
+    n_EB_E: Array
+    z_EB: Array
+    lat: Array
+    lon: Array
+    height: Array
+    v_EB_N: Array
+    roll: Array
+    pitch: Array
+    yaw: Array
+    omega_IB_B: Array
+    sigma_p_EB_N: Array
+    """σ of the position error north, east, down [m] (M, 3)."""
+    sigma_v_EB_N: Array
+    sigma_rpy: Array
+    """σ of roll, pitch, yaw [rad] (M, 3)."""
+    sensors: dict[str, Array] = field(default_factory=dict)
+    sigma_sensors: dict[str, Array] = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return int(self.t.size)
+
+    @property
+    def R_NB(self) -> Array:
+        return zyx2R(self.yaw, self.pitch, self.roll)
+
+    @property
+    def p_EB_E(self) -> Array:
+        return nv.n_EB_E2p_EB_E(self.n_EB_E, self.z_EB)
+
+
+def solution_from_arrays(t: Array, nav: dict[str, Array], P: Array, layout: Any,
+                         est: dict[str, Array], omega_IB_B: Array) -> Solution:
+    """A :class:`Solution` from navigation arrays (``R_EL``, ``z_EB``, ``v_EB_L``, ``R_LB``),
+    the error-state covariance ``P`` (M, n, n) in the layout's conventions, the sensor-error
+    estimates ``est`` (block → (M, nb)) and the compensated rates."""
+    from navlab.estimation.ins_filter import pos_jacobian_NED, wander_R_NL
+
+    R_EL = np.asarray(nav["R_EL"])
+    z = np.asarray(nav["z_EB"])
+    n_E = -R_EL[..., :, 2]
+    lat, lon = nv.n_E2lat_lon(n_E)
+    R_NL = wander_R_NL(R_EL)
+    R_LN = np.swapaxes(R_NL, -1, -2)
+    v_N = np.einsum("kij,kj->ki", R_NL, nav["v_EB_L"])
+    R_NB = R_NL @ nav["R_LB"]
+    yaw, pitch, roll = R2zyx(R_NB)
+    sp, sv, sa = layout.slice("pos"), layout.slice("vel"), layout.slice("att")
+    J = pos_jacobian_NED(R_EL, z)
+    Pp = J @ P[:, sp, sp] @ np.swapaxes(J, -1, -2)
+    Pv = R_NL @ P[:, sv, sv] @ R_LN
+    Ei = np.linalg.inv(euler_jacobian(roll, pitch, yaw))
+    Pa = Ei @ (R_NL @ P[:, sa, sa] @ R_LN) @ np.swapaxes(Ei, -1, -2)
+
+    def sig(C: Array) -> Array:
+        return np.sqrt(np.maximum(np.diagonal(C, axis1=-2, axis2=-1), 0.0))
+
+    sensors = {nm: np.asarray(v, dtype=float) for nm, v in est.items()}
+    sig_s = {nm: sig(P[:, layout.slice(nm), layout.slice(nm)]) for nm in est}
+    return Solution(np.asarray(t, dtype=float), n_E, z, lat, lon, -z, v_N, roll, pitch, yaw,
+                    np.asarray(omega_IB_B, dtype=float), sig(Pp), sig(Pv), sig(Pa), sensors,
+                    sig_s)
+
+
+@dataclass
+class Result:
+    """Estimator output: ``filter`` and (optional) ``smoother`` :class:`Solution`,
+    ``innovations[stream]`` (``t`` (K,), ``innovation`` (K,m), ``S`` (K,m,m), ``nis``,
+    ``accepted``, ``threshold`` (K,), NaN = no gate), ``rejected`` (``t``, ``stream``, ``nis``),
+    ``lever_arms`` (stream → p_BS_B [m]), ``blocks`` (block → component names),
+    ``config_text``, ``dataset_hash`` and free-form ``meta``."""
+
+    filter: Solution
+    smoother: Solution | None = None
+    innovations: dict[str, dict[str, Array]] = field(default_factory=dict)
+    rejected: dict[str, Any] = field(default_factory=dict)
+    lever_arms: dict[str, Array] = field(default_factory=dict)
+    blocks: dict[str, list[str]] = field(default_factory=dict)
+    config_text: str = ""
+    dataset_hash: str = ""
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    def solution(self, which: str = "filter") -> Solution:
+        """``"filter"`` or ``"smoother"``."""
+        if which == "filter":
+            return self.filter
+        if which == "smoother":
+            if self.smoother is None:
+                raise ValueError("this result has no smoother solution (filter.smoother: false)")
+            return self.smoother
+        raise ValueError(f"solution must be 'filter' or 'smoother', got {which!r}")
+
+    # ------------------------------------------------------------------ HDF5
+    def _series(self, sol: Solution, name: str) -> Series:
+        arrays = {k: getattr(sol, k) for k in _NAV_ARRAYS}
+        units = {"sigma_rpy": "rad"}
+        keys = {}
+        for nm, v in sol.sensors.items():
+            key = _key(nm)
+            keys[key] = nm
+            arrays[f"x_{key}"] = v
+            arrays[f"sd_{key}"] = sol.sigma_sensors[nm]
+            u = _IMU_UNITS.get(nm, "SI")
+            units[f"x_{key}"] = units[f"sd_{key}"] = u
+        return Series(sol.t, arrays, units=units, attrs={"sensor_blocks": list(keys.values()),
+                                                         "sensor_keys": list(keys)}, name=name)
+
+    def to_dataset(self) -> Dataset:
+        """The result as a navlab :class:`~navlab.data.Dataset` (``kind="result"``)."""
+        series: dict[str, Any] = {"filter": self._series(self.filter, "filter")}
+        if self.smoother is not None:
+            series["smoother"] = self._series(self.smoother, "smoother")
+        inn = {}
+        for stream, d in self.innovations.items():
+            th = np.asarray(d["threshold"], dtype=float)
+            inn[_key(stream)] = Series(
+                d["t"], {"innovation": d["innovation"], "S": d["S"], "nis": d["nis"],
+                         "accepted": np.asarray(d["accepted"], dtype=np.int8), "threshold": th},
+                units={"innovation": "SI", "S": "SI", "nis": "1", "accepted": "1",
+                       "threshold": "1"},
+                attrs={"stream": stream}, allow_nan=True, name=f"innovations/{stream}")
+        if inn:
+            series["innovations"] = inn
+        meta = {"dataset_sha256": self.dataset_hash,
+                "lever_arms": {_key(k): np.asarray(v, dtype=float)
+                               for k, v in self.lever_arms.items()},
+                "lever_arm_names": list(self.lever_arms),
+                "blocks": {_key(k): list(v) for k, v in self.blocks.items()},
+                "block_names": list(self.blocks),
+                "rejected_t": np.asarray(self.rejected.get("t", []), dtype=float),
+                "rejected_stream": list(self.rejected.get("stream", [])),
+                "rejected_nis": np.asarray(self.rejected.get("nis", []), dtype=float),
+                "extra": self.meta}
+        return Dataset(kind="result", series=series, meta=meta,
+                       provenance=Provenance(config_text=self.config_text))
+
+    def write(self, path: str | Path, **kw: Any) -> Path:
+        """Write atomically to ``path`` (navlab HDF5, ``kind="result"``)."""
+        return self.to_dataset().write(path, **kw)
+
+    @classmethod
+    def read(cls, path: str | Path) -> Result:
+        """Read a result file written by :meth:`write`."""
+        ds = read_dataset(path)
+        if ds.kind != "result":
+            raise ValueError(f"{path}: is a {ds.kind!r} file, not an estimator result")
+        if "filter" not in ds.series:
+            raise ValueError(f"{path}: result file has no 'filter' series")
+        meta = ds.meta
+
+        def sol(s: Series) -> Solution:
+            blocks = list(s.attrs.get("sensor_blocks", []))
+            keys = list(s.attrs.get("sensor_keys", []))
+            return Solution(s.t, *(s.arrays[k] for k in _NAV_ARRAYS),
+                            sensors={b: s.arrays[f"x_{k}"] for b, k in zip(blocks, keys,
+                                                                           strict=True)},
+                            sigma_sensors={b: s.arrays[f"sd_{k}"] for b, k in
+                                           zip(blocks, keys, strict=True)})
+
+        inn = {}
+        for s in (ds.series.get("innovations") or {}).values():
+            inn[s.attrs["stream"]] = {"t": s.t, "innovation": s.arrays["innovation"],
+                                      "S": s.arrays["S"], "nis": s.arrays["nis"],
+                                      "accepted": s.arrays["accepted"].astype(bool),
+                                      "threshold": s.arrays["threshold"]}
+        la_names = list(meta.get("lever_arm_names", []))
+        la = {nm: np.asarray(meta["lever_arms"][_key(nm)], dtype=float) for nm in la_names}
+        bl_names = list(meta.get("block_names", []))
+        blocks = {nm: list(meta["blocks"][_key(nm)]) for nm in bl_names}
+        rej = {"t": np.atleast_1d(np.asarray(meta.get("rejected_t", []), dtype=float)),
+               "stream": list(meta.get("rejected_stream", [])),
+               "nis": np.atleast_1d(np.asarray(meta.get("rejected_nis", []), dtype=float))}
+        return cls(sol(ds.series["filter"]),
+                   sol(ds.series["smoother"]) if "smoother" in ds.series else None, inn, rej, la,
+                   blocks, ds.provenance.config_text, str(meta.get("dataset_sha256", "")),
+                   dict(meta.get("extra", {}) or {}))
+
+
+def _key(name: str) -> str:
+    """A block/stream name as an HDF5-safe key."""
+    return re.sub(r"[^A-Za-z0-9_]", "_", name)
+
+
+def make_result(run: Any, smoothed: Any = None, *, config_text: str = "",
+                dataset_hash: str = "") -> Result:
+    """A :class:`Result` from a ``FilterRun`` and optionally its ``SmoothedRun``."""
+    lay = run.layout
+    filt = solution_from_arrays(run.out_t, run.out_nav, run.out_P, lay, run.out_est,
+                                run.out_omega_IB_B)
+    smo = None
+    if smoothed is not None:
+        smo = solution_from_arrays(run.out_t, smoothed.out_nav, smoothed.out_P, lay,
+                                   smoothed.out_est, run.out_omega_IB_B)
+    inn = {}
+    for name in sorted({r.name for r in run.kf.records}):
+        d = run.kf.innovations(name)
+        recs = [r for r in run.kf.records if r.name == name]
+        d["threshold"] = np.array([np.nan if r.threshold is None else r.threshold
+                                   for r in recs])
+        inn[name] = d
+    rej = run.kf.rejected
+    rejected = {"t": np.array([r.t for r in rej]), "stream": [r.name for r in rej],
+                "nis": np.array([r.nis for r in rej])}
+    blocks = {b.name: list(b.components) for b in lay.blocks}
+    meta = {"skipped": {k: {kk.replace(" ", "_").replace("(", "").replace(")", ""): vv
+                            for kk, vv in v.items()} for k, v in run.skipped.items()},
+            **{k: float(v) for k, v in run.timing.items()}}
+    if smoothed is not None:
+        meta.update({k: float(v) for k, v in smoothed.timing.items()})
+    return Result(filt, smo, inn, rejected, dict(run.lever_arms), blocks, config_text,
+                  dataset_hash, meta)
+
+
+def export_csv(result: Result, path: str | Path, solution: str = "filter",
+               point: str = "imu") -> Path:
+    """Write one solution as CSV with exactly :data:`CSV_HEADER`.
+
+    ``point``: ``"imu"`` (the body origin, where the IMU is) or the name of a stream whose
+    lever arm ``p_BS_B`` gives the point (position ``p_EB_E + R_EB p_BS_B``, velocity
+    ``v_EB_N + R_NB (ω_EB_B × p_BS_B)``). The σ columns are those of the body origin."""
+    sol = result.solution(solution)
+    lat, lon, h, v = sol.lat, sol.lon, sol.height, sol.v_EB_N
+    if point != "imu":
+        if point not in result.lever_arms:
+            raise KeyError(f"export_csv: point {point!r} is neither 'imu' nor a lever-arm name; "
+                           f"lever arms: {sorted(result.lever_arms)}")
+        lev = np.asarray(result.lever_arms[point], dtype=float)
+        R_EN = nv.n_E2R_EN(sol.n_EB_E)
+        R_NB = sol.R_NB
+        R_EB = R_EN @ R_NB
+        p = sol.p_EB_E + np.einsum("kij,j->ki", R_EB, lev)
+        n_S, z_S = nv.p_EB_E2n_EB_E(p)
+        lat, lon = nv.n_E2lat_lon(n_S)
+        h = -np.asarray(z_S).reshape(-1)
+        w_ie_B = np.einsum("kji,j->ki", R_EB, np.array([0.0, 0.0, OMEGA_IE]))
+        v = v + np.einsum("kij,kj->ki", R_NB, np.cross(sol.omega_IB_B - w_ie_B, lev))
+    d = np.rad2deg
+    cols = np.column_stack([sol.t, d(lat), d(lon), h, v, d(sol.roll), d(sol.pitch), d(sol.yaw),
+                            sol.sigma_p_EB_N, sol.sigma_v_EB_N, d(sol.sigma_rpy)])
+    fmt = ["%.6f", "%.10f", "%.10f", "%.4f"] + ["%.5f"] * 3 + ["%.6f"] * 3 + ["%.5g"] * 9
+    path = Path(path)
+    np.savetxt(path, cols, delimiter=",", header=CSV_HEADER, comments="", fmt=fmt)
+    return path

@@ -1,0 +1,139 @@
+"""``make_report``: the HTML result report (``index.html``, PNG plots, ``summary.json``)."""
+
+from __future__ import annotations
+
+import json
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from navlab.export.common import atomic_write_text
+from navlab.plots import results as rp
+from navlab.report.errors import NavErrors, reference_errors, truth_errors
+from navlab.report.html import render_html
+from navlab.report.summary import summarize
+
+
+@dataclass
+class ReportFiles:
+    """What :func:`make_report` wrote: the page, the summary and every plot (in page order)."""
+
+    index: Path
+    summary_json: Path
+    plots: list[Path] = field(default_factory=list)
+    summary: dict[str, Any] = field(default_factory=dict)
+
+
+def _key(name: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]", "_", name)
+
+
+def sensor_truth(block: str, truth) -> tuple[Any, str] | None:
+    """The true-error series and field for an estimated block, if the truth has one: an array
+    named like the block in any ``truth.sensor_errors`` series (``gyro_bias`` → ``imu``), or
+    ``<stream>.<field>`` / ``<stream>_<field>`` naming a stream's true-error array."""
+    errs = getattr(truth, "sensor_errors", None) or {}
+    for series in errs.values():
+        if block in series.arrays:
+            return series, block
+    for stream, series in errs.items():
+        for sep in (".", "_", "/"):
+            pre = stream + sep
+            if block.startswith(pre) and block[len(pre):] in series.arrays:
+                return series, block[len(pre):]
+    return None
+
+
+def _load(result: Any, dataset: Any) -> tuple[Any, Any, bool | None]:
+    """Read what was given as paths; the third value says whether the dataset file is the one
+    the result was computed from (``None``: not known)."""
+    from navlab.data import read_dataset
+    from navlab.estimation.result import Result, dataset_hash
+
+    if isinstance(result, (str, Path)):
+        result = Result.read(result)
+    match = None
+    if isinstance(dataset, (str, Path)):
+        if result.dataset_hash:
+            match = dataset_hash(dataset) == result.dataset_hash
+        dataset = read_dataset(dataset)
+    return result, dataset, match
+
+
+def make_report(result: Any, out_dir: str | Path, dataset: Any = None,
+                reference: str | None = None, title: str | None = None) -> ReportFiles:
+    """Write the report of ``result`` (a ``Result`` or its file) into ``out_dir``.
+
+    ``dataset`` (a ``Dataset`` or its file, optional) supplies the position measurements for
+    the track, the truth (error-vs-σ plots and statistics, true sensor errors) and reference
+    streams. ``reference``: name of a dataset stream with ECEF positions to score against
+    instead of the truth (position errors only, at the stream's lever arm)."""
+    result, dataset, match = _load(result, dataset)
+    out = Path(out_dir)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise OSError(f"{out}: cannot create the report folder: {e.strerror or e}") from None
+    truth = getattr(dataset, "truth", None) if dataset is not None else None
+    streams = dict(getattr(dataset, "streams", {}) or {}) if dataset is not None else {}
+    sols = {"filter": result.filter}
+    if result.smoother is not None:
+        sols["smoother"] = result.smoother
+
+    errors: dict[str, NavErrors] = {}
+    if reference is not None:
+        if reference not in streams:
+            raise KeyError(f"reference: no stream {reference!r} in the dataset; streams are "
+                           f"{sorted(streams)}")
+        for k, s in sols.items():
+            errors[k] = reference_errors(s, streams[reference], name=reference)
+    elif truth is not None:
+        for k, s in sols.items():
+            e = truth_errors(s, truth)
+            if e.t.size:
+                errors[k] = e
+
+    figs: list[tuple[str, str, str]] = []
+    plots: list[Path] = []
+
+    def add(section: str, fname: str, caption: str, fn, *a, **kw) -> None:
+        plots.append(fn(*a, path=out / fname, **kw))
+        figs.append((section, fname, caption))
+
+    nav = "Navigation solution"
+    add(nav, "track.png", "Horizontal track over the position measurements", rp.plot_track,
+        result, truth, streams)
+    add(nav, "position.png", "North/east from the start and height vs time", rp.plot_position,
+        result, truth)
+    add(nav, "velocity.png", "Velocity north/east/down", rp.plot_velocity, result, truth)
+    add(nav, "attitude.png", "Roll, pitch, yaw", rp.plot_attitude, result, truth)
+    add("Uncertainty", "sigma.png", "σ of position, velocity and attitude (filter, smoother)",
+        rp.plot_sigma, result)
+    if errors:
+        ref = next(iter(errors.values())).reference
+        sec = f"Errors vs {ref}"
+        add(sec, "error_position.png", "Position error N/E/D with ±σ", rp.plot_errors, errors,
+            "position")
+        if all(e.dv_N is not None for e in errors.values()):
+            add(sec, "error_velocity.png", "Velocity error N/E/D with ±σ", rp.plot_errors,
+                errors, "velocity")
+            add(sec, "error_attitude.png", "Attitude error with ±σ", rp.plot_errors, errors,
+                "attitude")
+    for block in sorted(result.filter.sensors):
+        tr = sensor_truth(block, truth) if truth is not None else None
+        cap = f"Estimated {block} with ±σ" + (" and the true error" if tr else "")
+        add("Sensor errors", f"sensor_{_key(block)}.png", cap, rp.plot_sensor_errors, result,
+            block, truth_series=tr[0] if tr else None, truth_field=tr[1] if tr else None)
+    for stream in sorted(result.innovations):
+        add("Innovations", f"innovations_{_key(stream)}.png",
+            f"Innovations of {stream} with ±3σ from S; rejected marked ×",
+            rp.plot_innovations, result, stream)
+
+    summary = summarize(result, errors, title=title or "navlab result report")
+    summary["dataset_matches_result"] = match
+    summary["plots"] = [f for _, f, _ in figs]
+    js = atomic_write_text(out / "summary.json",
+                           json.dumps(summary, indent=2, allow_nan=False) + "\n")
+    index = atomic_write_text(out / "index.html", render_html(summary, figs))
+    return ReportFiles(index, js, plots, summary)

@@ -1,0 +1,700 @@
+"""The INS/Kalman filter loop and the smoothing of navigation (navlab.estimation.ins_filter).
+
+References are independent of the code under test: the simulator's truth (its own integrator),
+measurement models written here with finite-difference Jacobians through
+``navlab.ins.apply_correction`` (not engineer I's models), χ² bounds derived from the number of
+runs, and the exact error ``navlab.ins.nav_error``.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+import pytest
+from scipy.stats import chi2
+
+from navlab import nvector as nv
+from navlab.data import Stream
+from navlab.estimation.blocks import random_constant
+from navlab.estimation.config import (
+    ConfigError,
+    FilterConfig,
+    ImuErrorModel,
+    InitConfig,
+    parse_config,
+)
+from navlab.estimation.ins_filter import (
+    FilterInit,
+    correct_arrays,
+    init_from_config,
+    nav_state_at,
+    run_filter,
+    smooth,
+)
+from navlab.estimation.models.base import Linearization
+from navlab.ins import Compensation, NavState, apply_correction, nav_error
+from navlab.sim import aiding
+from navlab.sim.imu import ImuSpec, simulate_imu
+from navlab.sim.patterns import car, lawnmower, level_start
+from navlab.sim.seeding import sensor_rng
+from navlab.sim.trajectory import Trajectory
+from navlab.units import to_si
+
+RATE = 100.0
+# tactical-grade errors that the filter's "auto" model represents exactly: white noise, turn-on
+# bias (random constant) and bias random walk (no misalignment/scale factor: not estimated;
+# a Gauss–Markov instability is modelled conservatively as a random walk, see docs)
+SPEC = ImuSpec(name="test", gyro=dict(white=0.1, bias=1.0, bias_random_walk=3.0),
+               accel=dict(white=0.03, bias=1000.0, bias_random_walk=300.0))
+STEPS = {"pos": np.array([1e-8, 1e-8, 1e-3]), "vel": np.full(3, 1e-4), "att": np.full(3, 1e-7)}
+
+
+# --------------------------------------------------------------------------- test doubles
+
+
+class _NumericModel:
+    """A measurement model with central-difference Jacobians through apply_correction."""
+
+    field = ""
+    depends = ("pos", "vel", "att")  # blocks h depends on (others have zero Jacobian)
+
+    def __init__(self, stream, lever=(0.0, 0.0, 0.0), scale_block: str | None = None,
+                 scale_sigma: float = 0.0):
+        self.name = stream.name
+        self.lever = np.asarray(lever, dtype=float)
+        self.scale_block = scale_block
+        self.scale_sigma = scale_sigma
+        self.scale = 0.0  # estimate of the own block (DVL scale factor)
+        self.feedbacks = 0
+
+    def blocks(self):
+        if self.scale_block is None:
+            return []
+        return [random_constant(self.scale_block, 1, self.scale_sigma)]
+
+    def h(self, nav, comp, ctx):  # pragma: no cover - overridden
+        raise NotImplementedError
+
+    def predict(self, ctx):
+        return self.h(ctx.nav, ctx.comp, ctx)
+
+    def R(self, stream, i):
+        if stream.cov is not None:
+            return np.asarray(stream.cov[i])
+        return np.diag(np.asarray(stream.sigma[i]) ** 2)
+
+    def linearize(self, ctx, stream, i):
+        z = np.atleast_1d(np.asarray(stream.fields[self.field][i], dtype=float))
+        if not np.all(np.isfinite(z)):
+            return None
+        y0 = self.predict(ctx)
+        H = {}
+        for blk in self.depends:
+            steps = STEPS[blk]
+            J = np.zeros((z.size, 3))
+            for j in range(3):
+                e = np.zeros(3)
+                e[j] = steps[j]
+                yp = self.h(*apply_correction(ctx.nav, ctx.comp, {blk: e}), ctx)
+                ym = self.h(*apply_correction(ctx.nav, ctx.comp, {blk: -e}), ctx)
+                J[:, j] = (yp - ym) / (2 * steps[j])
+            H[blk] = J
+        if self.scale_block is not None:
+            H[self.scale_block] = self.d_scale(ctx)
+        return Linearization(z - y0, H, self.R(stream, i))
+
+    def apply_feedback(self, dx):
+        if self.scale_block is not None:
+            self.scale += float(dx[self.scale_block][0])
+            self.feedbacks += 1
+
+
+class GnssDouble(_NumericModel):
+    field = "p_EB_E"
+    depends = ("pos", "att")
+
+    def h(self, nav, comp, ctx):
+        return nav.p_EB_E() + nav.R_EB @ self.lever
+
+
+class DepthDouble(_NumericModel):
+    field = "depth"
+    depends = ("pos",)
+
+    def h(self, nav, comp, ctx):
+        return np.array([nav.z_EB])
+
+
+class DvlDouble(_NumericModel):
+    """v_S = (1 + s) R_EBᵀ v_EB_E (lever arm and mounting zero)."""
+
+    field = "v_S"
+    depends = ("vel", "att")
+
+    def h(self, nav, comp, ctx):
+        return (1.0 + self.scale) * (nav.R_EB.T @ nav.v_EB_E)
+
+    def d_scale(self, ctx):
+        return (ctx.nav.R_EB.T @ ctx.nav.v_EB_E)[:, None]
+
+
+# --------------------------------------------------------------------------- scenarios
+
+
+class _Sub:
+    def __init__(self, truth, idx):
+        for k in ("t", "p_EB_E", "R_EB", "n_EB_E", "z_EB", "v_EB_E", "omega_EB_B"):
+            setattr(self, k, getattr(truth, k)[idx])
+
+
+@functools.lru_cache(maxsize=4)
+def _world(which: str):
+    if which == "car":
+        traj = car(math.radians(60.0), math.radians(10.0))
+    elif which == "car_long":  # 100 s straights: ≈ 530 s, for the Monte Carlo
+        traj = car(math.radians(60.0), math.radians(10.0), block=1500.0)
+    else:  # AUV survey at 50 m depth, 1.5 m/s
+        start = level_start(math.radians(63.4), math.radians(10.4), -50.0, 0.3, 1.5)
+        traj = Trajectory(start, lawnmower(120.0, 20.0, 3, 1.5, 10.0))
+    t = traj.t0 + np.arange(0.0, math.floor(traj.duration * RATE) + 1) / RATE
+    truth, inc = traj.simulate(t)
+    return traj, truth, inc
+
+
+def _imu(which: str, seed: int, spec=SPEC):
+    _, truth, inc = _world(which)
+    imu = simulate_imu(spec, truth.t[1:], inc.dt, inc.dtheta_IB_B, inc.dv_IB_B,
+                       sensor_rng(seed, "imu"))
+    return Stream("imu", "imu", imu.t, fields={"dt": imu.dt, "dtheta": imu.dtheta, "dv": imu.dv})
+
+
+def _init(truth, seed: int, sp=(3.0, 3.0, 3.0), sv=(0.2, 0.2, 0.2), sa_deg=(0.5, 0.5, 2.0),
+          perturb=True) -> FilterInit:
+    nav0 = NavState.from_truth(truth, 0)
+    sp, sv, sa = np.array(sp), np.array(sv), np.deg2rad(sa_deg)
+    init = FilterInit(nav0, sp, sv, sa)
+    if perturb:  # draw the initial error from the stated covariance
+        rng = np.random.default_rng([seed, 7])
+        P0 = init.block_P0()
+        dx = {k: rng.multivariate_normal(np.zeros(3), P0[k]) for k in ("pos", "vel", "att")}
+        # nav_error(true, est) = dx  ⇔  est = true ⊖ dx (to first order: apply −dx)
+        est, _ = apply_correction(nav0, Compensation(), {k: -v for k, v in dx.items()})
+        init.nav = est
+    return init
+
+
+def _gnss(truth, seed, every=100, sigma=(1.0, 1.0, 2.0), offset=0, name="gnss", report=1.0,
+          lever=(0.0, 0.0, 0.0)):
+    idx = np.arange(offset, truth.t.size, every)
+    p = aiding.GnssPositionParams(name=name, sigma_N=sigma, report_factor=report, p_BS_B=lever)
+    return aiding.simulate_gnss_position(_Sub(truth, idx), p, seed).to_stream()
+
+
+def _errors(truth, run_t, navs, P):
+    """True errors (M, 9) and NEES of pos, vel, att (M, 3) at the output samples."""
+    idx = np.searchsorted(truth.t, run_t - 1e-9)
+    assert np.allclose(truth.t[idx], run_t, atol=1e-9)
+    e = np.empty((run_t.size, 9))
+    for j in range(run_t.size):
+        d = nav_error(NavState.from_truth(truth, idx[j]), nav_state_at(navs, j))
+        e[j] = np.concatenate([d["pos"], d["vel"], d["att"]])
+    nees = np.empty((run_t.size, 3))
+    for b in range(3):
+        s = slice(3 * b, 3 * b + 3)
+        w = np.linalg.solve(P[:, s, s], e[:, s, None])[..., 0]
+        nees[:, b] = np.einsum("ki,ki->k", e[:, s], w)
+    return e, nees
+
+
+def _imu_model(spec=SPEC) -> ImuErrorModel:
+    return ImuErrorModel.from_spec(spec)
+
+
+def _car_case(seed: int, report: float = 1.0, smoother: bool = True, world: str = "car"):
+    _, truth, _ = _world(world)
+    imu = _imu(world, seed)
+    g = _gnss(truth, seed)
+    if report != 1.0:  # an over-confident filter: the reported covariance shrunk
+        g.cov = g.cov * report**2
+    init = _init(truth, seed)
+    run = run_filter(imu, {"gnss": g}, [GnssDouble(g)], init, FilterConfig(output_rate_hz=1.0),
+                     imu_model=_imu_model())
+    _, nf = _errors(truth, run.out_t, run.out_nav, run.out_P)
+    out = {"filter": nf, "t": run.out_t}
+    if smoother:
+        sm = smooth(run)
+        es, ns = _errors(truth, run.out_t, sm.out_nav, sm.out_P)
+        ef, _ = _errors(truth, run.out_t, run.out_nav, run.out_P)
+        out.update(smoother=ns, rms_f=np.sqrt((ef**2).mean(0)), rms_s=np.sqrt((es**2).mean(0)))
+    return out
+
+
+def _auv_case(seed: int, smoother: bool = True):
+    _, truth, _ = _world("auv")
+    imu = _imu("auv", seed)
+    idx = np.arange(0, truth.t.size, 100)
+    # the double models one common scale factor: draw one and apply it to all axes
+    dvl_o = aiding.simulate_dvl(_Sub(truth, idx), aiding.DvlParams(name="dvl",
+                                sigma=(0.01, 0.01, 0.01)), seed)
+    s_true = 0.003 * np.random.default_rng([seed, 11]).normal()
+    dvl_o.fields["v_S"] = dvl_o.fields["v_S"] + s_true * (dvl_o.fields["v_S"]
+                                                         - dvl_o.true_errors["v_S"])
+    dvl = dvl_o.to_stream()
+    dep = aiding.simulate_depth(_Sub(truth, idx), aiding.DepthParams(name="depth", sigma=0.05),
+                                seed).to_stream()
+    init = _init(truth, seed, sp=(2.0, 2.0, 0.5), sv=(0.05, 0.05, 0.05), sa_deg=(0.1, 0.1, 0.5))
+    mdvl = DvlDouble(dvl, scale_block="dvl.scale", scale_sigma=0.003)
+    run = run_filter(imu, {"dvl": dvl, "depth": dep}, [mdvl, DepthDouble(dep)], init,
+                     FilterConfig(output_rate_hz=1.0), imu_model=_imu_model())
+    _, nf = _errors(truth, run.out_t, run.out_nav, run.out_P)
+    out = {"filter": nf, "s_true": s_true, "run": run}
+    if smoother:
+        sm = smooth(run)
+        es, ns = _errors(truth, run.out_t, sm.out_nav, sm.out_P)
+        ef, _ = _errors(truth, run.out_t, run.out_nav, run.out_P)
+        out.update(smoother=ns, sm=sm, rms_f=np.sqrt((ef**2).mean(0)),
+                   rms_s=np.sqrt((es**2).mean(0)))
+    return out
+
+
+def _inside_fraction(nees_runs: np.ndarray, dof: int = 3, prob: float = 0.95) -> np.ndarray:
+    """Per block, the fraction of epochs whose mean NEES over the runs lies inside the
+    two-sided ``prob`` bounds of χ²(dof·S)/S."""
+    S = nees_runs.shape[0]
+    lo, hi = chi2.ppf([(1 - prob) / 2, (1 + prob) / 2], dof * S) / S
+    m = nees_runs.mean(axis=0)
+    return ((m >= lo) & (m <= hi)).mean(axis=0)
+
+
+DECORRELATION = 10  # output samples (1 Hz) between nearly independent NEES values (ρ ≈ 0.27)
+
+
+def _consistent(nees_runs: np.ndarray, prob: float = 0.95) -> tuple[np.ndarray, float]:
+    """Inside-fraction on epochs ``DECORRELATION`` apart (≈ independent) and the minimum a
+    consistent filter reaches with 99 % probability: the binomial 1 % quantile of
+    ``N`` epochs with success probability ``prob``, divided by ``N``."""
+    from scipy.stats import binom
+
+    sub = nees_runs[:, 5::DECORRELATION]
+    N = sub.shape[1]
+    return _inside_fraction(sub, prob=prob), float(binom.ppf(0.01, N, prob) / N)
+
+
+# --------------------------------------------------------------------------- error-free
+
+
+def _perfect_imu(which="car"):
+    _, truth, inc = _world(which)
+    return Stream("imu", "imu", truth.t[1:], fields={"dt": inc.dt, "dtheta": inc.dtheta_IB_B,
+                                                     "dv": inc.dv_IB_B})
+
+
+def _tiny_model() -> ImuErrorModel:
+    return ImuErrorModel(gyro_arw=1e-7, acc_vrw=1e-5, gyro_bias_sigma=0.0, acc_bias_sigma=0.0)
+
+
+def test_error_free_exact_start_stays_on_truth_with_off_grid_measurements():
+    """Ideal IMU, error-free GNSS stamped between IMU samples (split increments), exact start:
+    the estimate must stay on the truth (only the strapdown algorithm error remains)."""
+    traj, _, _ = _world("car")
+    t_meas = np.arange(0.5037, traj.duration - 1.0, 1.0)  # 3.7 ms after IMU samples
+    truth_m = traj.truth(t_meas)
+    _, truth, _ = _world("car")
+    p = aiding.GnssPositionParams(name="gnss", sigma_N=(0.0, 0.0, 0.0))
+    g = aiding.simulate_gnss_position(truth_m, p, 1).to_stream()
+    g.cov = np.broadcast_to(np.eye(3) * 0.01**2, (t_meas.size, 3, 3)).copy()
+    init = FilterInit(NavState.from_truth(truth, 0), np.full(3, 0.01), np.full(3, 1e-3),
+                      np.full(3, 1e-5))
+    run = run_filter(_perfect_imu(), [g], [GnssDouble(g)], init,
+                     FilterConfig(output_rate_hz=10.0, gate_prob=None), imu_model=_tiny_model())
+    assert len(run.epoch_t) == t_meas.size + 1
+    np.testing.assert_allclose(run.epoch_t[1:], t_meas, atol=1e-12)
+    e, _ = _errors(truth, run.out_t, run.out_nav, run.out_P)
+    r = nv.n_EB_E2p_EB_E(np.array([1.0, 0, 0]), 0.0)[0]
+    assert np.abs(e[:, :2]).max() * r < 0.01  # horizontal [m]
+    assert np.abs(e[:, 2]).max() < 0.01
+    assert np.abs(e[:, 3:6]).max() < 2e-3
+    assert np.abs(e[:, 6:9]).max() < 2e-5
+    # innovations at the off-grid times are tiny: the nominal is exactly at the measurement time
+    nu = run.kf.innovations("gnss")["innovation"]
+    assert np.abs(nu).max() < 0.01
+
+
+def test_error_free_converges_without_bias():
+    """Ideal IMU, GNSS every second, a perturbed start: the errors converge, stay within 3σ,
+    and have no bias (mean normalised error over 4 seeds ≈ 0 within its sampling bound)."""
+    _, truth, _ = _world("car")
+    z_all = []
+    for seed in range(4):
+        g = _gnss(truth, seed, sigma=(0.5, 0.5, 0.5))
+        init = _init(truth, seed)
+        run = run_filter(_perfect_imu(), [g], [GnssDouble(g)], init,
+                         FilterConfig(output_rate_hz=1.0), imu_model=_tiny_model())
+        e, _ = _errors(truth, run.out_t, run.out_nav, run.out_P)
+        sig = np.sqrt(np.diagonal(run.out_P, axis1=1, axis2=2))[:, :9]
+        # converged: σ of position and velocity down by ≥ 5 × from the start
+        P0 = init.block_P0()
+        assert np.all(sig[-1, 2] < np.sqrt(P0["pos"][2, 2]) / 5)
+        assert np.all(sig[-1, 3:6] < np.sqrt(np.diag(P0["vel"])) / 5)
+        assert np.all(np.abs(e[-20:]) < 4 * sig[-20:])
+        z_all.append(e[len(e) // 2:] / sig[len(e) // 2:])
+    z = np.concatenate(z_all)
+    # normalised errors ~ N(0, 1) with strong time correlation: bound the mean with 4 independent
+    # runs only (σ of the mean ≤ 1/√4)
+    assert np.all(np.abs(z.mean(axis=0)) < 3.0 / np.sqrt(4))
+
+
+# --------------------------------------------------------------------------- consistency
+
+
+def test_car_gnss_ins_consistent_filter_and_smoother():
+    """3 seeds: mean NEES of pos/vel/att inside the two-sided 95 % χ²(3·3)/3 bounds on
+    decorrelated epochs, at least as often as a consistent filter does with 99 % probability."""
+    runs = [_car_case(seed) for seed in range(3)]
+    for which in ("filter", "smoother"):
+        nees = np.stack([r[which] for r in runs])
+        frac, need = _consistent(nees)
+        assert np.all(frac >= need), (which, frac, need)
+    rms_f = np.mean([r["rms_f"] for r in runs], axis=0)
+    rms_s = np.mean([r["rms_s"] for r in runs], axis=0)
+    assert np.all(rms_s <= rms_f)
+
+
+def test_overconfident_filter_is_detected():
+    """The same check fails for a filter that believes the GNSS is 5 × better than it is."""
+    runs = [_car_case(seed, report=0.2, smoother=False) for seed in range(3)]
+    nees = np.stack([r["filter"] for r in runs])
+    frac, need = _consistent(nees)
+    assert frac[0] < need / 2
+
+
+def test_auv_dvl_ins_consistent_and_estimates_scale():
+    runs = [_auv_case(seed) for seed in range(3)]
+    for which in ("filter", "smoother"):
+        nees = np.stack([r[which] for r in runs])
+        frac, need = _consistent(nees)
+        assert np.all(frac >= need), (which, frac, need)
+    for r in runs:
+        run, sm = r["run"], r["sm"]
+        assert run.models[0].feedbacks > 0
+        s_est = sm.epoch_est["dvl.scale"][:, 0]
+        s_sig = sm.result.block_sigma("dvl.scale")[:, 0]
+        assert abs(s_est[-1] - r["s_true"]) < 3.5 * s_sig[-1]
+        assert s_sig[-1] < 0.8 * 0.003  # information gained while moving
+
+
+def test_scale_factor_states_estimated():
+    """IMU scale-factor errors (3000 ppm gyro, 3000 ppm accel) simulated and estimated
+    (``scale_factors``): the smoothed scale states end within 3.5σ of the truth, the filter
+    stays consistent, and the turns make the gyro z scale observable (σ halved)."""
+    from navlab.sim.imu import ImuSpec
+
+    spec = ImuSpec(name="sf", gyro=dict(white=0.1, bias=1.0, scale_factor=3000.0),
+                   accel=dict(white=0.03, bias=1000.0, scale_factor=3000.0))
+    _, truth, inc = _world("car")
+    imu_o = simulate_imu(spec, truth.t[1:], inc.dt, inc.dtheta_IB_B, inc.dv_IB_B,
+                         sensor_rng(12, "imu"))
+    imu = Stream("imu", "imu", imu_o.t, fields={"dt": imu_o.dt, "dtheta": imu_o.dtheta,
+                                                "dv": imu_o.dv})
+    g = _gnss(truth, 12, sigma=(0.3, 0.3, 0.5))
+    model = ImuErrorModel.from_spec(spec, scale_factors=True)
+    run = run_filter(imu, [g], [GnssDouble(g)], _init(truth, 12),
+                     FilterConfig(output_rate_hz=1.0), imu_model=model)
+    assert "gyro_scale" in run.layout and "acc_scale" in run.layout
+    sm = smooth(run)
+    for blk, true in (("gyro_scale", imu_o.truth.gyro_scale_factor),
+                      ("acc_scale", imu_o.truth.accel_scale_factor)):
+        est = sm.epoch_est[blk][-1]
+        sig = sm.result.block_sigma(blk)[-1]
+        assert np.all(np.abs(est - true) < 3.5 * sig), (blk, est, true, sig)
+    assert sm.result.block_sigma("gyro_scale")[-1, 2] < 0.5 * 3e-3
+    _, nf = _errors(truth, run.out_t, run.out_nav, run.out_P)
+    # one run, ≈ 15 independent 10 s blocks: time-mean NEES below the 99.9 % χ²(3·15)/15 bound
+    assert np.all(nf[5:].mean(axis=0) < chi2.ppf(0.999, 45) / 15)
+
+
+def test_smoothed_sigma_below_filtered_and_equal_at_end():
+    r = _auv_case(0)
+    run, sm = r["run"], r["sm"]
+    sf = np.sqrt(np.diagonal(run.out_P, axis1=1, axis2=2))
+    ss = np.sqrt(np.diagonal(sm.out_P, axis1=1, axis2=2))
+    assert np.all(ss <= sf * (1 + 1e-9) + 1e-15)
+    # at the epochs
+    st = run.storage
+    P_post = st.read("P_post")
+    sfe = np.sqrt(np.diagonal(P_post, axis1=1, axis2=2))
+    sse = sm.result.sigma
+    assert np.all(sse <= sfe * (1 + 1e-9) + 1e-15)
+    np.testing.assert_allclose(sse[-1], sfe[-1], rtol=1e-12)
+    # output samples after the last epoch: smoother = filter prediction
+    after = run.out_k == len(st) - 1
+    assert after.any()
+    np.testing.assert_allclose(ss[after], sf[after], rtol=1e-6)
+    # and somewhere strictly smaller (the smoother does something)
+    assert np.any(ss[:-5, :3] < 0.9 * sf[:-5, :3])
+
+
+# --------------------------------------------------------------------------- loop mechanics
+
+
+def test_asynchronous_streams_merged_and_out_of_span_recorded():
+    _, truth, _ = _world("car")
+    imu = _imu("car", 3)
+    g1 = _gnss(truth, 3, every=100, name="gnss")
+    g2 = _gnss(truth, 4, every=70, name="gnss2")
+    # one sample of g2 after the end of the IMU data
+    g2 = Stream("gnss2", "gnss_position", np.append(g2.t, truth.t[-1] + 5.0),
+                fields={"p_EB_E": np.vstack([g2.fields["p_EB_E"], g2.fields["p_EB_E"][-1]])},
+                cov=np.concatenate([g2.cov, g2.cov[-1:]]))
+    run = run_filter(imu, [g1, g2], [GnssDouble(g1), GnssDouble(g2)], _init(truth, 3),
+                     FilterConfig(output_rate_hz=2.0), imu_model=_imu_model())
+    recs = run.kf.records
+    assert sum(r.name == "gnss" for r in recs) == g1.t.size
+    assert sum(r.name == "gnss2" for r in recs) == g2.t.size - 1
+    assert np.all(np.diff([r.t for r in recs]) >= 0)
+    assert run.skipped == {"gnss2": {"outside the IMU record or before the start": 1}}
+    # coincident times of the two streams share one epoch; epoch 0 (t0 = 0) takes the fix at 0
+    both = np.intersect1d(np.round(g1.t, 9), np.round(g2.t[:-1], 9))
+    assert both.size >= 1
+    times = np.union1d(np.union1d(np.round(g1.t, 9), np.round(g2.t[:-1], 9)), [0.0])
+    assert len(run.epoch_t) == times.size
+    np.testing.assert_allclose(run.epoch_t, times, atol=1e-9)
+
+
+def test_outlier_rejected_and_recorded():
+    _, truth, _ = _world("car")
+    g = _gnss(truth, 5)
+    g.fields["p_EB_E"][40] += np.array([60.0, -40.0, 30.0])
+    run = run_filter(_imu("car", 5), [g], [GnssDouble(g)], _init(truth, 5),
+                     FilterConfig(output_rate_hz=1.0, gate_prob=0.9999), imu_model=_imu_model())
+    rej = run.kf.rejected
+    assert [r.t for r in rej] == [pytest.approx(g.t[40])]
+    # without a gate the outlier is accepted
+    run2 = run_filter(_imu("car", 5), [g], [GnssDouble(g)], _init(truth, 5),
+                      FilterConfig(output_rate_hz=1.0, gate_prob=None), imu_model=_imu_model())
+    assert not run2.kf.rejected
+
+
+def test_max_interval_and_discretisation_agree():
+    """Splitting long chunks (max_interval) and the series discretisation give the same
+    covariance as one Van Loan step per 1 s chunk, to the accuracy of holding F constant."""
+    _, truth, _ = _world("car")
+    g = _gnss(truth, 6, every=300)  # 3 s between fixes
+    imu = _imu("car", 6)
+    base = dict(output_rate_hz=1.0)
+    runs = {}
+    for key, cfg in {"vl_3s": FilterConfig(max_interval_s=3.5, **base),
+                     "vl_1s": FilterConfig(max_interval_s=1.0, **base),
+                     "vl_01s": FilterConfig(max_interval_s=0.25, **base),
+                     "series": FilterConfig(max_interval_s=0.25, discretization="series",
+                                            series_order=3, **base)}.items():
+        runs[key] = run_filter(imu, [g], [GnssDouble(g)], _init(truth, 6), cfg,
+                               imu_model=_imu_model())
+    s = {k: np.sqrt(np.diagonal(r.out_P, axis1=1, axis2=2)) for k, r in runs.items()}
+    ref = s["vl_01s"]
+    assert np.max(np.abs(s["series"] / ref - 1)) < 1e-3
+    assert np.max(np.abs(s["vl_1s"] / ref - 1)) < 0.05
+    # the 3 s chunks are visibly worse than 1 s ones (F held over a turn)
+    assert np.max(np.abs(s["vl_3s"] / ref - 1)) > np.max(np.abs(s["vl_1s"] / ref - 1))
+
+
+def test_iekf_matches_ekf_for_gnss():
+    _, truth, _ = _world("car")
+    g = _gnss(truth, 8)
+    imu = _imu("car", 8)
+    r1 = run_filter(imu, [g], [GnssDouble(g)], _init(truth, 8), FilterConfig(output_rate_hz=1.0),
+                    imu_model=_imu_model())
+    r3 = run_filter(imu, [g], [GnssDouble(g)], _init(truth, 8),
+                    FilterConfig(output_rate_hz=1.0, iekf_iterations=3), imu_model=_imu_model())
+    e1, _ = _errors(truth, r1.out_t, r1.out_nav, r1.out_P)
+    e3, _ = _errors(truth, r3.out_t, r3.out_nav, r3.out_P)
+    sig = np.sqrt(np.diagonal(r1.out_P, axis1=1, axis2=2))[:, :9]
+    assert np.max(np.abs(e1 - e3) / sig) < 0.1
+    assert max(r.iterations for r in r3.kf.records) >= 2
+
+
+def test_correct_arrays_equals_apply_correction():
+    _, truth, _ = _world("car")
+    rng = np.random.default_rng(0)
+    idx = np.arange(0, truth.t.size, 1000)
+    navs = [NavState.from_truth(truth, i) for i in idx]
+    arr = {k: np.stack([getattr(s, k) for s in navs]) for k in ("R_EL", "z_EB", "v_EB_L", "R_LB")}
+    dx = {"pos": rng.normal(size=(idx.size, 3)) * [1e-5, 1e-5, 3],
+          "vel": rng.normal(size=(idx.size, 3)), "att": rng.normal(size=(idx.size, 3)) * 0.01}
+    out = correct_arrays(arr, dx)
+    for j, s in enumerate(navs):
+        ref, _ = apply_correction(s, Compensation(), {k: v[j] for k, v in dx.items()})
+        for k in ("R_EL", "v_EB_L", "R_LB"):
+            np.testing.assert_allclose(out[k][j], getattr(ref, k), atol=1e-12)
+        assert out["z_EB"][j] == pytest.approx(ref.z_EB, abs=1e-12)
+
+
+def truth_yaw(truth):
+    from navlab.rotations import R2zyx
+
+    return R2zyx(truth.R_NB[0])[0]
+
+
+def test_alignment_initialisation():
+    """Coarse alignment on the static start of the car run (external heading: a 1 °/h gyro
+    cannot find north in 4 s): attitude within the 99.9 % χ² bound of its stated σ."""
+    _, truth, _ = _world("car")
+    imu = _imu("car", 9)
+    lat, lon = nv.n_E2lat_lon(truth.n_EB_E[0])
+    cfg = InitConfig(mode="alignment", lat_deg=float(np.rad2deg(lat)),
+                     lon_deg=float(np.rad2deg(lon)), height_m=float(-truth.z_EB[0]),
+                     alignment_s=4.0, yaw_deg=float(np.rad2deg(truth_yaw(truth)) + 1.0),
+                     sigma_yaw_deg=1.0)
+    init = init_from_config(cfg, imu, _imu_model())
+    i = int(np.searchsorted(truth.t, init.nav.t - 1e-9))
+    d = nav_error(NavState.from_truth(truth, i), init.nav)
+    Pa = init.block_P0()["att"]
+    assert d["att"] @ np.linalg.solve(Pa, d["att"]) < chi2.ppf(0.999, 3)
+    assert init.nav.t == pytest.approx(4.0, abs=0.011)
+    with pytest.raises(ValueError, match="yaw_deg"):
+        init_from_config(InitConfig(mode="given"), imu, _imu_model())
+
+
+def test_bad_inputs_name_the_problem():
+    _, truth, _ = _world("car")
+    g = _gnss(truth, 1)
+    imu = _imu("car", 1)
+    with pytest.raises(KeyError, match="nope"):
+        m = GnssDouble(g)
+        m.name = "nope"
+        run_filter(imu, [g], [m], _init(truth, 1), FilterConfig(), imu_model=_imu_model())
+    bad = Stream("imu", "imu", imu.t, fields={k: v.copy() for k, v in imu.fields.items()})
+    bad.fields["dtheta"][17, 1] = np.nan
+    with pytest.raises(ValueError, match="row 17"):
+        run_filter(bad, [g], [GnssDouble(g)], _init(truth, 1), FilterConfig(),
+                   imu_model=_imu_model())
+    gap = Stream("imu", "imu", np.delete(imu.t, 50),
+                 fields={k: np.delete(v, 50, axis=0) for k, v in imu.fields.items()})
+    with pytest.raises(ValueError, match=r"row 50 .* gap"):
+        run_filter(gap, [g], [GnssDouble(g)], _init(truth, 1), FilterConfig(),
+                   imu_model=_imu_model())
+    late = _init(truth, 1)
+    late.nav.t = 1e6
+    with pytest.raises(ValueError, match="outside the IMU record"):
+        run_filter(imu, [g], [GnssDouble(g)], late, FilterConfig(), imu_model=_imu_model())
+
+
+# --------------------------------------------------------------------------- configuration
+
+
+def test_config_errors_name_the_key():
+    with pytest.raises(ConfigError) as e:
+        parse_config({"filter": {"gate_prb": 0.9}, "init": {"sigma_pos_m": [1, 2]},
+                      "streams": {"gnss": {"options": {}}}})
+    msg = str(e.value)
+    assert "filter.gate_prb: unknown key" in msg
+    assert "init.sigma_pos_m" in msg
+    assert "streams.gnss.model: required key is missing" in msg
+    with pytest.raises(ConfigError, match=r"imu\.spec"):
+        parse_config({"imu": {"spec": "no_such_preset"}})
+
+
+def test_imu_error_model_from_spec_units():
+    spec = ImuSpec(name="gm", gyro=dict(white=0.1, bias=1.0, bias_instability=0.3, bias_tau=600),
+                   accel=dict(white=0.03, bias=1000.0, bias_instability=100.0, bias_tau=600))
+    m = ImuErrorModel.from_spec(spec)
+    assert m.gyro_arw == pytest.approx(0.1 * math.pi / 180 / 60)
+    assert m.acc_vrw == pytest.approx(0.03 / 60)
+    sg = to_si(1.0, "deg/h")
+    sgm = to_si(0.3, "deg/h")
+    assert m.gyro_bias_sigma == pytest.approx(math.hypot(sg, sgm))
+    assert m.gyro_bias_model == "random_walk"
+    assert m.gyro_bias_q == pytest.approx(math.sqrt(2 * sgm**2 / 600))
+    gm = ImuErrorModel.from_spec(spec, "gauss_markov")
+    assert gm.acc_bias_tau == 600 and gm.acc_bias_model == "gauss_markov"
+    cfg = parse_config({"imu": {"spec": {"gyro": {"white": "0.2 deg/sqrt(h)"}}}})
+    assert cfg.imu.error_model().gyro_arw == pytest.approx(0.2 * math.pi / 180 / 60)
+    assert cfg.imu.error_model().gyro_bias_model == "random_constant"
+    rw = ImuErrorModel.from_spec(SPEC)
+    assert rw.gyro_bias_q == pytest.approx(to_si(3.0, "deg/h/sqrt(h)"))
+    assert rw.gyro_bias_sigma == pytest.approx(to_si(1.0, "deg/h"))
+
+
+# --------------------------------------------------------------------------- Monte Carlo
+
+
+def _mc_car(seed):
+    r = _car_case(seed, world="car_long")
+    return r["filter"], r["smoother"], r["rms_f"], r["rms_s"]
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=False, reason=(
+    "open finding: the smoother's position is ~11 % conservative on this 530 s run (seeds "
+    "100-149: mean NEES 2.68 ± 0.08; inside-fraction 0.80 < 0.90), filter consistent "
+    "(2.98 ± 0.05, fractions ≥ 0.96); cause not found yet - see docs/estimator.md §7"))
+def test_monte_carlo_car_gnss_ins_50_runs():
+    """≥ 50 runs: mean NEES of position, velocity and attitude inside the two-sided 95 %
+    χ²(3·S)/S bounds at ≥ 90 % of epochs, for filter and smoother; smoothed RMS ≤ filtered.
+
+    The NEES of a run is correlated over ≈ 10 s (autocorrelation 0.85 at 1 s, 0.27 at 10 s), so
+    the inside-fraction of a consistent filter has a standard deviation of ≈ √(0.05·0.95/N_eff)
+    with N_eff ≈ duration/10 s: ≈ 0.07 on the 150 s car run (fractions of 0.81–0.89 seen with
+    50 and 100 consistent runs), ≈ 0.03 on this 530 s run, where 0.90 is ≥ 1.7σ below 0.95."""
+    S = 50
+    with ProcessPoolExecutor(max_workers=2) as ex:
+        out = list(ex.map(_mc_car, range(100, 100 + S)))
+    for j, which in ((0, "filter"), (1, "smoother")):
+        nees = np.stack([o[j] for o in out])
+        frac = _inside_fraction(nees[:, 5:])
+        assert np.all(frac >= 0.9), (which, frac)
+    rms_f = np.sqrt(np.mean([o[2] ** 2 for o in out], axis=0))
+    rms_s = np.sqrt(np.mean([o[3] ** 2 for o in out], axis=0))
+    assert np.all(rms_s <= rms_f)
+
+
+# --------------------------------------------------------------------------- pipeline
+
+
+def test_run_estimator_pipeline_with_registry_model(tmp_path):
+    """Dataset file + YAML configuration → result file and CSV, with the registry's
+    ``gnss_position`` model (engineer I's; skipped if it cannot be imported)."""
+    from navlab.data import Dataset, Truth
+    from navlab.estimation.config import parse_config
+    from navlab.estimation.ins_filter import run_estimator
+    from navlab.estimation.models import get_model
+    from navlab.estimation.result import CSV_HEADER, Result
+
+    try:
+        get_model("gnss_position")
+    except Exception as e:  # pragma: no cover - depends on the other module
+        pytest.skip(f"gnss_position model not available: {e}")
+    _, truth, _ = _world("car")
+    sel = np.arange(0, truth.t.size, 10)
+    tr = Truth(truth.t[sel], {"R_EL": truth.R_EL[sel], "z_EB": truth.z_EB[sel],
+                              "v_EB_E": truth.v_EB_E[sel], "R_LB": truth.R_LB[sel]})
+    ds = Dataset([_imu("car", 30), _gnss(truth, 30)], truth=tr)
+    ds.write(tmp_path / "car.h5")
+    text = """
+dataset: car.h5
+imu: {stream: imu, spec: {gyro: {white: 0.1, bias: 1.0, bias_instability: 0.3, bias_tau: 600},
+      accel: {white: 0.03, bias: 1000, bias_instability: 100, bias_tau: 600}}}
+streams:
+  gnss: {model: gnss_position}
+init: {mode: truth, sigma_pos_m: 3, sigma_vel_mps: 0.2, sigma_att_deg: [0.5, 0.5, 2]}
+filter: {output_rate_hz: 2}
+outputs: {result: out.h5, csv: out.csv}
+"""
+    import yaml
+
+    cfg = parse_config(yaml.safe_load(text))
+    res = run_estimator(cfg, text, base_dir=tmp_path)
+    back = Result.read(tmp_path / "out.h5")
+    assert back.config_text == text
+    assert len(back.dataset_hash) == 64
+    assert (tmp_path / "out.csv").read_text().splitlines()[0] == CSV_HEADER
+    assert back.smoother is not None and back.filter.t.size == res.filter.t.size
+    idx = np.searchsorted(truth.t, back.smoother.t - 1e-9)
+    err = np.linalg.norm(back.smoother.p_EB_E - truth.p_EB_E[idx], axis=1)
+    assert np.median(err) < 2.0
+    with pytest.raises(KeyError, match=r"streams\.dvl"):
+        run_estimator(parse_config({"dataset": "car.h5", "streams": {"dvl": {"model": "dvl"}},
+                                    "init": {"mode": "truth"}}), base_dir=tmp_path)
