@@ -478,6 +478,34 @@ def test_outlier_rejected_and_recorded():
     assert not run2.kf.rejected
 
 
+def test_gate_lockout_recovers_after_gate_recovery_s():
+    """A sustained jump (e.g. a datum change) is gated at first; with ``gate_recovery_s`` the
+    filter accepts the stream again after that long, without it it stays locked out until its
+    own covariance has grown enough (here almost a minute)."""
+    _, truth, _ = _world("car")
+    g = _gnss(truth, 6)
+    jump = 60
+    g.fields["p_EB_E"][jump:] += np.array([30.0, -20.0, 10.0])
+
+    def run(recovery):
+        return run_filter(_imu("car", 6), [g], [GnssDouble(g)], _init(truth, 6),
+                          FilterConfig(output_rate_hz=1.0, gate_recovery_s=recovery),
+                          imu_model=_imu_model())
+
+    locked = run(None)
+    assert len(locked.kf.rejected) > 30 and not locked.gate_recoveries
+    rec = run(10.0)
+    (t_forced, name), = rec.gate_recoveries
+    assert name == "gnss" and t_forced == pytest.approx(g.t[jump] + 10.0, abs=1.01)
+    # after the forced sample the jumped stream is accepted again
+    # 1 Hz for 10 s rejected, then re-admitted (prior inflated by NIS/dof): nearly all accepted
+    before = [r for r in rec.kf.rejected if r.t <= t_forced]
+    after = [r for r in rec.kf.rejected if r.t > t_forced]
+    assert len(before) == 10
+    assert len(after) <= 0.05 * (g.t > t_forced).sum()
+    assert len(locked.kf.rejected) > 3 * len(rec.kf.rejected)
+
+
 def test_max_interval_and_discretisation_agree():
     """Splitting long chunks (max_interval) and the series discretisation give the same
     covariance as one Van Loan step per 1 s chunk, to the accuracy of holding F constant."""

@@ -211,6 +211,7 @@ class FilterConfig(_Strict):
     series_order: int = Field(3, ge=1, le=8)
     output_rate_hz: float | None = Field(None, gt=0)
     smoother: bool = True
+    gate_recovery_s: float | None = Field(10.0, gt=0)
 
 
 class OutputConfig(_Strict):

@@ -346,6 +346,9 @@ class FilterRun:
     lever_arms: dict[str, Array]
     imu_model: ImuErrorModel
     timing: dict[str, float] = field(default_factory=dict)
+    gate_recoveries: list[tuple[float, str]] = field(default_factory=list)
+    """(t, stream) of samples applied without the gate after a lock-out
+    (``FilterConfig.gate_recovery_s``)."""
 
     @property
     def storage(self):
@@ -545,6 +548,25 @@ def run_filter(imu_stream: Any, aiding_streams: Mapping[str, Any] | Sequence[Any
         state["nav"].t = float(T)
         return Phi_acc, Qd_acc, deferred
 
+    rejected_since: dict[str, float] = {}  # stream -> time of its first rejection in a row
+    last_nis: dict[str, tuple[float, int]] = {}  # stream -> (NIS, dof) of its last rejection
+    forced: list[tuple[float, str]] = []
+
+    def recovery_inflation(g: int) -> float:
+        """λ ≥ 1 for epoch g: a stream locked out for gate_recovery_s is re-admitted with the
+        prior covariance inflated by λ = NIS/dof of its last rejection (added as process noise
+        at the epoch, so the smoother stays consistent)."""
+        if fcfg.gate_recovery_s is None:
+            return 1.0
+        lam = 1.0
+        for e in range(g_start[g], g_stop[g]):
+            name = models[ev_m_a[e]].name
+            since = rejected_since.get(name)
+            if since is not None and float(g_t[g]) - since >= fcfg.gate_recovery_s:
+                nis, dof = last_nis[name]
+                lam = max(lam, nis / max(dof, 1))
+        return lam
+
     def do_updates(g: int) -> None:
         nv_, cp_ = state["nav"], state["comp"]
         om, fb = _rates(nv_)
@@ -558,13 +580,27 @@ def run_filter(imu_stream: Any, aiding_streams: Mapping[str, Any] | Sequence[Any
                 key = "invalid (model returned None)"
                 skipped[m.name][key] = skipped[m.name].get(key, 0) + 1
                 continue
+            # gate lock-out recovery: a stream rejected for gate_recovery_s on end means the
+            # filter, not the sensor, is wrong — the next sample is applied without the gate
+            since = rejected_since.get(m.name)
+            force = (fcfg.gate_recovery_s is not None and since is not None
+                     and float(g_t[g]) - since >= fcfg.gate_recovery_s)
+            gate = False if force else None
             try:
                 if fcfg.iekf_iterations > 1:
-                    _iterated_update(kf, m, ctx, stream, i, lin, fcfg.iekf_iterations)
+                    rec = _iterated_update(kf, m, ctx, stream, i, lin, fcfg.iekf_iterations,
+                                           gate=gate)
                 else:
-                    kf.update(m.name, lin.residual, lin.H, lin.R)
+                    rec = kf.update(m.name, lin.residual, lin.H, lin.R, gate=gate)
             except (ValueError, np.linalg.LinAlgError) as exc:
                 raise type(exc)(f"stream {m.name!r} sample {i} (t = {g_t[g]} s): {exc}") from None
+            if rec is not None and not rec.accepted:
+                rejected_since.setdefault(m.name, float(g_t[g]))
+                last_nis[m.name] = (float(rec.nis), int(np.size(rec.innovation)))
+            else:
+                rejected_since.pop(m.name, None)
+                if force:
+                    forced.append((float(g_t[g]), m.name))
 
     def finish_epoch(deferred: list) -> None:
         nv_ = state["nav"]
@@ -596,6 +632,9 @@ def run_filter(imu_stream: Any, aiding_streams: Mapping[str, Any] | Sequence[Any
     finish_epoch([])
     for g in range(gi, g_t.size):
         Phi, Qd, deferred = propagate_to(float(g_t[g]), True)
+        lam = recovery_inflation(g)
+        if lam > 1.0:
+            Qd = Qd + (lam - 1.0) * (Phi @ kf.P @ Phi.T + Qd)
         kf.predict(Phi, Qd, float(g_t[g]))
         do_updates(g)
         finish_epoch(deferred)
@@ -619,11 +658,11 @@ def run_filter(imu_stream: Any, aiding_streams: Mapping[str, Any] | Sequence[Any
         out_Qd=rec_o.cat("Qd", (n, n)), out_P=rec_o.cat("P", (n, n)),
         out_est={nm: rec_o.cat(f"est.{nm}", (layout.block(nm).n,)) for nm in est_names},
         skipped={k: v for k, v in skipped.items() if v}, lever_arms=lever, imu_model=imu_model,
-        timing={"filter_s": time.perf_counter() - tic})
+        timing={"filter_s": time.perf_counter() - tic}, gate_recoveries=forced)
 
 
 def _iterated_update(kf: KalmanFilter, m: Any, ctx: NavContext, stream: Any, i: int, lin: Any,
-                     iterations: int) -> None:
+                     iterations: int, gate: bool | float | None = None) -> Any:
     """Iterated update: the INS blocks enter ``h`` non-linearly (the model re-linearised at the
     corrected navigation state), the model's own blocks linearly (the model keeps their
     estimates)."""
@@ -638,17 +677,23 @@ def _iterated_update(kf: KalmanFilter, m: Any, ctx: NavContext, stream: Any, i: 
 
     own = [nm for nm in lin.H if nm not in INS_BLOCKS]
 
+    angles = list(getattr(m, "angle_components", ()))
+
     def h(x: Array) -> Array:
         y = np.asarray(m.predict(ctx_at(x)), dtype=float)
         for nm in own:
             y = y + np.asarray(lin.H[nm]) @ x[lay.slice(nm)]
+        if angles:  # keep z − h(x) of angles in (−π, π]: predict h next to z
+            d = z_raw[angles] - y[angles]
+            y[angles] = z_raw[angles] - (d - 2.0 * np.pi * np.round(d / (2.0 * np.pi)))
         return y
 
     def jac(x: Array) -> Any:
         li = m.linearize(ctx_at(x), stream, i)
         return li.H if li is not None else lin.H
 
-    kf.update(m.name, z_raw, lin.H, lin.R, h=h, jac=jac, iterations=iterations)
+    return kf.update(m.name, z_raw, lin.H, lin.R, h=h, jac=jac, iterations=iterations,
+                     gate=gate)
 
 
 # --------------------------------------------------------------------------- smoothing
