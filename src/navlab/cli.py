@@ -115,6 +115,90 @@ def report(
 
 
 @app.command()
+def process(
+    config: Path = typer.Argument(..., help="Estimator configuration (YAML)."),
+    output: Path | None = typer.Option(None, "-o", "--output", help="Result file (HDF5)."),
+) -> None:
+    """Estimate: strapdown INS + Kalman filter + optimal smoother on a dataset."""
+    from rich.console import Console
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from navlab.estimation.config import ConfigError, load_config
+    from navlab.estimation.ins_filter import run_estimator
+    from navlab.estimation.summary import print_summary
+
+    console = Console(stderr=True)
+    try:
+        cfg, text = load_config(config)
+    except ConfigError as exc:
+        console.print(f"[red]error:[/red] {exc}", highlight=False)
+        raise typer.Exit(2) from None
+    if output is not None:
+        cfg = cfg.model_copy(update={"outputs": cfg.outputs.model_copy(
+            update={"result": str(output.resolve())})})
+    if not cfg.outputs.result:
+        console.print("[red]error:[/red] no result file: give -o RESULT or outputs.result")
+        raise typer.Exit(2)
+    with Progress(TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(),
+                  console=console, transient=True) as bar:
+        task = bar.add_task("estimating", total=1.0)
+
+        def progress(stage: str, frac: float) -> None:
+            bar.update(task, completed=frac, description=f"estimating: {stage}")
+
+        try:
+            result = run_estimator(cfg, text, base_dir=config.parent, progress=progress)
+        except (ValueError, KeyError, OSError) as exc:
+            console.print(f"[red]error:[/red] {config}: {exc}", highlight=False)
+            raise typer.Exit(2) from None
+    truth = None
+    if cfg.dataset:
+        from navlab.data import read_dataset
+
+        truth = read_dataset(config.parent / cfg.dataset, streams=[]).truth
+    print_summary(result, truth, console=Console())
+    console.print(f"wrote {cfg.outputs.result}")
+
+
+@app.command()
+def export(
+    result: Path = typer.Argument(..., help="Result file (HDF5) from `navlab process`."),
+    output: Path = typer.Option(..., "-o", "--output",
+                                help="Output file: .csv, .kml, .geojson/.json or .sbet"),
+    solution: str = typer.Option("smoother", "--solution", help="filter or smoother"),
+    point: str = typer.Option("imu", "--point", help="imu, or a stream name (its lever arm)"),
+) -> None:
+    """Export a solution as CSV (fixed header), KML, GeoJSON or SBET."""
+    from rich.console import Console
+
+    from navlab.estimation.result import Result, export_csv
+    from navlab.export import write_geojson, write_kml, write_sbet
+
+    console = Console(stderr=True)
+    try:
+        res = Result.read(result)
+        suffix = output.suffix.lower()
+        if suffix == ".csv":
+            export_csv(res, output, solution=solution, point=point)
+        else:
+            if point != "imu" and point not in res.lever_arms:
+                raise KeyError(f"point {point!r} is neither 'imu' nor a lever-arm name; "
+                               f"lever arms: {sorted(res.lever_arms)}")
+            lever = None if point == "imu" else res.lever_arms[point]
+            sol = res.solution(solution)
+            writers = {".kml": write_kml, ".geojson": write_geojson, ".json": write_geojson,
+                       ".sbet": write_sbet}
+            if suffix not in writers:
+                raise ValueError(f"unknown output format {suffix!r}: use .csv, .kml, "
+                                 ".geojson/.json or .sbet")
+            writers[suffix](sol, output, p_BS_B=lever)
+    except (ValueError, KeyError, OSError) as exc:
+        console.print(f"[red]error:[/red] {exc}", highlight=False)
+        raise typer.Exit(2) from None
+    console.print(f"wrote {output} ({solution}, point {point})")
+
+
+@app.command()
 def version() -> None:
     """Print the navlab version."""
     from navlab import __version__

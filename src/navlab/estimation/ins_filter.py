@@ -387,7 +387,8 @@ def _rates(nav: NavState) -> tuple[Array, Array]:
 def run_filter(imu_stream: Any, aiding_streams: Mapping[str, Any] | Sequence[Any],
                models: Sequence[Any], init: FilterInit,
                config: EstimatorConfig | FilterConfig | None = None,
-               imu_model: ImuErrorModel | None = None) -> FilterRun:
+               imu_model: ImuErrorModel | None = None,
+               progress: Any = None) -> FilterRun:
     """Run the INS/Kalman filter over the whole record.
 
     ``imu_stream``: IMU increments (stream of kind ``imu``); ``aiding_streams``: streams by name
@@ -630,7 +631,10 @@ def run_filter(imu_stream: Any, aiding_streams: Mapping[str, Any] | Sequence[Any
         do_updates(0)
         gi = 1
     finish_epoch([])
+    report_every = max(1, g_t.size // 200)
     for g in range(gi, g_t.size):
+        if progress is not None and g % report_every == 0:
+            progress(g / g_t.size)
         Phi, Qd, deferred = propagate_to(float(g_t[g]), True)
         lam = recovery_inflation(g)
         if lam > 1.0:
@@ -788,12 +792,13 @@ def wander_R_NL(R_EL: Array) -> Array:
 
 
 def run_estimator(config: EstimatorConfig, config_text: str = "", *, base_dir: Any = None,
-                  dataset: Any = None) -> Any:
+                  dataset: Any = None, progress: Any = None) -> Any:
     """The whole pipeline from a configuration: read the dataset, build the models from the
     registry, initialise, filter, smooth, write the outputs; returns the
     :class:`~navlab.estimation.result.Result`. Relative paths are relative to ``base_dir``.
     ``dataset``: an already loaded :class:`~navlab.data.Dataset` (then ``config.dataset`` only
-    names it for the hash, if the file exists)."""
+    names it for the hash, if the file exists). ``progress(stage, fraction)`` is called
+    as the work proceeds (``stage`` ∈ filter, smoother, done)."""
     from pathlib import Path
 
     from navlab.data import read_dataset
@@ -825,8 +830,15 @@ def run_estimator(config: EstimatorConfig, config_text: str = "", *, base_dir: A
             raise type(e)(f"streams.{name}: {e}") from None
         used[name] = streams[name]
     init = init_from_config(config.init, imu, imu_model, dataset.truth)
-    run = run_filter(imu, used, models, init, config, imu_model=imu_model)
+    def stage(name: str, frac: float) -> None:
+        if progress is not None:
+            progress(name, frac)
+
+    run = run_filter(imu, used, models, init, config, imu_model=imu_model,
+                     progress=lambda f: stage("filter", f))
+    stage("smoother", 0.0)
     sm = smooth(run) if config.filter.smoother else None
+    stage("done", 1.0)
     h = dataset_hash(path) if path is not None and path.is_file() else ""
     res = make_result(run, sm, config_text=config_text, dataset_hash=h)
     out = config.outputs

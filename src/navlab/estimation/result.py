@@ -28,7 +28,6 @@ from numpy.typing import NDArray
 
 from navlab import nvector as nv
 from navlab.data import Dataset, Provenance, Series, read_dataset
-from navlab.earth import OMEGA_IE
 from navlab.rotations import R2zyx, zyx2R
 
 Array = NDArray[np.float64]
@@ -301,26 +300,24 @@ def export_csv(result: Result, path: str | Path, solution: str = "filter",
     ``point``: ``"imu"`` (the body origin, where the IMU is) or the name of a stream whose
     lever arm ``p_BS_B`` gives the point (position ``p_EB_E + R_EB p_BS_B``, velocity
     ``v_EB_N + R_NB (ω_EB_B × p_BS_B)``). The σ columns are those of the body origin."""
+    import io
+
+    from navlab.export import point_track
+    from navlab.export.common import atomic_write_text
+
     sol = result.solution(solution)
-    lat, lon, h, v = sol.lat, sol.lon, sol.height, sol.v_EB_N
+    lever = None
     if point != "imu":
         if point not in result.lever_arms:
             raise KeyError(f"export_csv: point {point!r} is neither 'imu' nor a lever-arm name; "
                            f"lever arms: {sorted(result.lever_arms)}")
-        lev = np.asarray(result.lever_arms[point], dtype=float)
-        R_EN = nv.n_E2R_EN(sol.n_EB_E)
-        R_NB = sol.R_NB
-        R_EB = R_EN @ R_NB
-        p = sol.p_EB_E + np.einsum("kij,j->ki", R_EB, lev)
-        n_S, z_S = nv.p_EB_E2n_EB_E(p)
-        lat, lon = nv.n_E2lat_lon(n_S)
-        h = -np.asarray(z_S).reshape(-1)
-        w_ie_B = np.einsum("kji,j->ki", R_EB, np.array([0.0, 0.0, OMEGA_IE]))
-        v = v + np.einsum("kij,kj->ki", R_NB, np.cross(sol.omega_IB_B - w_ie_B, lev))
+        lever = result.lever_arms[point]
+    trk = point_track(sol, lever)
     d = np.rad2deg
-    cols = np.column_stack([sol.t, d(lat), d(lon), h, v, d(sol.roll), d(sol.pitch), d(sol.yaw),
-                            sol.sigma_p_EB_N, sol.sigma_v_EB_N, d(sol.sigma_rpy)])
+    cols = np.column_stack([sol.t, d(trk.lat), d(trk.lon), trk.height, trk.v_ES_N,
+                            d(sol.roll), d(sol.pitch), d(sol.yaw), sol.sigma_p_EB_N,
+                            sol.sigma_v_EB_N, d(sol.sigma_rpy)])
     fmt = ["%.6f", "%.10f", "%.10f", "%.4f"] + ["%.5f"] * 3 + ["%.6f"] * 3 + ["%.5g"] * 9
-    path = Path(path)
-    np.savetxt(path, cols, delimiter=",", header=CSV_HEADER, comments="", fmt=fmt)
-    return path
+    buf = io.StringIO()
+    np.savetxt(buf, cols, delimiter=",", header=CSV_HEADER, comments="", fmt=fmt)
+    return atomic_write_text(Path(path), buf.getvalue())

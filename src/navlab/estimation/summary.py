@@ -1,0 +1,57 @@
+"""The short summary printed after ``navlab process`` (and by the demo): innovation statistics
+per stream and, when a truth is available, actual error against predicted σ for the filter and
+the smoother. The numbers are those of the report's ``summary.json`` (:mod:`navlab.report`)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from rich.console import Console
+from rich.table import Table
+
+from navlab.report.errors import truth_errors
+from navlab.report.summary import error_stats, innovation_stats
+
+__all__ = ["error_summary", "print_summary"]
+
+
+def error_summary(result: Any, truth: Any) -> dict[str, dict[str, Any]]:
+    """``{solution: error_stats}`` of the result's solutions against ``truth``."""
+    sols = {"filter": result.filter}
+    if result.smoother is not None:
+        sols["smoother"] = result.smoother
+    return {name: error_stats(truth_errors(sol, truth)) for name, sol in sols.items()}
+
+
+def _fmt(x: float | None, scale: float = 1.0, digits: int = 3) -> str:
+    return "—" if x is None else f"{x * scale:.{digits}g}"
+
+
+def print_summary(result: Any, truth: Any = None, console: Console | None = None) -> None:
+    """Print the innovation table and (with ``truth``) the error-vs-σ table."""
+    console = console or Console()
+    inn = Table(title="innovations (accepted: mean NIS should be ≈ dof)")
+    for col in ("stream", "samples", "rejected", "dof", "mean NIS", "95 % band", "inside ±3σ"):
+        inn.add_column(col)
+    for stream, d in sorted(result.innovations.items()):
+        st = innovation_stats(d)
+        band = st.get("mean_nis_95") or (None, None)
+        inn.add_row(stream, str(st["count"]), str(st["rejected"]), str(st["dof"]),
+                    _fmt(st.get("mean_nis")), f"{_fmt(band[0])} – {_fmt(band[1])}",
+                    _fmt(st.get("fraction_inside_3sigma"), digits=4))
+    console.print(inn)
+    if truth is None:
+        return
+    err = Table(title="actual error vs predicted σ (RMS error / mean σ)")
+    for col in ("solution", "horizontal [m]", "north [m]", "east [m]", "down [m]",
+                "roll [°]", "pitch [°]", "yaw [°]"):
+        err.add_column(col)
+    deg = 57.29577951308232
+    for name, st in error_summary(result, truth).items():
+        cells = []
+        for ax, scale in (("horizontal", 1), ("north", 1), ("east", 1), ("down", 1),
+                          ("roll", deg), ("pitch", deg), ("yaw", deg)):
+            a = st.get(ax) or {}
+            cells.append(f"{_fmt(a.get('rms'), scale)} / {_fmt(a.get('mean_sigma'), scale)}")
+        err.add_row(name, *cells)
+    console.print(err)
