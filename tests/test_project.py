@@ -38,7 +38,12 @@ def test_ruff_clean():
     assert res.returncode == 0, res.stdout + res.stderr
 
 
-def test_demo_runs():
+def test_demo_runs_the_whole_chain(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
     res = CliRunner().invoke(app, ["demo"])
     assert res.exit_code == 0, res.output
-    assert "n-vector" in res.output
+    assert "n-vector" in res.output and "actual error vs predicted σ" in res.output
+    out = tmp_path / "navlab-demo"
+    for name in ("demo_auv.h5", "demo_auv_result.h5", "demo_auv_smoother.csv",
+                 "demo_auv_smoother.kml", "report/index.html", "report/summary.json"):
+        assert (out / name).stat().st_size > 0, name

@@ -1,6 +1,10 @@
-"""``navlab demo``: the built-in demonstration (grows with the package)."""
+"""``navlab demo``: the built-in demonstration — n-vector examples, then the whole chain
+(simulate → process → smooth → export → report) on a shipped scenario."""
 
 from __future__ import annotations
+
+import time
+from pathlib import Path
 
 import numpy as np
 from rich.console import Console
@@ -80,8 +84,20 @@ def nvector_examples() -> list[tuple[str, str]]:
     return rows
 
 
-def run_demo(console: Console | None = None) -> None:
-    """Print the n-vector examples (the simulator and estimator demos join as they land)."""
+def run_demo(console: Console | None = None, outdir: str | Path = "navlab-demo") -> Path:
+    """The whole chain on the shipped ``demo_auv`` scenario (an AUV survey with two USBL
+    outages): simulate → process (filter + smoother) → export → report, then print the actual
+    error against the predicted σ. Returns the report's path."""
+    from navlab.data import write_dataset
+    from navlab.estimation.config import load_config
+    from navlab.estimation.ins_filter import run_estimator
+    from navlab.estimation.result import export_csv
+    from navlab.estimation.summary import print_summary
+    from navlab.export import write_kml
+    from navlab.report import make_report
+    from navlab.sim.run import simulate
+    from navlab.sim.scenario import load_scenario
+
     console = console or Console()
     table = Table(title="navlab: Gade's ten n-vector examples")
     table.add_column("example")
@@ -89,3 +105,33 @@ def run_demo(console: Console | None = None) -> None:
     for name, answer in nvector_examples():
         table.add_row(name, answer)
     console.print(table)
+
+    out = Path(outdir)
+    out.mkdir(parents=True, exist_ok=True)
+    tic = time.perf_counter()
+    with console.status("simulating the demo_auv scenario ..."):
+        scn, text = load_scenario("demo_auv")
+        sim = simulate(scn, text)
+        write_dataset(out / "demo_auv.h5", sim.dataset)
+    console.print(
+        f"simulated {sim.trajectory.duration:.0f} s of {scn.description!r} → {out / 'demo_auv.h5'}"
+    )
+    cfg_path = Path(__file__).resolve().parent / "configs" / "demo_auv.yaml"
+    cfg, cfg_text = load_config(cfg_path)
+    cfg = cfg.model_copy(
+        update={
+            "outputs": cfg.outputs.model_copy(update={"result": "demo_auv_result.h5", "csv": None})
+        }
+    )
+    with console.status("estimating: strapdown INS + Kalman filter + optimal smoother ..."):
+        result = run_estimator(cfg, cfg_text, base_dir=out)
+    export_csv(result, out / "demo_auv_smoother.csv", solution="smoother")
+    write_kml(result.solution("smoother"), out / "demo_auv_smoother.kml")
+    with console.status("writing the report ..."):
+        rep = make_report(result, out / "report", dataset=sim.dataset)
+    print_summary(result, sim.dataset.truth, console=console)
+    console.print(
+        f"done in {time.perf_counter() - tic:.1f} s. Files in {out}/: dataset, result, "
+        f"CSV, KML; report: {rep.index}"
+    )
+    return rep.index

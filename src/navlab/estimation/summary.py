@@ -30,28 +30,37 @@ def _fmt(x: float | None, scale: float = 1.0, digits: int = 3) -> str:
 def print_summary(result: Any, truth: Any = None, console: Console | None = None) -> None:
     """Print the innovation table and (with ``truth``) the error-vs-σ table."""
     console = console or Console()
-    inn = Table(title="innovations (accepted: mean NIS should be ≈ dof)")
+    inn = Table(title="innovations (mean NIS of the accepted ones should be ≈ dof)")
     for col in ("stream", "samples", "rejected", "dof", "mean NIS", "95 % band", "inside ±3σ"):
         inn.add_column(col)
     for stream, d in sorted(result.innovations.items()):
         st = innovation_stats(d)
         band = st.get("mean_nis_95") or (None, None)
-        inn.add_row(stream, str(st["count"]), str(st["rejected"]), str(st["dof"]),
-                    _fmt(st.get("mean_nis")), f"{_fmt(band[0])} – {_fmt(band[1])}",
-                    _fmt(st.get("fraction_inside_3sigma"), digits=4))
+        inn.add_row(
+            stream,
+            str(st["count"]),
+            str(st["rejected"]),
+            str(st["dof"]),
+            _fmt(st.get("mean_nis")),
+            f"{_fmt(band[0])} – {_fmt(band[1])}",
+            _fmt(st.get("fraction_inside_3sigma"), digits=4),
+        )
     console.print(inn)
     if truth is None:
         return
-    err = Table(title="actual error vs predicted σ (RMS error / mean σ)")
-    for col in ("solution", "horizontal [m]", "north [m]", "east [m]", "down [m]",
-                "roll [°]", "pitch [°]", "yaw [°]"):
-        err.add_column(col)
+    stats = error_summary(result, truth)
+    err = Table(title="actual error vs predicted σ")
+    err.add_column("quantity")
+    for name in stats:
+        err.add_column(f"{name} RMS error", justify="right")
+        err.add_column(f"{name} mean σ", justify="right")
     deg = 57.29577951308232
-    for name, st in error_summary(result, truth).items():
+    for ax, unit, scale in (("horizontal", "m", 1.0), ("north", "m", 1.0), ("east", "m", 1.0),
+                            ("down", "m", 1.0), ("roll", "°", deg), ("pitch", "°", deg),
+                            ("yaw", "°", deg)):
         cells = []
-        for ax, scale in (("horizontal", 1), ("north", 1), ("east", 1), ("down", 1),
-                          ("roll", deg), ("pitch", deg), ("yaw", deg)):
+        for st in stats.values():
             a = st.get(ax) or {}
-            cells.append(f"{_fmt(a.get('rms'), scale)} / {_fmt(a.get('mean_sigma'), scale)}")
-        err.add_row(name, *cells)
+            cells += [_fmt(a.get("rms"), scale), _fmt(a.get("mean_sigma"), scale)]
+        err.add_row(f"{ax} [{unit}]", *cells)
     console.print(err)
