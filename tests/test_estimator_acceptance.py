@@ -109,3 +109,59 @@ def test_wild_point_is_rejected_by_the_gate(wild):
     assert rejected_t == [pytest.approx(t_wild)]
     assert res.rejected["stream"] == ["fix"]
     assert res.rejected["nis"][0] > 17.0**2 * 0.5  # far beyond any gate
+
+
+# ---------------------------------------------------------------------------------------------
+# Gyrocompassing: a static navigation-grade IMU at 60° latitude with zero-velocity updates only
+
+
+def _gyrocompass_run(seed: int) -> tuple[float, float, float]:
+    """(final yaw error, final yaw σ, floor b/(ω_ie cos φ)) [rad] of one seeded 1-hour run;
+    b is the total gyro bias σ (turn-on and instability) of the navigation-grade preset."""
+    from navlab.earth import OMEGA_IE
+    from navlab.sim.imu import imu_preset
+
+    scn = parse_scenario({
+        "name": "gyrocompass", "seed": seed,
+        "trajectory": {"start": {"lat": "60 deg", "lon": "10 deg", "height": "50 m",
+                                 "yaw": f"{(37 * seed) % 360} deg"},
+                       "segments": [{"duration": "3600 s"}]},
+        "imu": {"rate": "20 Hz", "preset": "navigation"},
+        "sensors": {"zupt": {"kind": "zupt", "times": {"rate": "0.2 Hz"},
+                             "errors": {"sigma": {"value": [1, 1, 1], "unit": "mm/s"}}}},
+    })
+    ds = simulate(scn).dataset
+    # no heading is given: coarse alignment (levelling + analytic gyrocompassing) on the first
+    # 60 s, then the filter gyrocompasses as part of its estimation
+    cfg = parse_config({
+        "imu": {"stream": "imu", "spec": "navigation"},
+        "streams": {"zupt": {"model": "zupt"}},
+        "init": {"mode": "alignment", "alignment_s": 60.0, "lat_deg": 60, "lon_deg": 10,
+                 "height_m": 50, "sigma_pos_m": [1, 1, 1], "sigma_vel_mps": 0.01},
+        "filter": {"output_rate_hz": 0.01, "smoother": False},
+    })
+    res = run_estimator(cfg, dataset=ds)
+    sol = res.solution("filter")
+    true_yaw = np.deg2rad((37 * seed) % 360)
+    err = (sol.yaw[-1] - true_yaw + np.pi) % (2 * np.pi) - np.pi
+    g = imu_preset("navigation").gyro
+    # the gyro's total bias σ: turn-on bias and bias instability (Gauss–Markov σ), °/h
+    bias = np.deg2rad(np.hypot(g.bias, g.bias_instability) / 3600.0)
+    floor = bias / (OMEGA_IE * np.cos(np.deg2rad(60.0)))
+    return float(err), float(sol.sigma_rpy[-1, 2]), float(floor)
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason=(
+    "open finding (session 1): 18 of 20 runs reach σ = 1.12 × floor with |error| < 0.7σ, but in "
+    "2 runs (seeds 6 and 15) the coarse alignment hands over σ_yaw ≈ 0.42° (0.12° in the others) "
+    "and the filter's heading σ then stays at ≈ 3.4 × floor for the whole hour"))
+def test_gyrocompassing_reaches_the_bias_floor_and_is_consistent():
+    """Heading σ within 20 % of b/(ω_ie cos φ) after an hour; actual error inside 3σ in 20 runs."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(max_workers=2) as pool:
+        runs = list(pool.map(_gyrocompass_run, range(20)))
+    err, sig, floor = (np.array(v) for v in zip(*runs, strict=True))
+    assert np.all(np.abs(sig / floor - 1.0) < 0.20), sig / floor
+    assert np.all(np.abs(err) < 3.0 * sig), err / sig

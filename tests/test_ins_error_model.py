@@ -24,9 +24,13 @@ from navlab.ins.error_model import (
     nav_error,
     reset_jacobian,
 )
+from navlab.ins.strapdown import misalignment_angles, misalignment_from_angles
 from navlab.rotations import zyx2R
 
-BLOCKS = ("pos", "vel", "att", "gyro_bias", "acc_bias", "gyro_scale", "acc_scale")
+BLOCKS = ("pos", "vel", "att", "gyro_bias", "acc_bias", "gyro_scale", "acc_scale",
+          "gyro_misalignment", "acc_misalignment")
+OFF = dict(zip(BLOCKS, np.cumsum([0] + [BLOCK_SIZES[b] for b in BLOCKS])[:-1], strict=True))
+NX = sum(BLOCK_SIZES[b] for b in BLOCKS)
 
 
 def _imu(n, dt, state):
@@ -43,19 +47,21 @@ def _nominal():
                               v_EB_N=[120.0, -80.0, 2.0], roll=0.2, pitch=-0.1, yaw=2.0,
                               wander_azimuth=0.6)
     comp = Compensation(bias_g=[1e-5, -2e-5, 3e-5], bias_a=[0.01, -0.02, 0.005],
-                        scale_g=[1e-4, -2e-4, 5e-5], scale_a=[-3e-4, 1e-4, 2e-4])
+                        scale_g=[1e-4, -2e-4, 5e-5], scale_a=[-3e-4, 1e-4, 2e-4],
+                        mis_g=misalignment_from_angles([3e-4, -2e-4, 1e-4, 4e-4, -3e-4, 2e-4]),
+                        mis_a=misalignment_from_angles([-2e-4, 1e-4, 3e-4, -1e-4, 2e-4, 4e-4]))
     return s, comp
 
 
 def _propagate_phi(s, comp, imu, chunk):
     t, dt, dth, dv = imu
     n = len(t)
-    Phi = np.eye(21)
+    Phi = np.eye(NX)
     for i in range(0, n, chunk):
         sl = slice(i, i + chunk)
         s1, mean = propagate(s, (t[sl], dt, dth[sl], dv[sl]), comp)
-        F0 = F_ins(s, comp=comp, mean=mean, scale_factors=True)
-        F1 = F_ins(s1, comp=comp, mean=mean, scale_factors=True)
+        F0 = F_ins(s, comp=comp, mean=mean, scale_factors=True, misalignment=True)
+        F1 = F_ins(s1, comp=comp, mean=mean, scale_factors=True, misalignment=True)
         F = 0.5 * (assemble(F0, BLOCKS) + assemble(F1, BLOCKS))
         Phi = expm(F * mean.T) @ Phi
         s = s1
@@ -71,8 +77,8 @@ def _run_perturbed(s, comp, imu, dx):
 
 def _dx(s_t, s_e, dx0):
     e = nav_error(s_t, s_e)
-    return np.concatenate([e["pos"], e["vel"], e["att"]] + [dx0.get(b, np.zeros(3)) for b in
-                                                           BLOCKS[3:]])
+    return np.concatenate([e["pos"], e["vel"], e["att"]]
+                          + [dx0.get(b, np.zeros(BLOCK_SIZES[b])) for b in BLOCKS[3:]])
 
 
 PERTURB = {
@@ -83,6 +89,8 @@ PERTURB = {
     "acc_bias": [2e-3, 1e-3, -3e-3],
     "gyro_scale": [1e-4, -2e-4, 3e-4],
     "acc_scale": [3e-4, 2e-4, -1e-4],
+    "gyro_misalignment": [2e-4, -3e-4, 1e-4, 3e-4, -2e-4, 1.5e-4],
+    "acc_misalignment": [3e-4, 1e-4, -2e-4, 2e-4, -1e-4, 3e-4],
 }
 
 
@@ -122,9 +130,8 @@ def _central(s, comp, imu, s_end, block):
     dx0 = {block: np.array(PERTURB[block])}
     plus = _dx(_run_perturbed(s, comp, imu, dx0), s_end, dx0)
     minus = _dx(_run_perturbed(s, comp, imu, {block: -dx0[block]}), s_end, {block: -dx0[block]})
-    x0 = np.zeros(21)
-    j = BLOCKS.index(block)
-    x0[3 * j:3 * j + 3] = dx0[block]
+    x0 = np.zeros(NX)
+    x0[OFF[block]:OFF[block] + BLOCK_SIZES[block]] = dx0[block]
     return 0.5 * (plus - minus), 0.5 * (plus + minus), x0
 
 
@@ -246,3 +253,79 @@ def test_blocks_and_bad_input():
     np.testing.assert_allclose(G["vel", "acc_vrw"], F["vel", "acc_bias"])
     np.testing.assert_allclose(G["att", "gyro_arw"], F["att", "gyro_bias"])
     assert np.allclose(zyx2R(0, 0, 0), np.eye(3))
+
+
+def test_misalignment_ordering_matches_simulator():
+    from navlab.ins.strapdown import MISALIGNMENT_INDEX
+    from navlab.sim import errors
+
+    assert MISALIGNMENT_INDEX == errors.MISALIGNMENT_INDEX
+    a = np.arange(1.0, 7.0) * 1e-4
+    np.testing.assert_array_equal(misalignment_from_angles(a), errors.misalignment_matrix(a))
+    np.testing.assert_array_equal(misalignment_angles(errors.misalignment_matrix(a)), a)
+
+
+def test_compensation_inverts_the_sensor_model_in_kernel_and_numpy():
+    """raw = (I + S + M) true + b Δt (the simulator's model) → the compensation recovers the
+    true increments; the compiled loop uses the same compensation (same navigation result as
+    integrating the pre-compensated increments without compensation)."""
+    from navlab.sim.errors import scale_misalignment_matrix
+
+    s, comp = _nominal()
+    t, dt, dth, dv = _imu(500, 0.01, s)
+    A_g = scale_misalignment_matrix(comp.scale_g, misalignment_angles(comp.mis_g))
+    A_a = scale_misalignment_matrix(comp.scale_a, misalignment_angles(comp.mis_a))
+    raw_g = dth @ A_g.T + comp.bias_g * dt
+    raw_a = dv @ A_a.T + comp.bias_a * dt
+    dt_arr = np.full(len(t), dt)
+    g, a = comp.compensate(dt_arr, raw_g, raw_a)
+    np.testing.assert_allclose(g, dth, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(a, dv, rtol=0, atol=1e-14)
+    ref = integrate(s, t, dt, dth, dv)
+    sol = integrate(s, t, dt, raw_g, raw_a, bias_g=comp.bias_g, bias_a=comp.bias_a,
+                    scale_g=comp.scale_g, scale_a=comp.scale_a, mis_g=comp.mis_g,
+                    mis_a=comp.mis_a)
+    np.testing.assert_allclose(sol.v_EB_L, ref.v_EB_L, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(sol.R_LB, ref.R_LB, rtol=0, atol=1e-12)
+    # and without the misalignment the result differs measurably (the test can fail)
+    off = integrate(s, t, dt, raw_g, raw_a, bias_g=comp.bias_g, bias_a=comp.bias_a,
+                    scale_g=comp.scale_g, scale_a=comp.scale_a)
+    assert np.abs(off.v_EB_L - ref.v_EB_L).max() > 1e-4
+
+
+@pytest.mark.parametrize("block", ["gyro_misalignment", "acc_misalignment"])
+def test_misalignment_columns_are_sharp(linearisation, block, monkeypatch):
+    """The F check fails if the misalignment columns use the transposed element order."""
+    import navlab.ins.error_model as em
+
+    s, comp, imu, s_end, _ = linearisation
+    monkeypatch.setattr(em, "_MI", em._MI[:, ::-1].copy())
+    _, Phi2 = _propagate_phi(s, comp, imu, 25)
+    lin, quad, x0 = _central(s, comp, imu, s_end, block)
+    with pytest.raises(AssertionError):
+        check_linear(block, lin, quad, Phi2 @ x0)
+
+
+def test_misalignment_feedback_and_bad_input():
+    s, comp = _nominal()
+    d = np.array([1e-4, -2e-4, 3e-4, -4e-4, 5e-4, -6e-4])
+    _, c2 = apply_correction(s, comp, {"gyro_misalignment": d, "acc_misalignment": -d})
+    np.testing.assert_allclose(c2.mis_g - comp.mis_g, misalignment_from_angles(d), atol=1e-19)
+    np.testing.assert_allclose(c2.mis_a - comp.mis_a, misalignment_from_angles(-d), atol=1e-19)
+    J = reset_jacobian({"gyro_misalignment": d})
+    assert "gyro_misalignment" not in J  # additive feedback: identity reset
+    with pytest.raises(ValueError, match="'acc_misalignment' must be 6"):
+        apply_correction(s, comp, {"acc_misalignment": np.zeros(3)})
+    with pytest.raises(ValueError, match=r"mis_g.*zero diagonal"):
+        Compensation(mis_g=np.eye(3) * 1e-3)
+    with pytest.raises(ValueError, match=r"mis_a.*shape"):
+        Compensation(mis_a=np.zeros(6))
+    F = F_ins(s, [0, 0, -9.8], [0.1, 0, 0.2], comp, misalignment=True)
+    assert F["att", "gyro_misalignment"].shape == (3, 6)
+    assert F["vel", "acc_misalignment"].shape == (3, 6)
+    # instantaneous columns: −R A⁻¹ e_i x_j for the pair (i, j)
+    Ai = np.linalg.inv(comp.sensor_matrix("g"))
+    w = np.array([0.1, 0, 0.2])
+    np.testing.assert_allclose(F["att", "gyro_misalignment"][:, 1],
+                               -s.R_LB @ Ai[:, 0] * w[2], rtol=1e-13)
+    np.testing.assert_allclose(F["att", "gyro_bias"], -s.R_LB @ Ai, rtol=1e-13)

@@ -28,6 +28,7 @@ from navlab.estimation.config import (
 )
 from navlab.estimation.ins_filter import (
     FilterInit,
+    build_layout,
     correct_arrays,
     init_from_config,
     nav_state_at,
@@ -416,6 +417,47 @@ def test_scale_factor_states_estimated():
     assert np.all(nf[5:].mean(axis=0) < chi2.ppf(0.999, 45) / 15)
 
 
+def test_misalignment_states_estimated():
+    """IMU misalignment (1000″ σ per angle, both triads) simulated and estimated
+    (``misalignment``): every smoothed angle ends within 3.5σ of the simulator's M (12 angles:
+    P(any outside | consistent) ≈ 0.6 %), some become observable (σ reduced by ≥ 30 % by the car’s
+    manoeuvres) and the filter stays consistent; without the states it is not."""
+    from navlab.ins.strapdown import misalignment_angles
+    from navlab.sim.imu import ImuSpec
+
+    spec = ImuSpec(name="mis", gyro=dict(white=0.1, bias=1.0, misalignment=1000.0),
+                   accel=dict(white=0.03, bias=1000.0, misalignment=1000.0))
+    _, truth, inc = _world("car")
+    imu_o = simulate_imu(spec, truth.t[1:], inc.dt, inc.dtheta_IB_B, inc.dv_IB_B,
+                         sensor_rng(13, "imu"))
+    imu = Stream("imu", "imu", imu_o.t, fields={"dt": imu_o.dt, "dtheta": imu_o.dtheta,
+                                                "dv": imu_o.dv})
+    g = _gnss(truth, 13, sigma=(0.3, 0.3, 0.5))
+    sig0 = np.deg2rad(1000.0 / 3600.0)
+    nees = {}
+    for on in (True, False):
+        model = ImuErrorModel.from_spec(spec, misalignment=on)
+        run = run_filter(imu, [g], [GnssDouble(g)], _init(truth, 13),
+                         FilterConfig(output_rate_hz=1.0), imu_model=model)
+        _, nees[on] = _errors(truth, run.out_t, run.out_nav, run.out_P)
+        if not on:
+            assert "gyro_misalignment" not in run.layout
+            continue
+        assert run.layout.block("gyro_misalignment").n == 6
+        sm = smooth(run)
+        for blk, M in (("gyro_misalignment", imu_o.truth.gyro_misalignment),
+                       ("acc_misalignment", imu_o.truth.accel_misalignment)):
+            est = sm.epoch_est[blk][-1]
+            sig = sm.result.block_sigma(blk)[-1]
+            true = misalignment_angles(M)
+            assert np.all(np.abs(est - true) < 3.5 * sig), (blk, est, true, sig)
+            assert sig.min() < 0.7 * sig0, (blk, sig)
+    # one run, ≈ 15 independent 10 s blocks: time-mean NEES below the 99.9 % χ²(3·15)/15 bound
+    bound = chi2.ppf(0.999, 45) / 15
+    assert np.all(nees[True][5:].mean(axis=0) < bound)
+    assert np.any(nees[False][5:].mean(axis=0) > bound)
+
+
 def test_smoothed_sigma_below_filtered_and_equal_at_end():
     r = _auv_case(0)
     run, sm = r["run"], r["sm"]
@@ -646,6 +688,22 @@ def test_imu_error_model_from_spec_units():
     assert rw.gyro_bias_sigma == pytest.approx(to_si(1.0, "deg/h"))
 
 
+
+def test_misalignment_config_switch_and_errors():
+    """``imu.misalignment: true``: σ from the spec's arcsec figure; a zero σ is refused."""
+    cfg = parse_config({"imu": {"spec": "tactical", "misalignment": True}})
+    m = cfg.imu.error_model()
+    assert m.misalignment and not parse_config({}).imu.error_model().misalignment
+    assert m.gyro_mis_sigma == pytest.approx(100.0 / 3600.0 * math.pi / 180.0)
+    assert m.acc_mis_sigma == pytest.approx(100.0 / 3600.0 * math.pi / 180.0)
+    _, truth, _ = _world("car")
+    with pytest.raises(ValueError, match=r"imu\.misalignment: the spec's gyro_misalignment"):
+        build_layout(_init(truth, 0), ImuErrorModel.from_spec(SPEC, misalignment=True), [])
+    lay = build_layout(_init(truth, 0), m, [])
+    assert lay.block("acc_misalignment").n == 6
+    assert tuple(lay.names[-2:]) == ("gyro_misalignment", "acc_misalignment")
+
+
 # --------------------------------------------------------------------------- Monte Carlo
 
 
@@ -726,3 +784,74 @@ outputs: {result: out.h5, csv: out.csv}
     with pytest.raises(KeyError, match=r"streams\.dvl"):
         run_estimator(parse_config({"dataset": "car.h5", "streams": {"dvl": {"model": "dvl"}},
                                     "init": {"mode": "truth"}}), base_dir=tmp_path)
+
+
+CAR_TACTICAL = """
+name: car_tactical_outages
+seed: 3
+trajectory:
+  start: {lat: 40.097 deg, lon: -105.147 deg, height: 1600 m, yaw: 90 deg}
+  segments:
+    - {pattern: static, duration: 40 s}
+    - {pattern: speed_change, v0: 0 m/s, v1: 15 m/s, max_accel: 2 m/s^2}
+    - {pattern: straight_line, length: 400 m, speed: 15 m/s}
+    - {pattern: turn, angle: 90 deg, speed: 15 m/s, rate: 20 deg/s}
+    - {pattern: straight_line, length: 300 m, speed: 15 m/s}
+    - {pattern: turn, angle: 90 deg, speed: 15 m/s, rate: 20 deg/s}
+    - {pattern: straight_line, length: 400 m, speed: 15 m/s}
+    - {pattern: turn, angle: -90 deg, speed: 15 m/s, rate: 20 deg/s}
+    - {pattern: straight_line, length: 500 m, speed: 15 m/s}
+    - {pattern: turn, angle: -90 deg, speed: 15 m/s, rate: 20 deg/s}
+    - {pattern: straight_line, length: 600 m, speed: 15 m/s}
+    - {pattern: turn, angle: 180 deg, speed: 15 m/s, rate: 20 deg/s}
+    - {pattern: straight_line, length: 800 m, speed: 15 m/s}
+    - {pattern: speed_change, v0: 15 m/s, v1: 0 m/s, max_accel: 2 m/s^2}
+    - {pattern: static, duration: 20 s}
+imu: {rate: 100 Hz, preset: tactical}
+sensors:
+  gnss:
+    kind: gnss_position
+    times: {rate: 5 Hz, dropouts: [[90 s, 120 s], [150 s, 180 s], [210 s, 240 s]]}
+    lever_arm: {value: [0.5, 0, -1.5], unit: m}
+    errors: {sigma_N: {value: [0.02, 0.02, 0.04], unit: m}}
+  gnss_velocity:
+    kind: gnss_velocity
+    times: {rate: 5 Hz, dropouts: [[90 s, 120 s], [150 s, 180 s], [210 s, 240 s]]}
+    lever_arm: {value: [0.5, 0, -1.5], unit: m}
+    errors: {sigma_N: {value: [0.05, 0.05, 0.1], unit: m/s}}
+"""
+
+
+def test_car_tactical_outages_consistent_with_misalignment_states(tmp_path):
+    """Tactical IMU (100″ misalignment), 20 °/s turns and three 30 s GNSS outages: without the
+    misalignment states the smoothed depth error is far outside its σ; with ``misalignment``
+    the normalised position errors e/σ (t > 45 s) are consistent: RMS of e_D/σ_D below the
+    99.9 % bound √(χ²(15)/15) for ≈ 15 independent samples and no |e/σ| ≥ 4."""
+    import yaml
+
+    from navlab.estimation.ins_filter import run_estimator
+    from navlab.report.errors import truth_errors
+    from navlab.sim.run import simulate
+    from navlab.sim.scenario import parse_scenario
+
+    sim = simulate(parse_scenario(yaml.safe_load(CAR_TACTICAL)))
+    sim.dataset.write(tmp_path / "car.h5")
+    bound = math.sqrt(chi2.ppf(0.999, 15) / 15)
+    stats = {}
+    for mis in (False, True):
+        cfg = parse_config({
+            "dataset": "car.h5",
+            "imu": {"spec": "tactical", "scale_factors": True, "misalignment": mis},
+            "streams": {"gnss": {"model": "gnss_position"},
+                        "gnss_velocity": {"model": "gnss_velocity"}},
+            "init": {"mode": "truth"}, "filter": {"output_rate_hz": 10}})
+        res = run_estimator(cfg, base_dir=tmp_path)
+        for which in ("filter", "smoother"):
+            e = truth_errors(res.solution(which), sim.dataset.truth)
+            z = (e.dp_N / e.sigma_p)[e.t > 45.0]
+            stats[mis, which] = (float(np.sqrt(np.mean(z[:, 2] ** 2))), np.abs(z).max(axis=0))
+    for which in ("filter", "smoother"):
+        rms_d, zmax = stats[True, which]
+        assert rms_d < bound and np.all(zmax < 4.0), (which, rms_d, zmax)
+    rms_d, zmax = stats[False, "smoother"]
+    assert rms_d > bound and zmax[2] > 4.0, (rms_d, zmax)

@@ -37,7 +37,8 @@ from navlab.sim.trajectory import InitialState, Segment, Trajectory
 RNG = np.random.default_rng(20261214)
 OMEGA_RAW = np.array([0.3, -0.2, 0.45])  # raw gyro rate [rad/s] (large: lever-arm terms matter)
 EPS = {"pos": np.array([1e-8, 1e-8, 1e-3]), "vel": 1e-4, "att": 1e-7, "gyro_bias": 1e-6,
-       "acc_bias": 1e-4, "gyro_scale": 1e-6, "acc_scale": 1e-6}
+       "acc_bias": 1e-4, "gyro_scale": 1e-6, "acc_scale": 1e-6, "gyro_misalignment": 1e-6,
+       "acc_misalignment": 1e-6}
 EPS_OWN = 1e-6
 P_EO_E = None  # set per state (a transponder 800 m away)
 

@@ -72,7 +72,8 @@ class ImuErrorModel:
     σ of the bias states [rad/s], [m/s²]; ``*_bias_model`` ``random_constant``,
     ``random_walk`` (driving root-PSD ``*_bias_q``) or ``gauss_markov`` (``*_bias_tau`` [s],
     driving root-PSD ``*_bias_q = √(2σ²/τ)``); ``*_scale_sigma`` [-] initial σ of the
-    scale-factor states (estimated when ``scale_factors``).
+    scale-factor states (estimated when ``scale_factors``); ``*_mis_sigma`` [rad] initial σ
+    of each of the six misalignment angles per triad (estimated when ``misalignment``).
     """
 
     gyro_arw: float
@@ -88,10 +89,13 @@ class ImuErrorModel:
     scale_factors: bool = False
     gyro_scale_sigma: float = 0.0
     acc_scale_sigma: float = 0.0
+    misalignment: bool = False
+    gyro_mis_sigma: float = 0.0
+    acc_mis_sigma: float = 0.0
 
     @classmethod
     def from_spec(cls, spec: ImuSpec, bias_model: str = "auto", scale_factors: bool = False,
-                  noise_factor: float = 1.0) -> ImuErrorModel:
+                  noise_factor: float = 1.0, misalignment: bool = False) -> ImuErrorModel:
         """Filter model from a datasheet spec.
 
         The true bias of :func:`navlab.sim.imu.simulate_imu` is turn-on (random constant σ_c)
@@ -106,7 +110,10 @@ class ImuErrorModel:
                                "acc_vrw": a.white * noise_factor,
                                "scale_factors": scale_factors,
                                "gyro_scale_sigma": g.scale_factor,
-                               "acc_scale_sigma": a.scale_factor}
+                               "acc_scale_sigma": a.scale_factor,
+                               "misalignment": misalignment,
+                               "gyro_mis_sigma": g.misalignment,
+                               "acc_mis_sigma": a.misalignment}
         for key, tr in (("gyro", g), ("acc", a)):
             out[f"{key}_bias_sigma"] = math.hypot(tr.bias, tr.bias_instability)
             gm_q2 = units.gauss_markov_psd(tr.bias_instability, tr.bias_tau) \
@@ -132,12 +139,14 @@ class ImuErrorModel:
 class ImuModelConfig(_Strict):
     """``stream``: the IMU stream name; ``spec``: preset name or :class:`ImuSpec` fields;
     ``bias_model``: ``auto`` | ``random_constant`` | ``random_walk`` | ``gauss_markov``;
-    ``scale_factors``: estimate scale-factor errors; ``noise_factor``: scales ARW/VRW."""
+    ``scale_factors``: estimate scale-factor errors; ``misalignment``: estimate the six
+    misalignment angles per triad (σ from the spec); ``noise_factor``: scales ARW/VRW."""
 
     stream: str = "imu"
     spec: str | ImuSpec = "tactical"
     bias_model: Literal["auto", "random_constant", "random_walk", "gauss_markov"] = "auto"
     scale_factors: bool = False
+    misalignment: bool = False
     noise_factor: float = Field(1.0, gt=0)
 
     @field_validator("spec", mode="before")
@@ -150,7 +159,7 @@ class ImuModelConfig(_Strict):
     def error_model(self) -> ImuErrorModel:
         spec = self.spec if isinstance(self.spec, ImuSpec) else imu_preset(self.spec)
         return ImuErrorModel.from_spec(spec, self.bias_model, self.scale_factors,
-                                       self.noise_factor)
+                                       self.noise_factor, self.misalignment)
 
 
 class StreamConfig(_Strict):

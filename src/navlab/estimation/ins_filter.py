@@ -49,6 +49,7 @@ from navlab.ins import (
     propagate,
     reset_jacobian,
 )
+from navlab.ins.strapdown import MISALIGNMENT_INDEX, misalignment_angles
 from navlab.rotations import rot_z, rotvec2R
 
 Array = NDArray[np.float64]
@@ -67,7 +68,9 @@ __all__ = [
     "smooth",
 ]
 
-INS_BLOCKS = ("pos", "vel", "att", "gyro_bias", "acc_bias", "gyro_scale", "acc_scale")
+INS_BLOCKS = ("pos", "vel", "att", "gyro_bias", "acc_bias", "gyro_scale", "acc_scale",
+              "gyro_misalignment", "acc_misalignment")
+_MIS_COMPONENTS = tuple(f"{'xyz'[i]}{'xyz'[j]}" for i, j in MISALIGNMENT_INDEX)
 NAV_KEYS = ("R_EL", "z_EB", "v_EB_L", "R_LB")
 
 
@@ -198,6 +201,12 @@ def build_layout(init: FilterInit, imu: ImuErrorModel, models: Sequence[Any]) ->
             if sig <= 0:
                 raise ValueError(f"imu.scale_factors: the spec's {name} σ is 0")
             blocks.append(random_constant(name, ("x", "y", "z"), sig))
+    if imu.misalignment:
+        for name, sig in (("gyro_misalignment", imu.gyro_mis_sigma),
+                          ("acc_misalignment", imu.acc_mis_sigma)):
+            if sig <= 0:
+                raise ValueError(f"imu.misalignment: the spec's {name} σ is 0")
+            blocks.append(random_constant(name, _MIS_COMPONENTS, sig))
     for m in models:
         for b in m.blocks():
             if b.name in INS_BLOCKS:
@@ -209,6 +218,7 @@ def build_layout(init: FilterInit, imu: ImuErrorModel, models: Sequence[Any]) ->
 
     def F_terms(ctx: NavContext) -> dict:
         return F_ins(ctx.nav, comp=ctx.comp, mean=ctx.mean, scale_factors=imu.scale_factors,
+                     misalignment=imu.misalignment,
                      gyro_bias_tau=tau_g, acc_bias_tau=tau_a)
 
     def Q_terms(ctx: NavContext) -> dict:
@@ -441,7 +451,9 @@ def run_filter(imu_stream: Any, aiding_streams: Mapping[str, Any] | Sequence[Any
     est_names = [nm for nm in layout.names if nm not in ("pos", "vel", "att")]
     comp_attr = {"gyro_bias": "bias_g", "acc_bias": "bias_a", "gyro_scale": "scale_g",
                  "acc_scale": "scale_a"}
+    mis_attr = {"gyro_misalignment": "mis_g", "acc_misalignment": "mis_a"}
     est = {nm: (getattr(comp, comp_attr[nm]).copy() if nm in comp_attr
+                else misalignment_angles(getattr(comp, mis_attr[nm])) if nm in mis_attr
                 else np.zeros(layout.block(nm).n)) for nm in est_names}
     gm_decay = {nm: tau for nm, model, tau in
                 (("gyro_bias", imu_model.gyro_bias_model, imu_model.gyro_bias_tau),
@@ -520,7 +532,7 @@ def run_filter(imu_stream: Any, aiding_streams: Mapping[str, Any] | Sequence[Any
                 last = int(outs[-1]) + 1
                 sol = integrate(nav0, None, seg[a:a + last], dth[a:a + last], dv[a:a + last],
                                 bias_g=comp0.bias_g, bias_a=comp0.bias_a, scale_g=comp0.scale_g,
-                                scale_a=comp0.scale_a)
+                                scale_a=comp0.scale_a, mis_g=comp0.mis_g, mis_a=comp0.mis_a)
                 steps_dt = seg[a:a + last]
                 uniq, inv = np.unique(np.round(steps_dt, 12), return_inverse=True)
                 PQ = [discretize(F, Q, float(u), fcfg.discretization, fcfg.series_order)
@@ -533,11 +545,10 @@ def run_filter(imu_stream: Any, aiding_streams: Mapping[str, Any] | Sequence[Any
                 Qd_t = Pp @ Qd_acc @ np.swapaxes(Pp, -1, -2) + Qp
                 rows = {"R_EL": sol.R_EL[outs], "z_EB": sol.z_EB[outs],
                         "v_EB_L": sol.v_EB_L[outs], "R_LB": sol.R_LB[outs]}
-                comp_arr = comp0
                 # compensated rate of each output row (its own increment)
                 i_rows = a + outs
-                om = (dth[i_rows] - comp_arr.bias_g * seg[i_rows, None]) / (
-                    1.0 + comp_arr.scale_g) / seg[i_rows, None]
+                om = comp0.compensate(seg[i_rows], dth[i_rows], dv[i_rows])[0] / seg[
+                    i_rows, None]
                 record_output(rows, om, Phi_t, Qd_t, t_end[i_rows])
             Phi_acc, Qd_acc = accumulate(Phi_acc, Qd_acc, Phi_s, Qd_s)
             state["nav"] = nav1

@@ -28,7 +28,7 @@ import numpy as np
 from navlab._geodesy_kernels import normal_gravity_scalar
 
 #: number of accumulator slots filled by :func:`nav_loop` (see ``strapdown.Accumulated``)
-N_ACC = 1 + 3 + 3 + 9 + 3 + 9 + 9
+N_ACC = 1 + 3 + 3 + 9 + 3 + 9 + 9 + 27 + 27
 
 
 @numba.njit(cache=True)
@@ -167,7 +167,9 @@ def nav_loop(
     """Integrate all samples; state arrays ``R_EL, z (1,), v, R_LB, prev (7,)`` updated in place.
 
     ``prev`` = [Δθ_prev (3), Δv_prev (3), Δt_prev] of compensated increments (Δt_prev = 0: none).
-    ``comp`` = [b_g (3), b_a (3), s_g (3), s_a (3)]: ``Δθ = (Δθ_raw − b_g Δt)/(1 + s_g)`` etc.
+    ``comp`` = [b_g (3), b_a (3), s_g (3), s_a (3), A_g⁻¹ (9), A_a⁻¹ (9)] (30,):
+    ``Δθ = (Δθ_raw − b_g Δt)/(1 + s_g)`` etc., or ``Δθ = A_g⁻¹ (Δθ_raw − b_g Δt)`` when
+    ``A_g⁻¹`` = (I + S_g + M_g)⁻¹ has off-diagonal elements (misalignment compensation).
     ``flags`` = [coning, sculling, hold]; with ``hold`` the depth is taken from ``hold_z[k]`` and
     the vertical velocity from its differences. Every ``out_every``-th state goes to ``out_*``
     (``out_every = 0``: none). ``acc`` (N_ACC,) accumulates, see ``strapdown.Accumulated``.
@@ -201,14 +203,35 @@ def nav_loop(
     R_LB0 = np.empty((3, 3))
     tmpm = np.empty((3, 3))
     Bm = np.empty((3, 3))
+    x_raw = np.empty(3)
+    Ainv_g = comp[12:21].reshape(3, 3)
+    Ainv_a = comp[21:30].reshape(3, 3)
+    full_g = False
+    full_a = False
+    for i in range(3):
+        for j in range(3):
+            if i != j:
+                full_g = full_g or Ainv_g[i, j] != 0.0
+                full_a = full_a or Ainv_a[i, j] != 0.0
     j_out = 0
     n_since = 0
     ortho_every = 100
     for k in range(n):
         T = dt[k]
-        for i in range(3):
-            dth[i] = (dtheta[k, i] - comp[i] * T) / (1.0 + comp[6 + i])
-            dvk[i] = (dv[k, i] - comp[3 + i] * T) / (1.0 + comp[9 + i])
+        if full_g:
+            for i in range(3):
+                x_raw[i] = dtheta[k, i] - comp[i] * T
+            _matvec(Ainv_g, x_raw, dth)
+        else:
+            for i in range(3):
+                dth[i] = (dtheta[k, i] - comp[i] * T) / (1.0 + comp[6 + i])
+        if full_a:
+            for i in range(3):
+                x_raw[i] = dv[k, i] - comp[3 + i] * T
+            _matvec(Ainv_a, x_raw, dvk)
+        else:
+            for i in range(3):
+                dvk[i] = (dv[k, i] - comp[3 + i] * T) / (1.0 + comp[9 + i])
         Tp = prev[6]
         c = T * T / (6.0 * Tp * (Tp + T)) if Tp > 0.0 else 0.0
         # body rotation vector with coning correction
@@ -304,6 +327,9 @@ def nav_loop(
                 acc[7 + 3 * i + j] += Rm * T
                 acc[19 + 3 * i + j] += Rm * dvk[j]
                 acc[28 + 3 * i + j] += Rm * dth[j]
+                for m in range(3):
+                    acc[37 + 9 * i + 3 * j + m] += Rm * dvk[m]
+                    acc[64 + 9 * i + 3 * j + m] += Rm * dth[m]
         for i in range(3):
             prev[i] = dth[i]
             prev[3 + i] = dvk[i]

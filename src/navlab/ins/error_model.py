@@ -11,6 +11,13 @@ sign conventions in ``docs/navigation_equations.md``), blocks of 3 keyed by name
                error; the tilt relative to the true local level is ``δψ − δθ``).
 ``gyro_bias``  ``δb_g = b_g,true − b_g,est`` [rad/s];  ``acc_bias`` ``δb_a`` [m/s²].
 ``gyro_scale`` ``δs_g`` [-];  ``acc_scale`` ``δs_a`` [-] (optional).
+``gyro_misalignment`` / ``acc_misalignment`` (6 each, optional): ``δm = m_true − m_est`` [rad] of
+               the six off-diagonal elements of M (order
+               :data:`~navlab.ins.strapdown.MISALIGNMENT_INDEX`, as in
+               :func:`navlab.sim.errors.misalignment_matrix`).
+
+The IMU model is ``raw = (I + S + M) true + b``; with the compensation
+``(I + S + M)⁻¹(raw − b)`` the compensated rate errs by ``A⁻¹(δb + diag(ω) δs + δM ω)``.
 
 Dynamics: ``d(δx)/dt = F δx + G w`` with white noises ``gyro_arw`` [rad/√s], ``acc_vrw``
 [m/s/√s] (and ``gyro_bias_rw``, ``acc_bias_rw`` for random-walk/Gauss–Markov biases).
@@ -27,21 +34,29 @@ from numpy.typing import ArrayLike, NDArray
 from navlab.earth import OMEGA_IE, WGS84, Ellipsoid, normal_gravity_sin2
 from navlab.rotations import R2rotvec, rotvec2R, skew
 
-from .strapdown import Accumulated, Compensation, NavState
+from .strapdown import (
+    MISALIGNMENT_INDEX,
+    Accumulated,
+    Compensation,
+    NavState,
+    misalignment_from_angles,
+)
 
 Array = NDArray[np.float64]
 
 BLOCK_SIZES = {"pos": 3, "vel": 3, "att": 3, "gyro_bias": 3, "acc_bias": 3, "gyro_scale": 3,
-               "acc_scale": 3}
+               "acc_scale": 3, "gyro_misalignment": 6, "acc_misalignment": 6}
 CORE_BLOCKS = ("pos", "vel", "att")
 IMU_BLOCKS = ("gyro_bias", "acc_bias")
 SCALE_BLOCKS = ("gyro_scale", "acc_scale")
+MISALIGNMENT_BLOCKS = ("gyro_misalignment", "acc_misalignment")
 NOISES = {"gyro_arw": 3, "acc_vrw": 3, "gyro_bias_rw": 3, "acc_bias_rw": 3}
 
 __all__ = [
     "BLOCK_SIZES",
     "CORE_BLOCKS",
     "IMU_BLOCKS",
+    "MISALIGNMENT_BLOCKS",
     "NOISES",
     "SCALE_BLOCKS",
     "F_ins",
@@ -99,12 +114,19 @@ def _dKv(R_EL, z, v, a, e2) -> Array:
 
 
 def _inputs(nav, f_IB_B, omega_IB_B, comp, mean):
+    """Compensation, R_LB, f_IB_L and the products ``P[a, k, j]`` = mean of R_LB[a, k]·f_j
+    (and ·ω_j) — the chunk means, or the instantaneous values without ``mean``."""
     comp = Compensation() if comp is None else comp
     if mean is not None:
-        f_IB_B, omega_IB_B = mean.f_IB_B, mean.omega_IB_B
         R = mean.R_LB
         f_L = mean.f_IB_L
-        Rdf, Rdw = mean.R_LB_diag_f, mean.R_LB_diag_omega
+        if mean.R_LB_f is not None and mean.R_LB_omega is not None:
+            Pf, Pw = mean.R_LB_f, mean.R_LB_omega
+        else:  # an Accumulated built by hand: the mean products are not known
+            Pf = R[:, :, None] * mean.f_IB_B[None, None, :]
+            Pw = R[:, :, None] * mean.omega_IB_B[None, None, :]
+            Pf[:, [0, 1, 2], [0, 1, 2]] = mean.R_LB_diag_f
+            Pw[:, [0, 1, 2], [0, 1, 2]] = mean.R_LB_diag_omega
     else:
         if f_IB_B is None or omega_IB_B is None:
             raise ValueError("F_ins: give f_IB_B and omega_IB_B, or mean=Accumulated")
@@ -112,8 +134,25 @@ def _inputs(nav, f_IB_B, omega_IB_B, comp, mean):
         omega_IB_B = np.asarray(omega_IB_B, dtype=float)
         R = nav.R_LB
         f_L = R @ f_IB_B
-        Rdf, Rdw = R * f_IB_B[None, :], R * omega_IB_B[None, :]
-    return comp, R, f_L, Rdf, Rdw
+        Pf = R[:, :, None] * f_IB_B[None, None, :]
+        Pw = R[:, :, None] * omega_IB_B[None, None, :]
+    return comp, R, f_L, Pf, Pw
+
+
+_MI = np.array(MISALIGNMENT_INDEX)
+
+
+def _imu_columns(R, P, Ainv, scale: bool, mis: bool):
+    """``−R A⁻¹`` (bias), and with T[a, i, j] = mean (R A⁻¹)[a, i] x_j: ``−T[:, i, i]``
+    (scale factors) and ``−T[:, i, j]`` for the misalignment pairs (i, j)."""
+    out = [-R @ Ainv, None, None]
+    if scale or mis:
+        T = np.einsum("akj,ki->aij", P, Ainv)
+        if scale:
+            out[1] = -T[:, [0, 1, 2], [0, 1, 2]]
+        if mis:
+            out[2] = -T[:, _MI[:, 0], _MI[:, 1]]
+    return out
 
 
 def F_ins(
@@ -124,6 +163,7 @@ def F_ins(
     *,
     mean: Accumulated | None = None,
     scale_factors: bool = False,
+    misalignment: bool = False,
     gyro_bias_tau: float | None = None,
     acc_bias_tau: float | None = None,
     ellipsoid: Ellipsoid = WGS84,
@@ -134,9 +174,10 @@ def F_ins(
     ``f_IB_B`` [m/s²], ``omega_IB_B`` [rad/s]: compensated IMU values; or ``mean`` from
     :func:`~navlab.ins.strapdown.propagate` (attitude-dependent blocks then use the means over
     the chunk). ``*_bias_tau`` [s]: first-order Gauss–Markov biases (None: random constant or
-    random walk). ``scale_factors`` adds the ``gyro_scale``/``acc_scale`` columns.
+    random walk). ``scale_factors`` adds the ``gyro_scale``/``acc_scale`` columns,
+    ``misalignment`` the ``gyro_misalignment``/``acc_misalignment`` columns (3×6).
     """
-    comp, R, f_L, Rdf, Rdw = _inputs(nav, f_IB_B, omega_IB_B, comp, mean)
+    comp, R, f_L, Pf, Pw = _inputs(nav, f_IB_B, omega_IB_B, comp, mean)
     a, e2 = ellipsoid.a, ellipsoid.e2
     R_EL, z, v = nav.R_EL, nav.z_EB, nav.v_EB_L
     K = _K_L(R_EL, z, a, e2)
@@ -163,12 +204,14 @@ def F_ins(
     F["vel", "pos"] = Fvp
     F["vel", "vel"] = -skew(2.0 * w_ie + rho)
     F["vel", "att"] = -skew(f_L)
-    F["vel", "acc_bias"] = -R / (1.0 + comp.scale_a)[None, :]
     F["att", "att"] = -skew(w_ie + rho)
-    F["att", "gyro_bias"] = -R / (1.0 + comp.scale_g)[None, :]
-    if scale_factors:
-        F["vel", "acc_scale"] = -Rdf / (1.0 + comp.scale_a)[None, :]
-        F["att", "gyro_scale"] = -Rdw / (1.0 + comp.scale_g)[None, :]
+    for row, key, P in (("vel", "acc", Pf), ("att", "gyro", Pw)):
+        b, sc, mi = _imu_columns(R, P, comp.inverse(key[0]), scale_factors, misalignment)
+        F[row, f"{key}_bias"] = b
+        if scale_factors:
+            F[row, f"{key}_scale"] = sc
+        if misalignment:
+            F[row, f"{key}_misalignment"] = mi
     if gyro_bias_tau is not None:
         F["gyro_bias", "gyro_bias"] = -np.eye(3) / _positive("gyro_bias_tau", gyro_bias_tau)
     if acc_bias_tau is not None:
@@ -189,8 +232,8 @@ def G_ins(
     comp = Compensation() if comp is None else comp
     R = nav.R_LB if mean is None else mean.R_LB
     return {
-        ("vel", "acc_vrw"): -R / (1.0 + comp.scale_a)[None, :],
-        ("att", "gyro_arw"): -R / (1.0 + comp.scale_g)[None, :],
+        ("vel", "acc_vrw"): -R @ comp.inverse("a"),
+        ("att", "gyro_arw"): -R @ comp.inverse("g"),
         ("gyro_bias", "gyro_bias_rw"): np.eye(3),
         ("acc_bias", "acc_bias_rw"): np.eye(3),
     }
@@ -277,15 +320,18 @@ def apply_correction(
 
     Exact inverse of :func:`nav_error`: ``nav_error(apply_correction(est, c, dx)[0], est) = dx``.
     Missing blocks are zero. L moves rigidly with the position (wander azimuth kept to first
-    order). Biases/scale factors: ``b ← b + δb``.
+    order). Biases/scale factors: ``b ← b + δb``; misalignment: ``M ← M + M(δm)`` (all
+    exact: these errors enter the sensor model additively).
     """
     unknown = set(dx) - set(BLOCK_SIZES)
     if unknown:
         raise ValueError(f"apply_correction: unknown blocks {sorted(unknown)}")
-    get = {k: np.asarray(dx.get(k, np.zeros(3)), dtype=float) for k in BLOCK_SIZES}
+    get = {k: np.asarray(dx.get(k, np.zeros(n)), dtype=float) for k, n in BLOCK_SIZES.items()}
     for k, val in get.items():
-        if val.shape != (3,) or not np.all(np.isfinite(val)):
-            raise ValueError(f"apply_correction: block {k!r} must be 3 finite values, got {val}")
+        n = BLOCK_SIZES[k]
+        if val.shape != (n,) or not np.all(np.isfinite(val)):
+            raise ValueError(f"apply_correction: block {k!r} must be {n} finite values, "
+                             f"got {val}")
     p = get["pos"]
     R_EL = nav.R_EL @ rotvec2R([p[0], p[1], 0.0])
     v_E = nav.R_EL @ (nav.v_EB_L + get["vel"])
@@ -293,7 +339,9 @@ def apply_correction(
     new = NavState(nav.t, R_EL, nav.z_EB + p[2], R_EL.T @ v_E, R_EL.T @ R_EB,
                    nav.prev_dtheta.copy(), nav.prev_dv.copy(), nav.prev_dt)
     c = Compensation(comp.bias_g + get["gyro_bias"], comp.bias_a + get["acc_bias"],
-                     comp.scale_g + get["gyro_scale"], comp.scale_a + get["acc_scale"])
+                     comp.scale_g + get["gyro_scale"], comp.scale_a + get["acc_scale"],
+                     comp.mis_g + misalignment_from_angles(get["gyro_misalignment"]),
+                     comp.mis_a + misalignment_from_angles(get["acc_misalignment"]))
     return new, c
 
 

@@ -28,11 +28,14 @@ from . import _kernels
 Array = NDArray[np.float64]
 
 __all__ = [
+    "MISALIGNMENT_INDEX",
     "Accumulated",
     "Compensation",
     "NavSolution",
     "NavState",
     "integrate",
+    "misalignment_angles",
+    "misalignment_from_angles",
     "propagate",
 ]
 
@@ -232,18 +235,45 @@ class NavSolution(_NavQuantities):
         return NavState(self.t[i], self.R_EL[i], self.z_EB[i], self.v_EB_L[i], self.R_LB[i])
 
 
+#: (row, column) of the six misalignment angles in M, the order of the ``*_misalignment``
+#: error states (the same as :data:`navlab.sim.errors.MISALIGNMENT_INDEX`)
+MISALIGNMENT_INDEX = ((0, 1), (0, 2), (1, 0), (1, 2), (2, 0), (2, 1))
+
+
+def misalignment_from_angles(angles: ArrayLike) -> Array:
+    """Off-diagonal matrix M (3, 3) from the six angles [rad] in :data:`MISALIGNMENT_INDEX`."""
+    a = np.asarray(angles, dtype=float)
+    if a.shape != (6,):
+        raise ValueError(f"misalignment angles: expected 6 values, got shape {a.shape}")
+    M = np.zeros((3, 3))
+    for n, (i, j) in enumerate(MISALIGNMENT_INDEX):
+        M[i, j] = a[n]
+    return M
+
+
+def misalignment_angles(M: ArrayLike) -> Array:
+    """The six off-diagonal angles [rad] of M (3, 3), in :data:`MISALIGNMENT_INDEX` order."""
+    M = np.asarray(M, dtype=float)
+    return np.array([M[i, j] for i, j in MISALIGNMENT_INDEX])
+
+
 @dataclass
 class Compensation:
-    """IMU error compensation: ``Δθ = (Δθ_raw − b_g Δt)/(1 + s_g)``,
-    ``Δv = (Δv_raw − b_a Δt)/(1 + s_a)``.
+    """IMU error compensation, inverse of the sensor model ``raw = (I + S + M) true + b Δt``:
+    ``Δθ = (I + diag(s_g) + M_g)⁻¹ (Δθ_raw − b_g Δt)``, likewise ``Δv`` with ``b_a, s_a, M_a``.
 
-    ``bias_g`` [rad/s], ``bias_a`` [m/s²], ``scale_g``, ``scale_a`` [-] per sensor axis (B).
+    ``bias_g`` [rad/s], ``bias_a`` [m/s²], ``scale_g``, ``scale_a`` [-] per sensor axis (B);
+    ``mis_g``, ``mis_a`` (3, 3) off-diagonal misalignment matrices [rad] (zero diagonal;
+    ``M[i, j]`` tilts sensor axis i towards j, as in :func:`navlab.sim.errors.misalignment_matrix`).
+    With zero misalignment this is the per-axis ``(Δθ_raw − b_g Δt)/(1 + s_g)``.
     """
 
     bias_g: Array = field(default_factory=lambda: np.zeros(3))
     bias_a: Array = field(default_factory=lambda: np.zeros(3))
     scale_g: Array = field(default_factory=lambda: np.zeros(3))
     scale_a: Array = field(default_factory=lambda: np.zeros(3))
+    mis_g: Array = field(default_factory=lambda: np.zeros((3, 3)))
+    mis_a: Array = field(default_factory=lambda: np.zeros((3, 3)))
 
     def __post_init__(self) -> None:
         for name in ("bias_g", "bias_a", "scale_g", "scale_a"):
@@ -254,13 +284,61 @@ class Compensation:
         for name in ("scale_g", "scale_a"):
             if np.any(getattr(self, name) <= -1.0):
                 raise ValueError(f"Compensation.{name} must be > −1, got {getattr(self, name)}")
+        for name in ("mis_g", "mis_a"):
+            arr = np.array(getattr(self, name), dtype=float)
+            if arr.shape != (3, 3):
+                raise ValueError(f"Compensation.{name}: expected shape (3, 3), got {arr.shape}")
+            if not np.all(np.isfinite(arr)) or np.any(np.diag(arr) != 0):
+                raise ValueError(f"Compensation.{name}: must be finite with a zero diagonal, "
+                                 f"got {arr.tolist()}")
+            setattr(self, name, arr)
+        for key in ("g", "a"):
+            A = self.sensor_matrix(key)
+            if np.any(getattr(self, f"mis_{key}")) and np.linalg.cond(A) > 1e3:
+                raise ValueError(f"Compensation: I + diag(scale_{key}) + mis_{key} is "
+                                 f"near-singular (condition {np.linalg.cond(A):.3g})")
+
+    def sensor_matrix(self, key: str) -> Array:
+        """``I + diag(s) + M`` of the gyro (``key='g'``) or accelerometer (``'a'``) triad."""
+        s, M = (self.scale_g, self.mis_g) if key == "g" else (self.scale_a, self.mis_a)
+        return np.eye(3) + np.diag(s) + M
+
+    def inverse(self, key: str) -> Array:
+        """``(I + diag(s) + M)⁻¹`` (3, 3); exactly ``diag(1/(1 + s))`` when M = 0."""
+        s, M = (self.scale_g, self.mis_g) if key == "g" else (self.scale_a, self.mis_a)
+        if not np.any(M):
+            return np.diag(1.0 / (1.0 + s))
+        return np.linalg.inv(self.sensor_matrix(key))
+
+    @property
+    def has_misalignment(self) -> bool:
+        return bool(np.any(self.mis_g) or np.any(self.mis_a))
 
     def as_array(self) -> Array:
-        return np.concatenate([self.bias_g, self.bias_a, self.scale_g, self.scale_a])
+        """Kernel layout (30,): ``b_g, b_a, s_g, s_a`` (3 each), ``A_g⁻¹, A_a⁻¹`` (9 each,
+        row-major); the kernel uses the inverses only when a misalignment is non-zero."""
+        return np.concatenate([self.bias_g, self.bias_a, self.scale_g, self.scale_a,
+                               self.inverse("g").ravel(), self.inverse("a").ravel()])
+
+    def compensate(self, dt: ArrayLike, dtheta: ArrayLike, dv: ArrayLike) -> tuple[Array, Array]:
+        """Compensated increments (N, 3) from raw ``dtheta``, ``dv`` (N, 3) and ``dt`` (N,)
+        (vectorised; the same formula as the compiled loop)."""
+        dt = np.asarray(dt, dtype=float)[..., None]
+        x_g = np.asarray(dtheta, dtype=float) - self.bias_g * dt
+        x_a = np.asarray(dv, dtype=float) - self.bias_a * dt
+        if not np.any(self.mis_g):
+            y_g = x_g / (1.0 + self.scale_g)
+        else:
+            y_g = x_g @ self.inverse("g").T
+        if not np.any(self.mis_a):
+            y_a = x_a / (1.0 + self.scale_a)
+        else:
+            y_a = x_a @ self.inverse("a").T
+        return y_g, y_a
 
     def copy(self) -> Compensation:
         return Compensation(self.bias_g.copy(), self.bias_a.copy(), self.scale_g.copy(),
-                            self.scale_a.copy())
+                            self.scale_a.copy(), self.mis_g.copy(), self.mis_a.copy())
 
 
 @dataclass
@@ -270,7 +348,9 @@ class Accumulated:
     Means over the chunk (compensated IMU data, attitude at each interval's midpoint):
     ``omega_IB_B`` [rad/s], ``f_IB_B`` [m/s²], ``R_LB`` (mean matrix), ``f_IB_L`` = mean of
     ``R_LB f_IB_B``, ``R_LB_diag_f`` = mean of ``R_LB diag(f_IB_B)`` and ``R_LB_diag_omega``
-    = mean of ``R_LB diag(ω_IB_B)`` (scale-factor columns).
+    = mean of ``R_LB diag(ω_IB_B)`` (scale-factor columns); ``R_LB_f[a, k, j]`` = mean of
+    ``R_LB[a, k] f_j`` and ``R_LB_omega[a, k, j]`` = mean of ``R_LB[a, k] ω_j`` (3, 3, 3),
+    for the scale-factor and misalignment columns with a full compensation matrix.
     """
 
     T: float
@@ -280,13 +360,16 @@ class Accumulated:
     f_IB_L: Array
     R_LB_diag_f: Array
     R_LB_diag_omega: Array
+    R_LB_f: Array | None = None
+    R_LB_omega: Array | None = None
 
     @classmethod
     def from_array(cls, acc: Array) -> Accumulated:
         T = float(acc[0])
         s = 1.0 / T if T > 0 else 0.0
         return cls(T, acc[1:4] * s, acc[4:7] * s, acc[7:16].reshape(3, 3) * s, acc[16:19] * s,
-                   acc[19:28].reshape(3, 3) * s, acc[28:37].reshape(3, 3) * s)
+                   acc[19:28].reshape(3, 3) * s, acc[28:37].reshape(3, 3) * s,
+                   acc[37:64].reshape(3, 3, 3) * s, acc[64:91].reshape(3, 3, 3) * s)
 
 
 def _imu_arrays(t0: float, t, dt, dtheta, dv) -> tuple[Array, Array, Array, Array]:
@@ -375,6 +458,8 @@ def integrate(
     bias_a: ArrayLike = 0.0,
     scale_g: ArrayLike = 0.0,
     scale_a: ArrayLike = 0.0,
+    mis_g: ArrayLike | None = None,
+    mis_a: ArrayLike | None = None,
     vertical_aid=None,
     ellipsoid: Ellipsoid = WGS84,
     omega_ie: float = OMEGA_IE,
@@ -386,13 +471,16 @@ def integrate(
 
     ``t`` (N,) end times [s] (``None``: ``state0.t + cumsum(dt)``), ``dt`` (N,) or scalar [s],
     ``dtheta``/``dv`` (N, 3) raw increments [rad, m/s]. Constant compensation ``bias_g``
-    [rad/s], ``bias_a`` [m/s²], ``scale_g``, ``scale_a`` [-]. ``vertical_aid``: depth [m] per
+    [rad/s], ``bias_a`` [m/s²], ``scale_g``, ``scale_a`` [-], misalignment matrices ``mis_g``,
+    ``mis_a`` (3, 3) [rad] (see :class:`Compensation`). ``vertical_aid``: depth [m] per
     sample (array, scalar or function of t) to hold the unstable vertical channel. Gravity is
     WGS-84 normal gravity; ``ellipsoid`` sets the curvature (e.g. a sphere for tests).
     ``every``: store every ``every``-th sample. ``coning``/``sculling`` switch the corrections
     (for studies only).
     """
-    comp = Compensation(bias_g, bias_a, scale_g, scale_a)
+    z33 = np.zeros((3, 3))
+    comp = Compensation(bias_g, bias_a, scale_g, scale_a, z33 if mis_g is None else mis_g,
+                        z33 if mis_a is None else mis_a)
     if int(every) < 1:
         raise ValueError(f"integrate: every must be ≥ 1, got {every}")
     final, _, (tt, R_EL, z, v, R_LB) = _run(state0, t, dt, dtheta, dv, comp, ellipsoid,
