@@ -154,7 +154,7 @@ def _gyrocompass_run(seed: int) -> tuple[float, float, float]:
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason=(
     "open finding (session 1): 18 of 20 runs reach σ = 1.12 × floor with |error| < 0.7σ, but in "
-    "2 runs (seeds 6 and 15) the coarse alignment hands over σ_yaw ≈ 0.42° (0.12° in the others) "
+    "2 runs (seeds 6 and 11) the coarse alignment hands over σ_yaw ≈ 0.42° (0.12° in the others) "
     "and the filter's heading σ then stays at ≈ 3.4 × floor for the whole hour"))
 def test_gyrocompassing_reaches_the_bias_floor_and_is_consistent():
     """Heading σ within 20 % of b/(ω_ie cos φ) after an hour; actual error inside 3σ in 20 runs."""
