@@ -1,7 +1,7 @@
 # Estimator configuration for the demo dataset (scenario demo_auv): the same sensor models
 # and figures the simulator used.
 dataset: demo_auv.h5
-imu: {stream: imu, spec: tactical, scale_factors: true}
+imu: {stream: imu, spec: tactical, scale_factors: true, misalignment: true}
 streams:
   dvl:
     model: dvl
