@@ -58,11 +58,11 @@ def _per_component(value: Any, n: int, what: str, name: str) -> Array:
     return arr
 
 
-def _check_matrix(M: Any, shape: tuple[int, int], what: str) -> Array:
+def _check_matrix(M: Any, shape: tuple[int, int], what: str, *, finite: bool = True) -> Array:
     A = np.asarray(M, dtype=float)
     if A.shape != shape:
         raise ValueError(f"{what}: expected shape {shape}, got {A.shape}")
-    if not np.all(np.isfinite(A)):
+    if finite and not np.isfinite(A).all():
         raise ValueError(f"{what}: contains non-finite values")
     return A
 
@@ -334,8 +334,15 @@ class ErrorState:
             r, c = self._check_pair(key, what)
             sr, sc = self._slices[r], self._slices[c]
             M = val(nav) if callable(val) else val
+            # shape per term; finiteness once for the whole matrix (hot path), the term named
             F[sr, sc] += _check_matrix(M, (sr.stop - sr.start, sc.stop - sc.start),
-                                       f"{what} {key!r}")
+                                       f"{what} {key!r}", finite=False)
+        if not np.isfinite(F).all():
+            for key, val, what in terms:
+                M = val(nav) if callable(val) else val
+                if not np.isfinite(np.asarray(M, dtype=float)).all():
+                    raise ValueError(f"{what} {key!r}: contains non-finite values")
+            raise ValueError("F: contains non-finite values")
         if self.is_constant:
             F.setflags(write=False)
             self._F_const = F
@@ -357,7 +364,9 @@ class ErrorState:
                 r, c = self._check_pair(key, "Q_terms")
                 sr, sc = self._slices[r], self._slices[c]
                 Q[sr, sc] += _check_matrix(val, (sr.stop - sr.start, sc.stop - sc.start),
-                                           f"Q_terms {key!r}")
+                                           f"Q_terms {key!r}", finite=False)
+            if not np.isfinite(Q).all():
+                raise ValueError("Q_terms: the assembled PSD Q contains non-finite values")
             if not np.allclose(Q, Q.T, rtol=1e-10, atol=1e-300):
                 raise ValueError("Q_terms: the assembled PSD Q is not symmetric (give both "
                                  "(a, b) and (b, a) for correlated noise)")

@@ -16,6 +16,7 @@ re-symmetrised. Gating compares the normalised innovation squared ``NIS = νᵀ 
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -48,6 +49,12 @@ class UpdateRecord:
     threshold: float | None
     accepted: bool
     iterations: int = 1
+
+
+@functools.lru_cache(maxsize=256)
+def _chi2_ppf(prob: float, m: int) -> float:
+    """χ² quantile (cached: the gate needs the same few values at every update)."""
+    return float(chi2.ppf(prob, m))
 
 
 def _solve(S: Array, b: Array) -> Array:
@@ -231,7 +238,7 @@ class KalmanFilter:
         if gate is True and prob is None:
             raise ValueError("gate=True but the filter has no gate_prob; pass a probability")
         self._check_prob(prob)
-        return None if prob is None else float(chi2.ppf(prob, m))
+        return None if prob is None else _chi2_ppf(prob, m)
 
     def _can_update(self, name: str) -> None:
         if self._x_post is not None:
