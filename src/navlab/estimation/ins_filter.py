@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from threadpoolctl import threadpool_limits
 
 from navlab import nvector as nv
 from navlab.earth import WGS84
@@ -845,10 +846,13 @@ def run_estimator(config: EstimatorConfig, config_text: str = "", *, base_dir: A
         if progress is not None:
             progress(name, frac)
 
-    run = run_filter(imu, used, models, init, config, imu_model=imu_model,
-                     progress=lambda f: stage("filter", f))
-    stage("smoother", 0.0)
-    sm = smooth(run) if config.filter.smoother else None
+    # The per-epoch linear algebra is on small matrices (n ≈ 15–40): multi-threaded BLAS only
+    # adds overhead there, and on a loaded machine it was measured 3.6× slower. One thread.
+    with threadpool_limits(limits=1, user_api="blas"):
+        run = run_filter(imu, used, models, init, config, imu_model=imu_model,
+                         progress=lambda f: stage("filter", f))
+        stage("smoother", 0.0)
+        sm = smooth(run) if config.filter.smoother else None
     stage("done", 1.0)
     h = dataset_hash(path) if path is not None and path.is_file() else ""
     res = make_result(run, sm, config_text=config_text, dataset_hash=h)
