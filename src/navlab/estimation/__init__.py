@@ -48,3 +48,22 @@ __all__ = [
     "unpack_sym",
     "van_loan",
 ]
+
+# The pipeline on top of the core (imported lazily: it depends on navlab.ins and the models).
+_PIPELINE = {
+    "run_estimator": "navlab.estimation.ins_filter",
+    "run_filter": "navlab.estimation.ins_filter",
+    "smooth": "navlab.estimation.ins_filter",
+    "Result": "navlab.estimation.result",
+    "export_csv": "navlab.estimation.result",
+    "load_config": "navlab.estimation.config",
+    "parse_config": "navlab.estimation.config",
+}
+
+
+def __getattr__(name: str):
+    if name in _PIPELINE:
+        import importlib
+
+        return getattr(importlib.import_module(_PIPELINE[name]), name)
+    raise AttributeError(f"module 'navlab.estimation' has no attribute {name!r}")
