@@ -1,0 +1,1 @@
+"""Real-data cases: preparation, configuration and scoring of recorded drives."""

@@ -1,0 +1,243 @@
+"""The real drive ``drive_0708`` (consumer MEMS IMU + RTK GNSS): preparation and scoring.
+
+Data and geometry: ``/work/shared/data/drive_0708/README.md``; notes: ``docs/drive_0708.md``.
+
+* :func:`prepare` — the dataset: IMU (sensor frame S, mounting ``R_BS = R_SBᵀ`` recorded, time
+  offset −0.125 s applied), GNSS antenna position ``gnss`` (lever arm ``p_BA_B``) with the
+  samples inside the outages removed and kept aside as ``gnss_withheld``, GNSS velocity.
+* :func:`load_config` — ``configs/drive_0708.yaml`` with the initial position and velocity
+  taken from the GNSS epoch at ``init.t0_s`` (as the README's peers were started).
+* :func:`score` — the peers' table: horizontal antenna error against the RTK-fixed reference
+  from ``T0`` on: RMS over all epochs, RMS and max inside the outages after ``T0``.
+"""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+import navlab.io as nio
+import navlab.nvector as nv
+import navlab.preproc as npp
+from navlab.data import Dataset, Stream
+from navlab.estimation.config import EstimatorConfig, parse_config
+from navlab.report.errors import reference_errors
+from navlab.rotations import zyx2R
+
+__all__ = [
+    "CONFIG_PATH", "IMU_TIME_OFFSET", "P_BA_B", "R_SB", "T0", "data_dir", "estimate",
+    "initial_state", "load_config", "prepare", "read_outages", "read_reference", "score",
+    "zupt_stream",
+]
+
+#: body orientation relative to the sensor frame (README): R_SB = zyx2R(185.35°, −6.79°, 180°)
+R_SB = zyx2R(np.deg2rad(185.35), np.deg2rad(-6.79), np.deg2rad(180.0))
+#: lever arm IMU (body origin) → GNSS antenna, in B [m]
+P_BA_B = np.array([0.0, -0.05, 0.0])
+#: true time = IMU tag + offset [s]
+IMU_TIME_OFFSET = -0.125
+#: scoring / initialisation epoch [s of GPS week] (first epoch moving > 3 m/s, steady course)
+T0 = 243315.499
+CONFIG_PATH = Path(__file__).resolve().parents[1] / "configs" / "drive_0708.yaml"
+#: GNSS speed gate of the ZUPTs [m/s] (GNSS velocity σ ≈ 0.06 m/s)
+ZUPT_MAX_SPEED = 0.2
+_TOL = 1e-6  # s, time comparisons of the 4 Hz GNSS epochs
+
+
+def data_dir() -> Path:
+    """``<repo>/../shared/data/drive_0708`` (resolved): the data stay outside the checkout."""
+    return (Path(__file__).resolve().parents[3] / ".." / "shared" / "data" / "drive_0708"
+            ).resolve()
+
+
+def _root(root: str | Path | None) -> Path:
+    r = data_dir() if root is None else Path(root)
+    if not r.is_dir():
+        raise FileNotFoundError(f"drive_0708 data folder not found: {r}")
+    return r
+
+
+def read_outages(root: str | Path | None = None) -> np.ndarray:
+    """The simulated outages ``[start, end)`` (K, 2) [s of week] from ``outages.csv``."""
+    path = _root(root) / "outages.csv"
+    a = np.loadtxt(path, delimiter=",", comments="#", ndmin=2)
+    if a.shape[1] != 2 or not np.all(np.isfinite(a)) or np.any(a[:, 1] <= a[:, 0]):
+        raise ValueError(f"{path}: expected rows 'start,end' with end > start")
+    return a
+
+
+def in_outages(t: Any, outages: np.ndarray) -> np.ndarray:
+    """Boolean mask: ``t`` inside any ``[start, end)`` (with a 1 µs tolerance on the edges)."""
+    t = np.asarray(t, dtype=float)
+    m = np.zeros(t.shape, dtype=bool)
+    for a, b in outages:
+        m |= (t >= a - _TOL) & (t < b - _TOL)
+    return m
+
+
+def prepare(root: str | Path | None = None, *, remove_outages: bool = True) -> Dataset:
+    """The drive as a :class:`~navlab.data.Dataset`: streams ``imu``, ``gnss`` (outages
+    removed), ``gnss_withheld`` (the removed samples, for scoring only), ``gnss_velocity``
+    (outages removed) and ``gnss_status``. Nothing is rotated: the IMU keeps S-frame
+    increments with ``R_BS = R_SBᵀ`` recorded, so the estimator forms ``f_IB_B = R_SBᵀ f_IS_S``.
+    ``remove_outages=False``: all GNSS kept (the peers' "with all GNSS" row). Also a ``zupt``
+    stream (:func:`zupt_stream`), used only if the configuration enables it."""
+    r = _root(root)
+    imu = nio.read_text(r / "imu_raw_sensor_frame.csv", "drive_0708_imu")["imu"]
+    imu, _ = npp.shift_time(imu, IMU_TIME_OFFSET)
+    imu, _ = npp.set_mounting(imu, R_BS=R_SB.T)
+    pos = nio.read_pos(r / "original" / "gnss_1934_sf.pos")
+    outages = read_outages(r)
+    streams: dict[str, Stream] = {"imu": imu}
+    for name in ("gnss", "gnss_velocity"):
+        s, _ = npp.set_mounting(pos[name], p_BS_B=P_BA_B)
+        out = in_outages(s.t, outages) if remove_outages else np.zeros(s.n, dtype=bool)
+        kept = s.rows(~out)
+        kept.params["outages_removed"] = int(out.sum())
+        streams[name] = kept
+        if name == "gnss":
+            withheld = s.rows(out)
+            withheld.name = "gnss_withheld"
+            streams["gnss_withheld"] = withheld.check()
+    streams["gnss_status"] = pos["gnss_status"]
+    streams["zupt"] = zupt_stream(imu, streams["gnss_velocity"])
+    return Dataset(streams=streams, meta={"case": "drive_0708", "outages": outages,
+                                          "imu_time_offset_s": IMU_TIME_OFFSET})
+
+
+def zupt_stream(imu: Stream, gnss_velocity: Stream, *, static_s: float = 30.0,
+                max_speed: float = ZUPT_MAX_SPEED, max_gap: float = 0.5,
+                sigma_v: float = 0.02) -> Stream:
+    """ZUPTs at 10 Hz from ``detect_static`` (noise levels measured on the first ``static_s``
+    seconds, where the car is parked; ``factor`` 1.5, runs ≥ 2 s, gaps ≤ 1 s merged), gated by
+    the GNSS speed: a sample is kept if the nearest *available* GNSS velocity (withheld outage
+    samples are never used) within ``max_gap`` [s] has speed < ``max_speed`` [m/s]; where no
+    GNSS velocity lies within ``max_gap`` (an outage) the IMU evidence alone decides.
+    The number of samples dropped by the gate is in ``params['gated_out']``."""
+    t0 = float(imu.t[0])
+    _, z, rep = npp.detect_static(imu, reference=(t0, t0 + static_s), factor=1.5,
+                                  merge_gap=1.0, sigma_v=sigma_v)
+    tg = np.asarray(gnss_velocity.t, dtype=float)
+    speed = np.linalg.norm(np.asarray(gnss_velocity.fields["v_EB_E"], dtype=float), axis=1)
+    j = np.clip(np.searchsorted(tg, z.t), 1, tg.size - 1)
+    j = np.where(np.abs(tg[j - 1] - z.t) <= np.abs(tg[j] - z.t), j - 1, j)
+    near = np.abs(tg[j] - z.t) <= max_gap
+    keep = ~near | (speed[j] < max_speed)
+    out = z.rows(keep)
+    out.params.update({"gated_out": int((~keep).sum()), "max_speed_mps": max_speed,
+                       "intervals": rep.intervals})
+    return out
+
+
+def _sample_at(stream: Stream, t: float) -> int:
+    i = int(np.argmin(np.abs(np.asarray(stream.t) - t)))
+    if abs(float(stream.t[i]) - t) > _TOL:
+        raise ValueError(f"stream {stream.name!r} has no sample at t = {t} s")
+    return i
+
+
+def initial_state(ds: Dataset, t0: float, roll: float, pitch: float, yaw: float
+                  ) -> dict[str, Any]:
+    """``init`` entries ``lat_deg, lon_deg, height_m, v_EB_N_mps`` of the body origin from the
+    GNSS antenna position and velocity at ``t0``; attitude (roll, pitch, yaw [rad]) moves the
+    antenna back by the lever arm: ``p_EB_E = p_EA_E − R_EN R_NB p_BA_B``. The ``ω × l``
+    velocity term (≤ 2 cm/s at 20 °/s) is neglected."""
+    g, gv = ds.streams["gnss"], ds.streams["gnss_velocity"]
+    i, j = _sample_at(g, t0), _sample_at(gv, t0)
+    p_EA_E = np.asarray(g.fields["p_EB_E"][i], dtype=float)
+    n_EA_E, _ = nv.p_EB_E2n_EB_E(p_EA_E)
+    R_EN = nv.n_E2R_EN(n_EA_E)
+    p_EB_E = p_EA_E - R_EN @ zyx2R(yaw, pitch, roll) @ np.asarray(g.p_BS_B, dtype=float)
+    n_EB_E, z_EB = nv.p_EB_E2n_EB_E(p_EB_E)
+    lat, lon = nv.n_E2lat_lon(n_EB_E)
+    v_EB_N = nv.n_E2R_EN(n_EB_E).T @ np.asarray(gv.fields["v_EB_E"][j], dtype=float)
+    return {"lat_deg": float(np.rad2deg(lat)), "lon_deg": float(np.rad2deg(lon)),
+            "height_m": float(-z_EB), "v_EB_N_mps": [float(v) for v in v_EB_N]}
+
+
+def load_config(ds: Dataset, path: str | Path = CONFIG_PATH, **overrides: Any
+                ) -> tuple[EstimatorConfig, str]:
+    """The configuration at ``path`` with the initial position/velocity from the GNSS epoch at
+    ``init.t0_s``. ``overrides``: top-level sections merged over the file's (dicts merge one
+    level deep), e.g. ``streams={"gnss_velocity": {"enabled": True}}``."""
+    text = Path(path).read_text()
+    data = yaml.safe_load(text)
+    for k, v in overrides.items():
+        if isinstance(v, dict) and isinstance(data.get(k), dict):
+            data[k] = copy.deepcopy(data[k])
+            for kk, vv in v.items():
+                if isinstance(vv, dict) and isinstance(data[k].get(kk), dict):
+                    data[k][kk] = {**data[k][kk], **vv}
+                else:
+                    data[k][kk] = vv
+        else:
+            data[k] = v
+    ini = data.get("init", {})
+    if ini.get("t0_s") is None:
+        raise ValueError(f"{path}: init.t0_s is required (the GNSS epoch to start from)")
+    deg = np.deg2rad
+    ini.update(initial_state(ds, float(ini["t0_s"]), deg(ini.get("roll_deg", 0.0)),
+                             deg(ini.get("pitch_deg", 0.0)), deg(ini["yaw_deg"])))
+    data["init"] = ini
+    return parse_config(data, str(path)), yaml.safe_dump(data, sort_keys=False)
+
+
+def estimate(ds: Dataset, cfg: EstimatorConfig, text: str = "") -> Any:
+    """Filter + smoother on the prepared dataset; the :class:`~navlab.estimation.result.Result`."""
+    from navlab.estimation.ins_filter import run_estimator
+
+    return run_estimator(cfg, text, dataset=ds)
+
+
+def read_reference(root: str | Path | None = None) -> Stream:
+    """The RTK-fixed antenna positions of ``reference_rtk_fix.csv`` as a ``gnss_position``
+    stream (``p_EB_E`` ECEF [m], lever arm ``P_BA_B``)."""
+    path = _root(root) / "reference_rtk_fix.csv"
+    a = np.loadtxt(path, delimiter=",", comments="#", ndmin=2)
+    if a.shape[1] != 7 or not np.all(np.isfinite(a)):
+        raise ValueError(f"{path}: expected 7 finite columns sow,lat,lon,h,vn,ve,vd")
+    n_E = nv.lat_lon2n_E(np.deg2rad(a[:, 1]), np.deg2rad(a[:, 2]))
+    p = nv.n_EB_E2p_EB_E(n_E, depth=-a[:, 3])
+    return Stream("reference", "gnss_position", a[:, 0], {"p_EB_E": p},
+                  sigma=np.full((len(a), 3), 0.01), p_BS_B=P_BA_B.copy(),
+                  params={"source": str(path)})
+
+
+def score(result: Any, root: str | Path | None = None, t0: float = T0) -> dict[str, Any]:
+    """The README's peer table for ``result``'s filter and smoother: horizontal error [m] of the
+    antenna against the RTK-fixed reference at its epochs ``t > t0`` (the start epoch itself
+    is the initial state; 1 968 epochs, as the README's peers): ``rms_all``, and inside
+    the outages (``rms_outage``, ``max_outage``), the RMS of the normalised N and E errors e/σ
+    in the outages (``z_rms_outage``, the solution's σ at the body origin), and the counts.
+    A result without a smoother gives only ``"filter"``."""
+    r = _root(root)
+    ref = read_reference(r)
+    outages = read_outages(r)
+    out: dict[str, Any] = {}
+    t_ref = np.asarray(ref.t)
+    n_expected = int(np.sum(t_ref > t0 + _TOL))
+    for which in ("filter", "smoother"):
+        if which == "smoother" and result.smoother is None:
+            continue
+        sol = result.solution(which)
+        e = reference_errors(sol, ref)
+        keep = e.t > t0 + _TOL
+        t, dp = e.t[keep], e.dp_N[keep]
+        if t.size != n_expected:
+            raise ValueError(f"score: the {which} solution covers {t.size} of the "
+                             f"{n_expected} reference epochs from t0 = {t0}")
+        h = np.hypot(dp[:, 0], dp[:, 1])
+        m = in_outages(t, outages)
+        zn = dp[:, :2] / np.asarray(e.sigma_p, dtype=float)[keep, :2]
+        out[which] = {"rms_all": float(np.sqrt(np.mean(h**2))),
+                      "rms_outage": float(np.sqrt(np.mean(h[m] ** 2))) if m.any() else np.nan,
+                      "max_outage": float(h[m].max()) if m.any() else np.nan,
+                      "z_rms_outage": float(np.sqrt(np.mean(zn[m] ** 2))) if m.any() else np.nan,
+                      "n_epochs": int(t.size), "n_outage": int(m.sum()),
+                      "n_outages": int(sum(np.any((t >= a - _TOL) & (t < b - _TOL))
+                                           for a, b in outages))}
+    return out

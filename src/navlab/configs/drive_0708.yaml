@@ -1,0 +1,41 @@
+# Estimator configuration for the real drive drive_0708 (consumer MEMS IMU + RTK GNSS).
+# Used by navlab.cases.drive_0708.load_config, which fills the initial antenna-derived body
+# position (lat_deg, lon_deg, height_m) and velocity (v_EB_N_mps) from the GNSS epoch at
+# init.t0_s, as the peers of the README were started. The dataset comes from prepare().
+imu:
+  stream: imu
+  bias_model: auto          # random walk with the random-constant start σ
+  # The README's figures are white noise at rest; driving adds vibration and unmodelled errors
+  # (scale factor, misalignment, g-sensitivity). noise_factor scales the white noises (ARW,
+  # VRW; not the bias random walks): chosen as the factor at which the forward filter's GNSS innovations
+  # are consistent on the run WITH ALL GNSS (mean NIS after T0+60 s: 158 / 40 / 9.1 / 4.2 /
+  # 2.8 for factors 1 / 3 / 10 / 20 / 30; χ²(3) mean 3), i.e. without using the outages.
+  noise_factor: 30.0
+  spec:
+    name: icm45686_author_figures
+    gyro:
+      white: 0.0038 deg/s/sqrt(Hz)
+      bias: 0.2 deg/s                        # initial bias σ
+      bias_random_walk: 3.8e-5 deg/s^2/sqrt(Hz)
+    accel:
+      white: 70 ug/sqrt(Hz)
+      bias: 0.2 m/s^2                        # initial bias σ
+      bias_random_walk: 7 ug/sqrt(Hz)*sqrt(s)
+streams:
+  gnss: {model: gnss_position}
+  gnss_velocity: {model: gnss_velocity, enabled: false}
+  zupt: {model: zupt, enabled: false}   # prepare(): detect_static gated by GNSS speed
+init:
+  mode: given
+  t0_s: 243315.499          # first epoch moving > 3 m/s with steady course (README)
+  roll_deg: 0.0
+  pitch_deg: 1.49
+  yaw_deg: 88.07            # from the GNSS course
+  sigma_pos_m: [0.05, 0.05, 0.05]   # RTK fix σ ≈ 1 cm, plus the 5 cm lever arm's attitude term
+  sigma_vel_mps: [0.1, 0.1, 0.1]    # GNSS velocity σ ≈ 0.06 m/s
+  sigma_att_deg: [2.0, 2.0, 3.0]    # roll 0 and pitch from the track; yaw = course (slip)
+filter:
+  gate_prob: null          # the χ² gate rejected the first fixes after each outage (divergence)
+  max_interval_s: 1.0
+  output_rate_hz: 25.0
+  smoother: true

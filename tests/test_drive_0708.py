@@ -1,0 +1,141 @@
+"""drive_0708 (real data): preparation, estimation and the README's peer scoring."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from navlab.cases import drive_0708 as d
+from navlab.rotations import zyx2R
+
+ROOT = d.data_dir()
+needs_data = pytest.mark.skipif(
+    not (ROOT / "imu_raw_sensor_frame.csv").is_file(),
+    reason=f"drive_0708 data not found at {ROOT} (a sibling ../shared/data of the checkout)")
+pytestmark = [pytest.mark.realdata, needs_data]
+
+
+@pytest.fixture(scope="module")
+def ds():
+    return d.prepare(ROOT)
+
+
+@pytest.fixture(scope="module")
+def run(ds):
+    cfg, text = d.load_config(ds)
+    res = d.estimate(ds, cfg, text)
+    return cfg, res, d.score(res, ROOT)
+
+
+@pytest.fixture(scope="module")
+def score_all_gnss():
+    ds_all = d.prepare(ROOT, remove_outages=False)
+    cfg, text = d.load_config(ds_all, filter={"smoother": False})
+    return d.score(d.estimate(ds_all, cfg, text), ROOT)
+
+
+def test_mounting_matches_readme_check(ds):
+    """README: mean of the first 2000 samples f_IS_S ≈ (1.156, 0.301, 9.859) maps to
+    f_IB_B ≈ (−0.005, 0.192, −9.929) m/s² with f_IB_B = R_SBᵀ f_IS_S."""
+    imu = ds.streams["imu"]
+    f_S = (imu.fields["dv"][:2000] / imu.fields["dt"][:2000, None]).mean(axis=0)
+    np.testing.assert_allclose(f_S, [1.156, 0.301, 9.859], atol=2e-3)
+    np.testing.assert_allclose(imu.R_BS @ f_S, [-0.005, 0.192, -9.929], atol=2e-3)
+    # independent implementation of the z-y-x Euler angles (scipy, intrinsic "ZYX")
+    R_SB = Rotation.from_euler("ZYX", [185.35, -6.79, 180.0], degrees=True).as_matrix()
+    np.testing.assert_allclose(imu.R_BS, R_SB.T, atol=1e-12)
+
+
+def test_prepare_time_offset_lever_arm_and_outages(ds):
+    raw = np.loadtxt(ROOT / "imu_raw_sensor_frame.csv", delimiter=",", comments="#",
+                     usecols=0)
+    imu = ds.streams["imu"]
+    # the first row only opens the first interval; every tag moved by −0.125 s
+    np.testing.assert_allclose(imu.t, raw[1:] - 0.125, atol=1e-9)
+    g, w = ds.streams["gnss"], ds.streams["gnss_withheld"]
+    np.testing.assert_array_equal(g.p_BS_B, [0.0, -0.05, 0.0])
+    out = d.read_outages(ROOT)
+    assert out.shape == (11, 2)
+    assert g.n + w.n == 2197 and w.n == 11 * 60  # 15 s at 4 Hz per outage, nothing lost
+    assert not d.in_outages(g.t, out).any() and d.in_outages(w.t, out).all()
+    assert not d.in_outages(ds.streams["gnss_velocity"].t, out).any()
+
+
+def test_initial_state_is_antenna_minus_lever_arm(ds):
+    import navlab.nvector as nv
+    cfg, _ = d.load_config(ds)
+    ini = cfg.init
+    g = ds.streams["gnss"]
+    i = int(np.argmin(np.abs(g.t - d.T0)))
+    n_B = nv.lat_lon2n_E(np.deg2rad(ini.lat_deg), np.deg2rad(ini.lon_deg))
+    p_B = nv.n_EB_E2p_EB_E(n_B, depth=-ini.height_m)
+    R_NB = zyx2R(*np.deg2rad([ini.yaw_deg, ini.pitch_deg, ini.roll_deg]))
+    p_BA_N = nv.n_E2R_EN(n_B).T @ (g.fields["p_EB_E"][i] - p_B)
+    np.testing.assert_allclose(p_BA_N, R_NB @ d.P_BA_B, atol=1e-6)
+    assert np.hypot(*ini.v_EB_N_mps[:2]) > 3.0  # the README's "moving > 3 m/s"
+
+
+def test_pipeline_invariants(run):
+    s = run[2]
+    for which in ("filter", "smoother"):
+        assert s[which]["n_epochs"] == 1968
+        assert s[which]["n_outage"] == 600 and s[which]["n_outages"] == 10
+        assert all(np.isfinite(s[which][k]) for k in ("rms_all", "rms_outage", "max_outage"))
+    assert s["smoother"]["rms_outage"] <= s["filter"]["rms_outage"]
+    assert s["smoother"]["max_outage"] <= s["filter"]["max_outage"]
+
+
+def test_outage_errors_consistent_with_sigma(run):
+    """RMS of the normalised N/E errors e/σ in the 10 outages: a consistent filter gives ≈ 1
+    (≈ 10 independent outages, so ±0.3); the README's noise figures alone give ≈ 18, factor 10
+    gives 2.6 — both fail [0.5, 2]."""
+    for which in ("filter", "smoother"):
+        assert 0.5 <= run[2][which]["z_rms_outage"] <= 2.0, which
+
+
+def test_readme_noise_is_overconfident(ds):
+    """The innovation consistency that chose imu.noise_factor: with the README's figures
+    (factor 1) the all-GNSS GNSS innovations are far too large (mean NIS ≫ 3)."""
+    ds_all = d.prepare(ROOT, remove_outages=False).slice(None, d.T0 + 120.0)
+    nis = {}
+    for nf in (1.0, d.load_config(ds_all)[0].imu.noise_factor):
+        cfg, _ = d.load_config(ds_all, imu={"noise_factor": nf}, filter={"smoother": False})
+        inn = d.estimate(ds_all, cfg).innovations["gnss"]
+        k = np.asarray(inn["t"]) > d.T0 + 30.0
+        nis[nf] = float(np.nanmean(np.asarray(inn["nis"])[k]))
+    lo, hi = min(nis), max(nis)
+    assert nis[lo] > 20.0 and nis[hi] < 3.0 * 2.0, nis
+
+
+def test_time_offset_sign_is_confirmed_by_innovations():
+    """README: IMU tags late by 0.125 s. With the shift the GNSS innovations are smaller than
+    without it (all-GNSS, filter, first 120 s; full run: mean NIS 2.8 against 7.3)."""
+    import navlab.preproc as npp
+
+    ds_all = d.prepare(ROOT, remove_outages=False).slice(None, d.T0 + 120.0)
+    nis = []
+    for extra in (0.0, -d.IMU_TIME_OFFSET):
+        ds_all.streams["imu"] = npp.shift_time(ds_all.streams["imu"], extra)[0]
+        cfg, _ = d.load_config(ds_all, filter={"smoother": False})
+        inn = d.estimate(ds_all, cfg).innovations["gnss"]
+        k = np.asarray(inn["t"]) > d.T0 + 30.0
+        nis.append(float(np.nanmean(np.asarray(inn["nis"])[k])))
+    assert nis[0] < 0.7 * nis[1], nis
+
+
+# acceptance (issue 5 §5): the figures are reported in docs/drive_0708.md; thresholds fixed.
+def test_acceptance_filter_rms_in_outages(run):
+    assert run[2]["filter"]["rms_outage"] <= 3.4
+
+
+def test_acceptance_filter_max_in_outages(run):
+    assert run[2]["filter"]["max_outage"] <= 16.0
+
+
+def test_acceptance_smoother_max_in_outages(run):
+    assert run[2]["smoother"]["max_outage"] <= 0.65
+
+
+def test_acceptance_all_gnss_rms(score_all_gnss):
+    assert score_all_gnss["filter"]["rms_all"] <= 0.09
