@@ -30,16 +30,14 @@ class DatasetError(ValueError):
         self.row = None if row is None else int(row)
         super().__init__(self._message())
 
+    def _location(self) -> list[str]:
+        """The parts of the message that say where: file, stream, field, row."""
+        parts = [("file '{}'", self.file), ("stream '{}'", self.stream),
+                 ("field '{}'", self.field), ("row {}", self.row)]
+        return [fmt.format(v) for fmt, v in parts if v is not None]
+
     def _message(self) -> str:
-        where = []
-        if self.file is not None:
-            where.append(f"file '{self.file}'")
-        if self.stream is not None:
-            where.append(f"stream '{self.stream}'")
-        if self.field is not None:
-            where.append(f"field '{self.field}'")
-        if self.row is not None:
-            where.append(f"row {self.row}")
+        where = self._location()
         return (", ".join(where) + ": " if where else "") + self.reason
 
     def with_context(

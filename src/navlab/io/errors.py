@@ -31,19 +31,11 @@ class ParseError(DatasetError):
         self.column = None if column is None else str(column)
         super().__init__(reason, file=file, stream=stream, field=field, row=row)
 
-    def _message(self) -> str:
-        where = []
-        if self.file is not None:
-            where.append(f"file '{self.file}'")
-        if self.line is not None:
-            where.append(f"line {self.line}")
-        if self.column is not None:
-            where.append(f"column {self.column}")
-        if self.stream is not None:
-            where.append(f"stream '{self.stream}'")
-        if self.field is not None:
-            where.append(f"field '{self.field}'")
-        return (", ".join(where) + ": " if where else "") + self.reason
+    def _location(self) -> list[str]:
+        """Where, as an editor would find it: file, line, column, then stream and field."""
+        parts = [("file '{}'", self.file), ("line {}", self.line), ("column {}", self.column),
+                 ("stream '{}'", self.stream), ("field '{}'", self.field)]
+        return [fmt.format(v) for fmt, v in parts if v is not None]
 
     def with_context(self, *, file: str | Path | None = None,
                      stream: str | None = None) -> ParseError:
