@@ -17,8 +17,8 @@ from navlab import nvector as nv
 from navlab.plots.style import COLORS, new_figure, save
 from navlab.rotations import R2zyx
 
-# stream fields that hold an ECEF position of the measured point
-_POSITION_FIELDS = ("p_ES_E", "p_EB_E")
+# the stream field that holds an ECEF position of the measured point (gnss_position, usbl)
+_POSITION_FIELD = "p_EB_E"
 
 
 def _north_east_down(n_E0, z0, n_E, z):
@@ -27,10 +27,8 @@ def _north_east_down(n_E0, z0, n_E, z):
 
 def _position_streams(streams: Mapping[str, Any]):
     for name, s in streams.items():
-        for f in _POSITION_FIELDS:
-            if f in s.fields:
-                yield name, s, np.asarray(s.fields[f])
-                break
+        if _POSITION_FIELD in s.fields:
+            yield name, s, np.asarray(s.fields[_POSITION_FIELD])
 
 
 def plot_track(truth, streams: Mapping[str, Any] | None = None, path=None):

@@ -313,9 +313,6 @@ class TimesSpec(_Model):
 # IMU
 
 
-Sigma = Annotated[float, Field(ge=0)]
-
-
 class ImuScenarioSpec(_Model):
     """The IMU: sample rate, mounting, an error preset and datasheet overrides."""
 
