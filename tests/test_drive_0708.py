@@ -139,3 +139,81 @@ def test_acceptance_smoother_max_in_outages(run):
 
 def test_acceptance_all_gnss_rms(score_all_gnss):
     assert score_all_gnss["filter"]["rms_all"] <= 0.09
+
+
+# ---------------------------------------------------------------------------------------------
+# The same drive from the FIRST IMU SAMPLE with navlab's own alignment (configs/
+# drive_0708_align.yaml, init.mode auto): no initial state typed in. Scored exactly as above
+# (from T0); the thresholds are issue 5 §5's, as fixed numbers.
+
+
+@pytest.fixture(scope="module")
+def run_aligned(ds):
+    cfg, text = d.load_config(ds, d.ALIGN_CONFIG_PATH)
+    res = d.estimate(ds, cfg, text)
+    return cfg, res, d.score(res, ROOT)
+
+
+@pytest.fixture(scope="module")
+def score_aligned_all_gnss():
+    ds_all = d.prepare(ROOT, remove_outages=False)
+    cfg, text = d.load_config(ds_all, d.ALIGN_CONFIG_PATH, filter={"smoother": False})
+    return d.score(d.estimate(ds_all, cfg, text), ROOT)
+
+
+def test_aligned_run_starts_at_the_first_imu_sample_without_a_typed_state(ds, run_aligned):
+    from navlab.estimation.ins_filter import init_from_config
+
+    cfg, res, s = run_aligned
+    ini = cfg.init
+    assert ini.mode == "auto" and ini.yaw_deg is None and ini.t0_s is None
+    assert "lat_deg" not in ini.model_fields_set and "roll_deg" not in ini.model_fields_set
+    imu = ds.streams["imu"]
+    t_first = float(imu.t[0] - imu.fields["dt"][0])
+    sol = res.solution("filter")
+    assert sol.t[0] - t_first < 0.05  # 25 Hz output from the first IMU sample
+    used = {n: ds.streams[n] for n in cfg.streams}
+    fi = init_from_config(ini, imu, cfg.imu.error_model(), None, streams=used)
+    info = fi.info
+    # consumer gyros (0.2 °/s bias) cannot gyrocompass: the heading comes from the GNSS course
+    assert info["heading_source"] == "gnss_course" and "max_sigma_yaw" in info["gyrocompass"]
+    # the parked start (README: static ≈ 40 s; GNSS speed < 0.38 m/s until 35 s)
+    assert 30.0 < info["window_s"][1] - t_first < 36.0
+    assert d.T0 - 1e-6 <= info["course_t_s"] <= d.T0 + 5.0
+    for which in ("filter", "smoother"):
+        assert s[which]["n_epochs"] == 1968 and s[which]["n_outage"] == 600
+
+
+def test_aligned_initial_heading_agrees_with_the_smoother(ds, run_aligned):
+    """The initial heading (course carried back 55 s through the gyros) against the smoothed
+    heading at the first sample — the best estimate, which uses the whole drive — within 3σ of
+    their difference (σ_init² − σ_smoother², the smoother's estimate contains the initial
+    information)."""
+    _, res, _ = run_aligned
+    f, sm = res.solution("filter"), res.solution("smoother")
+    dy = (f.yaw[0] - sm.yaw[0] + np.pi) % (2 * np.pi) - np.pi
+    s2 = f.sigma_rpy[0, 2] ** 2 - sm.sigma_rpy[0, 2] ** 2
+    assert s2 > 0 and abs(dy) < 3.0 * np.sqrt(s2), (np.rad2deg(dy), np.rad2deg(np.sqrt(s2)))
+    # and the σ is a useful one: a course σ (≈ 1°) plus the carried-back gyro error
+    assert np.rad2deg(f.sigma_rpy[0, 2]) < 2.0
+
+
+def test_aligned_outage_errors_consistent_with_sigma(run_aligned):
+    for which in ("filter", "smoother"):
+        assert 0.5 <= run_aligned[2][which]["z_rms_outage"] <= 2.0, which
+
+
+def test_aligned_acceptance_filter_rms_in_outages(run_aligned):
+    assert run_aligned[2]["filter"]["rms_outage"] <= 3.4
+
+
+def test_aligned_acceptance_filter_max_in_outages(run_aligned):
+    assert run_aligned[2]["filter"]["max_outage"] <= 16.0
+
+
+def test_aligned_acceptance_smoother_max_in_outages(run_aligned):
+    assert run_aligned[2]["smoother"]["max_outage"] <= 0.65
+
+
+def test_aligned_acceptance_all_gnss_rms(score_aligned_all_gnss):
+    assert score_aligned_all_gnss["filter"]["rms_all"] <= 0.09

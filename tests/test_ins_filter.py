@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import functools
 import math
-from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 import pytest
@@ -155,8 +154,6 @@ class _Sub:
 def _world(which: str):
     if which == "car":
         traj = car(math.radians(60.0), math.radians(10.0))
-    elif which == "car_long":  # 100 s straights: ≈ 530 s, for the Monte Carlo
-        traj = car(math.radians(60.0), math.radians(10.0), block=1500.0)
     else:  # AUV survey at 50 m depth, 1.5 m/s
         start = level_start(math.radians(63.4), math.radians(10.4), -50.0, 0.3, 1.5)
         traj = Trajectory(start, lawnmower(120.0, 20.0, 3, 1.5, 10.0))
@@ -531,7 +528,8 @@ def test_gate_lockout_recovers_after_gate_recovery_s():
 
     def run(recovery):
         return run_filter(_imu("car", 6), [g], [GnssDouble(g)], _init(truth, 6),
-                          FilterConfig(output_rate_hz=1.0, gate_recovery_s=recovery),
+                          FilterConfig(output_rate_hz=1.0, gate_recovery_s=recovery,
+                                       gate_confirm=None),
                           imu_model=_imu_model())
 
     locked = run(None)
@@ -705,36 +703,8 @@ def test_misalignment_config_switch_and_errors():
 
 
 # --------------------------------------------------------------------------- Monte Carlo
-
-
-def _mc_car(seed):
-    r = _car_case(seed, world="car_long")
-    return r["filter"], r["smoother"], r["rms_f"], r["rms_s"]
-
-
-@pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason=(
-    "open finding: the smoother's position is ~11 % conservative on this 530 s run (seeds "
-    "100-149: mean NEES 2.68 ± 0.08; inside-fraction 0.80 < 0.90), filter consistent "
-    "(2.98 ± 0.05, fractions ≥ 0.96); cause not found yet - see docs/estimator.md §7"))
-def test_monte_carlo_car_gnss_ins_50_runs():
-    """≥ 50 runs: mean NEES of position, velocity and attitude inside the two-sided 95 %
-    χ²(3·S)/S bounds at ≥ 90 % of epochs, for filter and smoother; smoothed RMS ≤ filtered.
-
-    The NEES of a run is correlated over ≈ 10 s (autocorrelation 0.85 at 1 s, 0.27 at 10 s), so
-    the inside-fraction of a consistent filter has a standard deviation of ≈ √(0.05·0.95/N_eff)
-    with N_eff ≈ duration/10 s: ≈ 0.07 on the 150 s car run (fractions of 0.81–0.89 seen with
-    50 and 100 consistent runs), ≈ 0.03 on this 530 s run, where 0.90 is ≥ 1.7σ below 0.95."""
-    S = 50
-    with ProcessPoolExecutor(max_workers=2) as ex:
-        out = list(ex.map(_mc_car, range(100, 100 + S)))
-    for j, which in ((0, "filter"), (1, "smoother")):
-        nees = np.stack([o[j] for o in out])
-        frac = _inside_fraction(nees[:, 5:])
-        assert np.all(frac >= 0.9), (which, frac)
-    rms_f = np.sqrt(np.mean([o[2] ** 2 for o in out], axis=0))
-    rms_s = np.sqrt(np.mean([o[3] ** 2 for o in out], axis=0))
-    assert np.all(rms_s <= rms_f)
+# The ≥ 50-run acceptance studies (car GNSS/INS, AUV DVL/INS) are in tests/test_monte_carlo.py
+# (navlab.verify); the session-1 finding they replace is explained in docs/monte_carlo.md §4.
 
 
 # --------------------------------------------------------------------------- pipeline

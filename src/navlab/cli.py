@@ -1,10 +1,32 @@
-"""The ``navlab`` command line: one sub-command per step of the processing chain."""
+"""The ``navlab`` command line: one sub-command per step of the processing chain, and
+``oneclick`` for all of them."""
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 import typer
+
+from navlab.verify.cli import montecarlo_command
+
+
+@contextmanager
+def _progress(console: Any, label: str) -> Iterator[Callable[[str, float], None]]:
+    """A transient progress bar on ``console``; yields ``progress(stage, fraction)``."""
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    with Progress(TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(),
+                  console=console, transient=True) as bar:
+        task = bar.add_task(label, total=1.0)
+
+        def progress(stage: str, frac: float) -> None:
+            bar.update(task, completed=frac, description=f"{label}: {stage}")
+
+        yield progress
+
 
 app = typer.Typer(
     name="navlab",
@@ -48,7 +70,6 @@ def simulate(
 ) -> None:
     """Simulate a scenario: trajectory, IMU and aiding sensors, written as a navlab dataset."""
     from rich.console import Console
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
     from navlab.data import write_dataset
     from navlab.sim.run import simulate as run_simulation
@@ -60,24 +81,13 @@ def simulate(
     except ScenarioError as exc:
         console.print(f"[red]error:[/red] {exc}", markup=True, highlight=False)
         raise typer.Exit(2) from None
-    with Progress(
-        TextColumn("{task.description}"),
-        BarColumn(),
-        TimeElapsedColumn(),
-        console=console,
-        transient=True,
-    ) as bar:
-        task = bar.add_task(f"simulating {scn.name}", total=1.0)
-
-        def progress(stage: str, frac: float) -> None:
-            bar.update(task, completed=frac, description=f"simulating {scn.name}: {stage}")
-
+    with _progress(console, f"simulating {scn.name}") as progress:
         try:
             result = run_simulation(scn, text, progress=progress)
         except ValueError as exc:
             console.print(f"[red]error:[/red] {scenario}: {exc}", highlight=False)
             raise typer.Exit(2) from None
-        bar.update(task, description="writing")
+        progress("writing", 1.0)
         write_dataset(output, result.dataset)
     ds = result.dataset
     console.print(
@@ -121,7 +131,6 @@ def process(
 ) -> None:
     """Estimate: strapdown INS + Kalman filter + optimal smoother on a dataset."""
     from rich.console import Console
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
     from navlab.estimation.config import ConfigError, load_config
     from navlab.estimation.ins_filter import run_estimator
@@ -139,13 +148,7 @@ def process(
     if not cfg.outputs.result:
         console.print("[red]error:[/red] no result file: give -o RESULT or outputs.result")
         raise typer.Exit(2)
-    with Progress(TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(),
-                  console=console, transient=True) as bar:
-        task = bar.add_task("estimating", total=1.0)
-
-        def progress(stage: str, frac: float) -> None:
-            bar.update(task, completed=frac, description=f"estimating: {stage}")
-
+    with _progress(console, "estimating") as progress:
         try:
             result = run_estimator(cfg, text, base_dir=config.parent, progress=progress)
         except (ValueError, KeyError, OSError) as exc:
@@ -196,6 +199,50 @@ def export(
         console.print(f"[red]error:[/red] {exc}", highlight=False)
         raise typer.Exit(2) from None
     console.print(f"wrote {output} ({solution}, point {point})")
+
+
+@app.command()
+def oneclick(
+    config: Path = typer.Argument(..., help="One-click configuration (YAML, docs/oneclick.md)."),
+    outdir: Path | None = typer.Option(None, "-o", "--output",
+                                       help="Output folder (default: outputs.dir)."),
+    strict: bool = typer.Option(False, "--strict", help="Exit with code 1 on a RED verdict."),
+) -> None:
+    """Import → preproc → process → export → report, ending with a GREEN/RED verdict."""
+    from rich.console import Console
+
+    from navlab.oneclick import OneClickConfigError, OneClickError, load_oneclick, run_oneclick
+
+    console = Console(stderr=True)
+    try:
+        cfg, text = load_oneclick(config)
+    except OneClickConfigError as exc:
+        console.print(f"[red]error:[/red] {exc}", highlight=False)
+        raise typer.Exit(2) from None
+    with _progress(console, f"one-click {cfg.name}") as progress:
+        try:
+            run = run_oneclick(cfg, text, base_dir=config.parent, outdir=outdir,
+                               progress=progress)
+        except (OneClickError, OSError) as exc:
+            console.print(f"[red]error:[/red] {config}: {exc}", highlight=False)
+            raise typer.Exit(2) from None
+    out = Console(soft_wrap=True)
+    out.print(f"one-click {cfg.name}: verdict criteria", highlight=False)
+    for line in run.verdict.lines():
+        out.print(line, highlight=False)
+    for note in run.verdict.notes:
+        out.print(f"[yellow]warning[/yellow] {note}", highlight=False)
+    for role, path in run.files.items():
+        out.print(f"{role:>8}: {path}", highlight=False)
+    v = run.verdict
+    colour = "green" if v.green else "red"
+    why = "" if v.green else " — failed: " + "; ".join(c.name for c in v.failed)
+    out.print(f"[bold {colour}]verdict: {v.light}[/]{why}", highlight=False)
+    if strict and not v.green:
+        raise typer.Exit(1)
+
+
+app.command("montecarlo")(montecarlo_command)
 
 
 @app.command()

@@ -6,7 +6,9 @@ Data and geometry: ``/work/shared/data/drive_0708/README.md``; notes: ``docs/dri
   offset −0.125 s applied), GNSS antenna position ``gnss`` (lever arm ``p_BA_B``) with the
   samples inside the outages removed and kept aside as ``gnss_withheld``, GNSS velocity.
 * :func:`load_config` — ``configs/drive_0708.yaml`` with the initial position and velocity
-  taken from the GNSS epoch at ``init.t0_s`` (as the README's peers were started).
+  taken from the GNSS epoch at ``init.t0_s`` (as the README's peers were started), or
+  ``configs/drive_0708_align.yaml`` (:data:`ALIGN_CONFIG_PATH`): from the first IMU sample
+  with navlab's own alignment.
 * :func:`score` — the peers' table: horizontal antenna error against the RTK-fixed reference
   from ``T0`` on: RMS over all epochs, RMS and max inside the outages after ``T0``.
 """
@@ -24,14 +26,14 @@ import navlab.io as nio
 import navlab.nvector as nv
 import navlab.preproc as npp
 from navlab.data import Dataset, Stream
-from navlab.estimation.config import EstimatorConfig, parse_config
+from navlab.estimation.config import EstimatorConfig, parse_config, read_config_data
 from navlab.report.errors import reference_errors
 from navlab.rotations import zyx2R
 
 __all__ = [
-    "CONFIG_PATH", "IMU_TIME_OFFSET", "P_BA_B", "R_SB", "T0", "data_dir", "estimate",
-    "initial_state", "load_config", "prepare", "read_outages", "read_reference", "score",
-    "zupt_stream",
+    "ALIGN_CONFIG_PATH", "CONFIG_PATH", "IMU_TIME_OFFSET", "P_BA_B", "R_SB", "T0", "data_dir",
+    "estimate", "initial_state", "load_config", "prepare", "read_outages", "read_reference",
+    "score", "zupt_stream",
 ]
 
 #: body orientation relative to the sensor frame (README): R_SB = zyx2R(185.35°, −6.79°, 180°)
@@ -43,6 +45,8 @@ IMU_TIME_OFFSET = -0.125
 #: scoring / initialisation epoch [s of GPS week] (first epoch moving > 3 m/s, steady course)
 T0 = 243315.499
 CONFIG_PATH = Path(__file__).resolve().parents[1] / "configs" / "drive_0708.yaml"
+#: the same, started at the first IMU sample with navlab's own alignment (``init.mode: auto``)
+ALIGN_CONFIG_PATH = CONFIG_PATH.with_name("drive_0708_align.yaml")
 #: GNSS speed gate of the ZUPTs [m/s] (GNSS velocity σ ≈ 0.06 m/s)
 ZUPT_MAX_SPEED = 0.2
 _TOL = 1e-6  # s, time comparisons of the 4 Hz GNSS epochs
@@ -162,10 +166,12 @@ def initial_state(ds: Dataset, t0: float, roll: float, pitch: float, yaw: float
 def load_config(ds: Dataset, path: str | Path = CONFIG_PATH, **overrides: Any
                 ) -> tuple[EstimatorConfig, str]:
     """The configuration at ``path`` with the initial position/velocity from the GNSS epoch at
-    ``init.t0_s``. ``overrides``: top-level sections merged over the file's (dicts merge one
-    level deep), e.g. ``streams={"gnss_velocity": {"enabled": True}}``."""
-    text = Path(path).read_text()
-    data = yaml.safe_load(text)
+    ``init.t0_s`` (as the peers; a file with ``init.mode: auto``, e.g. :data:`ALIGN_CONFIG_PATH`,
+    is used as it is: navlab aligns itself from the first IMU sample). A file with
+    ``extends: <file>`` takes that file's top-level sections and replaces those it gives.
+    ``overrides``: top-level sections merged over the file's (dicts merge one level deep),
+    e.g. ``streams={"gnss_velocity": {"enabled": True}}``."""
+    data = read_config_data(path)
     for k, v in overrides.items():
         if isinstance(v, dict) and isinstance(data.get(k), dict):
             data[k] = copy.deepcopy(data[k])
@@ -177,6 +183,8 @@ def load_config(ds: Dataset, path: str | Path = CONFIG_PATH, **overrides: Any
         else:
             data[k] = v
     ini = data.get("init", {})
+    if ini.get("mode") == "auto":  # navlab's own alignment: nothing to fill in
+        return parse_config(data, str(path)), yaml.safe_dump(data, sort_keys=False)
     if ini.get("t0_s") is None:
         raise ValueError(f"{path}: init.t0_s is required (the GNSS epoch to start from)")
     deg = np.deg2rad

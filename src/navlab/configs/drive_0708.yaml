@@ -35,7 +35,7 @@ init:
   sigma_vel_mps: [0.1, 0.1, 0.1]    # GNSS velocity σ ≈ 0.06 m/s
   sigma_att_deg: [2.0, 2.0, 3.0]    # roll 0 and pitch from the track; yaw = course (slip)
 filter:
-  gate_prob: null          # the χ² gate rejected the first fixes after each outage (divergence)
+  gate_prob: 0.9999        # fault detection + re-admission: docs/estimator.md §8
   max_interval_s: 1.0
   output_rate_hz: 25.0
   smoother: true

@@ -232,6 +232,7 @@ class ErrorState:
             callable(v) for v in self._cross.values()) and F_terms is None and Q_terms is None
         self._F_const: Array | None = None
         self._Q_const: Array | None = None
+        self._base: tuple[Array, Array, list] | None = None
 
     # --- naming -------------------------------------------------------------------------
     @property
@@ -374,6 +375,75 @@ class ErrorState:
             Q.setflags(write=False)
             self._Q_const = Q
         return Q
+
+    def _split_constant(self) -> tuple[Array, Array, list]:
+        """Constant part of (F, Q) — blocks and cross terms that do not depend on ``nav`` —
+        and the list of the remaining ``(kind, key, source)`` pieces (cached)."""
+        if self._base is not None:
+            return self._base
+        F = np.zeros((self.n, self.n))
+        Q = np.zeros((self.n, self.n))
+        dynamic: list = []
+        for b in self.blocks:
+            s = self._slices[b.name]
+            if callable(b.F):
+                dynamic.append(("F", b, None))
+            else:
+                F[s, s] = b.F
+            if callable(b.Q):
+                dynamic.append(("Q", b, None))
+            else:
+                Q[s, s] = b.Q
+            if callable(b.cross_F):
+                dynamic.append(("cross", b, None))
+            else:
+                for key, val in b.cross_at(None).items():
+                    self._add_term(F, key, val, f"block {b.name!r} cross_F")
+        for key, val in self._cross.items():
+            if callable(val):
+                dynamic.append(("layout", key, val))
+            else:
+                self._add_term(F, key, val, "layout cross_F")
+        self._base = (F, Q, dynamic)
+        return self._base
+
+    def _add_term(self, M: Array, key: Any, val: Any, what: str) -> None:
+        r, c = self._check_pair(key, what)
+        sr, sc = self._slices[r], self._slices[c]
+        M[sr, sc] += _check_matrix(val, (sr.stop - sr.start, sc.stop - sc.start),
+                                   f"{what} {key!r}")
+
+    def F_Q(self, nav: Any = None, dense: Callable[[Any, Array, Array], None] | None = None
+            ) -> tuple[Array, Array]:
+        """``(F, Q)`` at ``nav`` in one pass (new arrays).
+
+        ``dense(nav, F, Q)``, if given, adds in place exactly what ``F_terms``/``Q_terms`` give
+        (a compiled equivalent, e.g. :class:`navlab.ins.error_model.InsFQ`); ``F_terms`` and
+        ``Q_terms`` are then not called. Without ``dense`` this is ``(self.F(nav),
+        self.Q(nav))``. The constant blocks are assembled once and cached."""
+        if dense is None:
+            return np.array(self.F(nav)), np.array(self.Q(nav))
+        F0, Q0, dynamic = self._split_constant()
+        F, Q = F0.copy(), Q0.copy()
+        for kind, b, val in dynamic:
+            if kind == "F":
+                s = self._slices[b.name]
+                F[s, s] = b.F_at(nav)
+            elif kind == "Q":
+                s = self._slices[b.name]
+                Q[s, s] = b.Q_at(nav)
+            elif kind == "cross":
+                for key, v in b.cross_at(nav).items():
+                    self._add_term(F, key, v, f"block {b.name!r} cross_F")
+            else:
+                self._add_term(F, b, val(nav), "layout cross_F")
+        dense(nav, F, Q)
+        if not (np.isfinite(F).all() and np.isfinite(Q).all()):
+            raise ValueError("F_Q: the assembled F or Q contains non-finite values (check the "
+                             "navigation state and the blocks' F/Q)")
+        if not np.array_equal(Q, Q.T) and not np.allclose(Q, Q.T, rtol=1e-10, atol=1e-300):
+            raise ValueError("F_Q: the assembled PSD Q is not symmetric")
+        return F, Q
 
     def assemble_H(self, H: Mapping[str, Any] | Array, m: int | None = None) -> Array:
         """Full measurement matrix (m, n) from ``{block_name: (m, n_block)}`` or a full array."""

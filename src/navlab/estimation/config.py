@@ -172,12 +172,27 @@ class StreamConfig(_Strict):
 
 class InitConfig(_Strict):
     """Initial state. ``mode``: ``given`` (the values here), ``alignment`` (coarse alignment on
-    the first ``alignment_s`` seconds of IMU data at the given position; ``yaw_deg`` and
-    ``sigma_yaw_deg`` are used when the gyros cannot find north) or ``truth`` (the dataset's
-    truth at the start, for simulations). σ: position N-E-D [m], velocity N-E-D [m/s],
-    attitude about the N axes (tilt x, tilt y, heading) [deg]."""
+    the first ``alignment_s`` seconds of IMU data at the given position; the filter starts at
+    the window's end; ``yaw_deg`` and ``sigma_yaw_deg`` are used when the gyros cannot find
+    north), ``auto`` (start at the first IMU sample, or ``t0_s``, from a static start: see
+    below) or ``truth`` (the dataset's truth at the start, for simulations). σ: position N-E-D
+    [m], velocity N-E-D [m/s], attitude about the N axes (tilt x, tilt y, heading) [deg].
 
-    mode: Literal["given", "alignment", "truth"] = "given"
+    ``auto`` (docs/drive_0708.md, "Alignment from the first IMU sample"): the static window
+    runs from the start until the GNSS speed (``gnss_velocity_stream``) first reaches
+    ``static_max_speed_mps``, at most ``alignment_s``, at least ``static_min_s``; levelling on
+    it; the heading (``heading``) by gyrocompassing when its σ ≤ ``max_sigma_yaw_deg``, else
+    the better (smaller σ) of a heading stream (``heading_stream``, kind ``compass`` or
+    ``gnss_heading``: its samples in the window, σ ``heading_stream_sigma_deg`` or the
+    stream's per-sample σ, which holds only the white part) and the first GNSS course with speed ≥
+    ``course_min_speed_mps`` held for ``course_steady_s`` with a yaw rate ≤
+    ``course_max_rate_dps`` (side-slip σ ``sigma_slip_deg``), carried back to the start
+    through the gyros, else ``yaw_deg`` / ``sigma_yaw_deg``. Position from the GNSS fix
+    nearest the start (``gnss_position_stream``) unless ``lat_deg``/``lon_deg`` are given;
+    velocity zero. Stream names ``null``: the one stream of that kind among the configured
+    streams. Errors name what the data lack (no static start, never moving)."""
+
+    mode: Literal["given", "alignment", "auto", "truth"] = "given"
     t0_s: float | None = None
     lat_deg: float = 0.0
     lon_deg: float = 0.0
@@ -192,6 +207,18 @@ class InitConfig(_Strict):
     sigma_att_deg: tuple[float, float, float] = (1.0, 1.0, 5.0)
     sigma_yaw_deg: float | None = None
     alignment_s: float = Field(60.0, gt=0)
+    heading: Literal["auto", "gyrocompass", "heading_stream", "gnss_course", "given"] = "auto"
+    max_sigma_yaw_deg: float = Field(10.0, gt=0)
+    static_max_speed_mps: float = Field(0.2, gt=0)
+    static_min_s: float = Field(2.0, gt=0)
+    course_min_speed_mps: float = Field(3.0, gt=0)
+    course_steady_s: float = Field(2.0, ge=0)
+    course_max_rate_dps: float = Field(3.0, gt=0)
+    sigma_slip_deg: float = Field(1.0, ge=0)
+    gnss_position_stream: str | None = None
+    gnss_velocity_stream: str | None = None
+    heading_stream: str | None = None
+    heading_stream_sigma_deg: float | None = Field(None, gt=0)
 
     @field_validator("sigma_pos_m", "sigma_vel_mps", "sigma_att_deg", mode="before")
     @classmethod
@@ -211,7 +238,14 @@ class FilterConfig(_Strict):
     ``iekf_iterations``: 1 = EKF; ``max_interval_s``: longest interval over which F is held
     constant (longer gaps are split and Φ, Q_d accumulated); ``discretization``: ``van_loan``
     (exact for constant F) or ``series`` (``series_order``); ``output_rate_hz``: rate of the
-    navigation output (``null``: every IMU sample); ``smoother``: run the RTS smoother."""
+    navigation output (``null``: every IMU sample); ``smoother``: run the RTS smoother.
+    Gate recovery (``navlab.estimation.gating``, docs/estimator.md "Outliers and gate
+    recovery"): ``gate_confirm``: a run of this many consecutive rejected samples of one stream
+    whose innovations agree on a linear trend (the sensor is consistent, the filter is wrong)
+    re-admits the stream (``null``: no trend test); ``gate_recovery_s``: the longest lock-out
+    [s] before a re-admission regardless (``null``: none). A re-admitted sample is processed
+    with R/λ (the filter drifted: a model over-confident by λ) or after a jump of the measured
+    states added as process noise (the sensor stepped)."""
 
     gate_prob: float | None = Field(0.9999, gt=0, lt=1)
     iekf_iterations: int = Field(1, ge=1, le=50)
@@ -221,6 +255,7 @@ class FilterConfig(_Strict):
     output_rate_hz: float | None = Field(None, gt=0)
     smoother: bool = True
     gate_recovery_s: float | None = Field(10.0, gt=0)
+    gate_confirm: int | None = Field(3, ge=2, le=100)
 
 
 class OutputConfig(_Strict):
@@ -269,9 +304,14 @@ def parse_config(data: Any, source: str = "<config>") -> EstimatorConfig:
         raise ConfigError(_format_errors(exc, source)) from None
 
 
-def load_config(path: str | Path) -> tuple[EstimatorConfig, str]:
-    """Read and validate a YAML configuration file; returns ``(config, text)``."""
-    p = Path(path)
+def read_config_data(path: str | Path, _seen: tuple[Path, ...] = ()) -> dict:
+    """The YAML mapping of a configuration file, with ``extends: <file>`` resolved: the named
+    file (relative to this one; itself possibly extending another) gives the top-level
+    sections, and those this file gives replace them whole."""
+    p = Path(path).resolve()
+    if p in _seen:
+        raise ConfigError(f"{path}: 'extends' loops back to this file "
+                          f"({' -> '.join(x.name for x in (*_seen, p))})")
     try:
         text = p.read_text()
     except OSError as exc:
@@ -280,4 +320,26 @@ def load_config(path: str | Path) -> tuple[EstimatorConfig, str]:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path}: not valid YAML: {exc}") from None
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: a configuration is a mapping of keys, got "
+                          f"{type(data).__name__}")
+    if "extends" in data:
+        base_name = data.pop("extends")
+        if not isinstance(base_name, str):
+            raise ConfigError(f"{path}: extends: expected a file name, got {base_name!r}")
+        base = read_config_data(p.parent / base_name, (*_seen, p))
+        data = {**base, **data}
+    return data
+
+
+def load_config(path: str | Path) -> tuple[EstimatorConfig, str]:
+    """Read and validate a YAML configuration file (``extends`` resolved, see
+    :func:`read_config_data`); returns ``(config, text)`` — the text of the resolved
+    configuration when the file extends another, else the file's own text."""
+    data = read_config_data(path)
+    text = Path(path).read_text()
+    if "extends" in (yaml.safe_load(text) or {}):
+        text = yaml.safe_dump(data, sort_keys=False)
     return parse_config(data, str(path)), text

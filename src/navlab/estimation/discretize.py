@@ -2,7 +2,8 @@
 
 Over an interval ``Δt`` with constant ``F``:
 ``Φ = exp(F Δt)``, ``Q_d = ∫₀^Δt exp(F s) Q exp(Fᵀ s) ds``.
-``van_loan`` is exact (Van Loan 1978); ``series`` is the cheap truncated Taylor series.
+``van_loan`` is exact (Van Loan 1978; compiled scaling and squaring, ``van_loan_expm`` the
+SciPy reference); ``series`` is the cheap truncated Taylor series.
 
 The navigation equations run at IMU rate while the covariance is propagated at the filter's
 update rate: per-step (or per-few-steps) transitions are chained with ``accumulate``:
@@ -17,6 +18,8 @@ import numba
 import numpy as np
 from scipy.linalg import expm
 
+from navlab.estimation._kernels import van_loan_ss
+
 Array = np.ndarray
 
 __all__ = [
@@ -26,6 +29,7 @@ __all__ = [
     "discretize",
     "series",
     "van_loan",
+    "van_loan_expm",
 ]
 
 
@@ -43,6 +47,20 @@ def _check_FQ(F: Array, Q: Array, dt: float) -> tuple[Array, Array]:
 
 def van_loan(F: Array, Q: Array, dt: float) -> tuple[Array, Array]:
     """Exact ``(Φ, Q_d)`` for constant ``F`` (n, n) and PSD ``Q`` (n, n) over ``dt`` [s].
+
+    Compiled scaling and squaring of the pair (``estimation._kernels.van_loan_ss``): the
+    quantity of Van Loan's ``expm([[−F, Q], [0, Fᵀ]] dt)`` (:func:`van_loan_expm`) to rounding
+    (≈ 1e-14 relative), without the 2n×2n exponential."""
+    F, Q = _check_FQ(F, Q, dt)
+    n = F.shape[0]
+    Phi = np.empty((n, n))
+    Qd = np.empty((n, n))
+    van_loan_ss(np.ascontiguousarray(F), np.ascontiguousarray(Q), float(dt), Phi, Qd)
+    return Phi, Qd
+
+
+def van_loan_expm(F: Array, Q: Array, dt: float) -> tuple[Array, Array]:
+    """Van Loan (1978) with SciPy's ``expm`` — the reference for :func:`van_loan`.
 
     ``expm([[−F, Q], [0, Fᵀ]] dt) = [[·, Φ⁻¹Q_d], [0, Φᵀ]]``, so ``Φ = M₂₂ᵀ``, ``Q_d = Φ M₁₂``.
     """

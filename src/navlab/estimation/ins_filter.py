@@ -13,9 +13,10 @@ models' ``apply_feedback``) with the reset Jacobian :func:`navlab.ins.reset_jaco
 
 Every epoch stores what the smoother needs (:class:`~navlab.estimation.storage.EpochStorage`)
 plus the pre-reset nominal navigation state; every output sample (IMU rate or
-``output_rate_hz``) stores the filtered navigation, its covariance and the partial transition
-``Φ(t, t_k)``, ``Q_d(t, t_k)`` from the last epoch. :func:`smooth` runs the RTS smoother on the
-epochs and gives the smoothed navigation at the output samples with
+``output_rate_hz``) stores the filtered navigation and its covariance; its partial transition
+``Φ(t, t_k)``, ``Q_d(t, t_k)`` from the last epoch is rebuilt when needed from the (F, Q) of its
+sub-chunk (:class:`~navlab.estimation.storage.TransitionSegments`). :func:`smooth` runs the
+RTS smoother on the epochs and gives the smoothed navigation at the output samples with
 :func:`~navlab.estimation.smoother.interpolate` (exact partial transitions). Derivations and
 choices: ``docs/estimator.md``.
 """
@@ -35,10 +36,12 @@ from navlab import nvector as nv
 from navlab.earth import WGS84
 from navlab.estimation.blocks import ErrorState, StateBlock, random_constant
 from navlab.estimation.config import EstimatorConfig, FilterConfig, ImuErrorModel, InitConfig
-from navlab.estimation.discretize import accumulate, accumulate_steps, discretize
+from navlab.estimation.discretize import accumulate, discretize
+from navlab.estimation.gating import GateMonitor
 from navlab.estimation.kalman import KalmanFilter
 from navlab.estimation.models.base import NavContext
 from navlab.estimation.smoother import interpolate, rts_smooth
+from navlab.estimation.storage import TransitionSegments
 from navlab.ins import (
     Compensation,
     F_ins,
@@ -50,6 +53,7 @@ from navlab.ins import (
     propagate,
     reset_jacobian,
 )
+from navlab.ins.error_model import InsFQ
 from navlab.ins.strapdown import MISALIGNMENT_INDEX, misalignment_angles
 from navlab.rotations import rot_z, rotvec2R
 
@@ -105,7 +109,10 @@ class FilterInit:
     ``nav``: the initial :class:`~navlab.ins.NavState` (its ``t`` is the start time);
     ``sigma_pos_N`` N-E-D [m], ``sigma_vel_N`` [m/s], ``sigma_att_N`` [rad] (tilt about north,
     tilt about east, heading); ``P_att`` optionally the full attitude covariance in N [rad²];
-    ``comp``: initial IMU compensation (default zero)."""
+    ``comp``: initial IMU compensation (default zero); ``P_align`` optionally the joint
+    covariance (9, 9) of ``[δψ (N), δb_g (B), δb_a (B)]`` from an alignment
+    (:attr:`navlab.ins.Alignment.P`): it replaces the ``att``, ``gyro_bias`` and ``acc_bias``
+    blocks of the initial covariance and their cross-covariances (:meth:`P0`)."""
 
     nav: NavState
     sigma_pos_N: Array
@@ -113,6 +120,29 @@ class FilterInit:
     sigma_att_N: Array
     comp: Compensation = field(default_factory=Compensation)
     P_att: Array | None = None
+    P_align: Array | None = None
+    info: dict[str, Any] = field(default_factory=dict)
+    """How the state was found (alignment window, heading source, …), for the result/report."""
+
+    def P0(self, layout: ErrorState) -> Array:
+        """The initial covariance for ``layout``: its block-diagonal ``P0`` with the alignment's
+        joint block (attitude rotated N → L) when ``P_align`` is given; blocks the layout
+        does not have are dropped (marginalised)."""
+        P = layout.P0()
+        if self.P_align is None:
+            return P
+        A = np.asarray(self.P_align, dtype=float)
+        if A.shape != (9, 9) or not np.all(np.isfinite(A)):
+            raise ValueError(f"FilterInit.P_align: expected a finite (9, 9) matrix, got "
+                             f"{A.shape}")
+        R_LN = self.nav.R_NL.T
+        parts = [(nm, i, R_LN if nm == "att" else np.eye(3))
+                 for i, nm in enumerate(("att", "gyro_bias", "acc_bias")) if nm in layout]
+        for na, ia, Ta in parts:
+            for nb, ib, Tb in parts:
+                P[layout.slice(na), layout.slice(nb)] = \
+                    Ta @ A[3 * ia:3 * ia + 3, 3 * ib:3 * ib + 3] @ Tb.T
+        return 0.5 * (P + P.T)
 
     def block_P0(self) -> dict[str, Array]:
         """Initial covariances of the ``pos``, ``vel``, ``att`` blocks (in the L conventions)."""
@@ -135,10 +165,16 @@ class FilterInit:
 
 
 def init_from_config(cfg: InitConfig, imu_stream: Any, imu_model: ImuErrorModel,
-                     truth: Any = None) -> FilterInit:
+                     truth: Any = None, streams: Mapping[str, Any] | None = None,
+                     filter_streams: Any = None) -> FilterInit:
     """:class:`FilterInit` from the ``init`` section: given values, coarse alignment on the
-    first ``alignment_s`` of IMU data, or the truth at the start (simulations)."""
+    first ``alignment_s`` of IMU data, ``auto`` (static start, heading by gyrocompassing or
+    GNSS course, position from GNSS; needs the aiding ``streams`` by name), or the truth at
+    the start (simulations). ``filter_streams``: the names of the streams the filter processes
+    (``None``: all of ``streams``), so ``auto`` does not count their information twice."""
     t, dt, dth, dv = _imu_arrays(imu_stream)
+    if cfg.mode == "auto":
+        return _auto_init(cfg, t, dt, dth, dv, imu_model, streams, filter_streams)
     t_start = float(t[0] - dt[0]) if cfg.t0_s is None else float(cfg.t0_s)
     deg = np.deg2rad
     s_pos, s_vel = np.array(cfg.sigma_pos_m), np.array(cfg.sigma_vel_mps)
@@ -170,12 +206,270 @@ def init_from_config(cfg: InitConfig, imu_stream: Any, imu_model: ImuErrorModel,
     al = coarse_alignment(dt[sel], dth[sel], dv[sel], lat, cfg.height_m,
                           gyro_bias_sigma=imu_model.gyro_bias_sigma,
                           acc_bias_sigma=imu_model.acc_bias_sigma, gyro_arw=imu_model.gyro_arw,
-                          acc_vrw=imu_model.acc_vrw,
+                          acc_vrw=imu_model.acc_vrw, gyro_bias_q=imu_model.gyro_bias_q,
+                          acc_bias_q=imu_model.acc_bias_q,
+                          acc_scale_sigma=imu_model.acc_scale_sigma,
+                          acc_mis_sigma=imu_model.acc_mis_sigma,
                           yaw=None if cfg.yaw_deg is None else deg(cfg.yaw_deg),
                           sigma_yaw=None if cfg.sigma_yaw_deg is None else deg(cfg.sigma_yaw_deg))
     t_al = float(t[sel][-1])
     nav = al.nav_state(t_al, lat, lon, cfg.height_m, deg(cfg.wander_azimuth_deg))
-    return FilterInit(nav, s_pos, s_vel, np.sqrt(np.diag(al.P_att)), P_att=al.P_att)
+    # the filter starts after the window: the alignment's joint posterior (attitude, biases
+    # and their correlations) and bias estimates are its prior — nothing is counted twice
+    return FilterInit(nav, s_pos, s_vel, np.sqrt(np.diag(al.P_att)), comp=al.compensation(),
+                      P_att=al.P_att, P_align=al.P,
+                      info={"mode": "alignment", "window_s": [float(t[sel][0] - dt[sel][0]),
+                                                              t_al],
+                            "heading_source": "gyrocompass" if al.heading_from_gyros
+                            else "given"})
+
+
+def _init_stream(streams: Mapping[str, Any] | None, name: str | None, kind: str | tuple,
+                 key: str) -> Any:
+    """The stream ``name`` (of ``kind``) or, with ``name`` None, the one stream of that kind."""
+    streams = {} if streams is None else streams
+    kinds = (kind,) if isinstance(kind, str) else tuple(kind)
+    want = " or ".join(repr(k) for k in kinds)
+    if name is not None:
+        if name not in streams:
+            raise KeyError(f"init.{key}: no stream {name!r} among {sorted(streams)}")
+        if getattr(streams[name], "kind", None) not in kinds:
+            raise ValueError(f"init.{key}: stream {name!r} is of kind "
+                             f"{getattr(streams[name], 'kind', None)!r}, expected {want}")
+        return streams[name]
+    found = [s for s in streams.values() if getattr(s, "kind", None) in kinds]
+    if len(found) > 1:
+        raise ValueError(f"init.{key}: several streams of kind {want} "
+                         f"({sorted(s.name for s in found)}); name one")
+    return found[0] if found else None
+
+
+def _valid_rows(stream: Any, field_name: str) -> tuple[Array, Array, Array]:
+    """``t, value (K, 3), cov (K, 3, 3)`` of the usable samples (quality, NaN) of a 3-vector
+    stream, as the measurement models read them."""
+    from navlab.estimation.models.position_fix import read_sample
+
+    ts, zs, Rs = [], [], []
+    for i in range(len(stream.t)):
+        got = read_sample(stream, i, field_name, 3)
+        if got is not None:
+            ts.append(float(stream.t[i]))
+            zs.append(got[0])
+            Rs.append(got[1])
+    if not ts:
+        return np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3, 3))
+    return np.array(ts), np.array(zs), np.array(Rs)
+
+
+def _auto_init(cfg: InitConfig, t: Array, dt: Array, dth: Array, dv: Array,
+               imu: ImuErrorModel, streams: Mapping[str, Any] | None,
+               filter_streams: Any = None) -> FilterInit:
+    """``init.mode: auto`` — see :class:`~navlab.estimation.config.InitConfig` and
+    docs/drive_0708.md ("Alignment from the first IMU sample"). ``filter_streams``: names of
+    the streams the filter itself processes (``None``: all of ``streams``)."""
+    from navlab.ins.alignment import course_heading, heading_back_to
+    from navlab.rotations import R2zyx, zyx2R
+
+    deg = np.deg2rad
+    tol = 1e-6
+    t_s = float(t[0] - dt[0]) if cfg.t0_s is None else float(cfg.t0_s)
+    gpos = _init_stream(streams, cfg.gnss_position_stream, "gnss_position",
+                        "gnss_position_stream")
+    gvel = _init_stream(streams, cfg.gnss_velocity_stream, "gnss_velocity",
+                        "gnss_velocity_stream")
+    hstr = _init_stream(streams, cfg.heading_stream, ("compass", "gnss_heading"),
+                        "heading_stream")
+    fs = set(streams or {}) if filter_streams is None else set(filter_streams)
+    given_pos = "lat_deg" in cfg.model_fields_set or "lon_deg" in cfg.model_fields_set
+    if given_pos:
+        lat, lon, h = deg(cfg.lat_deg), deg(cfg.lon_deg), cfg.height_m
+    elif gpos is None:
+        raise ValueError("init.mode 'auto': no init.lat_deg/lon_deg and no gnss_position stream "
+                         "to take the initial position from")
+    else:
+        tp, pE, CpE = _valid_rows(gpos, "p_EB_E")
+        if not np.any(tp >= t_s - 1.0):
+            raise ValueError(f"init.mode 'auto': stream {gpos.name!r} has no valid position "
+                             f"after t = {t_s:.3f} s; give init.lat_deg/lon_deg/height_m")
+        n_A, z_A = nv.p_EB_E2n_EB_E(pE[np.argmax(tp >= t_s - 1.0)])
+        lat, lon = (float(a) for a in nv.n_E2lat_lon(n_A))
+        h = float(-z_A)
+    R_EN0 = nv.n_E2R_EN(nv.lat_lon2n_E(lat, lon))
+    # ---- the static window: from t_s until the GNSS speed first reaches static_max_speed_mps
+    t_e, why = t_s + cfg.alignment_s, f"init.alignment_s = {cfg.alignment_s} s"
+    tv = np.zeros(0)
+    if gvel is not None:
+        tv, vE, CvE = _valid_rows(gvel, "v_EB_E")
+        # horizontal speed, above the threshold and 4σ of the receiver's own velocity noise
+        vN0 = np.einsum("ij,kj->ki", R_EN0.T, vE)
+        CN0 = np.einsum("ij,kjl,lm->kim", R_EN0.T, CvE, R_EN0)
+        speed = np.hypot(vN0[:, 0], vN0[:, 1])
+        sig_h = np.sqrt(np.linalg.eigvalsh(CN0[:, :2, :2])[:, -1])
+        moving = (tv >= t_s - tol) & (speed >= np.maximum(cfg.static_max_speed_mps, 4 * sig_h))
+        if moving.any():
+            k = int(np.argmax(moving))
+            before = tv[(tv < tv[k]) & (tv >= t_s - tol)]
+            if tv[k] - 1e-9 < t_e:  # 0.5 s before the last slow epoch: motion starts earlier
+                t_e = float(before[-1]) - 0.5 if before.size else t_s
+                why = (f"the horizontal GNSS speed of {gvel.name!r} reaches {speed[k]:.2f} m/s "
+                       f"(≥ init.static_max_speed_mps and 4σ) at t = {tv[k]:.3f} s")
+    sel = (t - dt >= t_s - 1e-9) & (t <= t_e + 1e-9)
+    T_w = float(dt[sel].sum())
+    if T_w < cfg.static_min_s:
+        raise ValueError(f"init.mode 'auto': no static start: static for {T_w:.2f} s from "
+                         f"t = {t_s:.3f} s ({why}); init.static_min_s = {cfg.static_min_s} s")
+    t_e = float(t[sel][-1])
+    if not given_pos:
+        near = np.flatnonzero((tp >= t_s - 1.0) & (tp <= t_e + tol))
+        if near.size == 0:
+            raise ValueError(f"init.mode 'auto': stream {gpos.name!r} has no valid position in "
+                             f"the static window [{t_s - 1.0:.3f}, {t_e:.3f}] s; give "
+                             "init.lat_deg/lon_deg/height_m")
+        j = int(near[np.argmin(np.abs(tp[near] - t_s))])
+        n_A, z_A = nv.p_EB_E2n_EB_E(pE[j])
+        lat, lon = (float(a) for a in nv.n_E2lat_lon(n_A))
+        h = float(-z_A)
+    common = {"gyro_bias_sigma": imu.gyro_bias_sigma, "acc_bias_sigma": imu.acc_bias_sigma,
+              "gyro_arw": imu.gyro_arw, "acc_vrw": imu.acc_vrw,
+              "gyro_bias_q": imu.gyro_bias_q, "acc_bias_q": imu.acc_bias_q,
+              "acc_scale_sigma": imu.acc_scale_sigma, "acc_mis_sigma": imu.acc_mis_sigma}
+    W = (dt[sel], dth[sel], dv[sel], lat, h)
+    info: dict[str, Any] = {"mode": "auto", "window_s": [t_s, t_e], "window_end": why}
+    # ---- heading: gyrocompassing; else the better of a heading stream and the GNSS course
+    # carried back through the gyros; else given
+    al, cross_D, src, cands = None, 0.0, cfg.heading, []
+    if src in ("auto", "gyrocompass"):
+        try:
+            al = coarse_alignment(*W, max_sigma_yaw=deg(cfg.max_sigma_yaw_deg), **common)
+            src = "gyrocompass"
+        except ValueError as exc:
+            if src == "gyrocompass" or "max_sigma_yaw" not in str(exc):
+                raise ValueError(f"init (mode 'auto'): {exc}") from None
+            info["gyrocompass"] = str(exc)
+    if al is None and src in ("auto", "gnss_course") and gvel is not None and tv.size:
+        al0 = coarse_alignment(*W, yaw=0.0, sigma_yaw=np.pi, **common)
+        R_EN = R_EN0
+        vN = vN0
+        sp = np.hypot(vN[:, 0], vN[:, 1])
+        chi = np.arctan2(vN[:, 1], vN[:, 0])
+        r_D = al0.R_NB[2]
+        rate_D = (dth @ r_D) / dt  # levelled yaw rate [rad/s] of every IMU sample
+        k_c = None
+        for k in np.flatnonzero((tv > t_e) & (sp >= cfg.course_min_speed_mps)):
+            a = tv[k] - cfg.course_steady_s
+            w = (tv >= a - tol) & (tv <= tv[k] + tol)
+            rows = (t > a) & (t <= tv[k])
+            turn = abs(float(np.angle(np.exp(1j * (chi[k] - chi[w][0])))))
+            if a >= t_e and np.all(sp[w] >= cfg.course_min_speed_mps) and (
+                    not rows.any() or abs(float(np.mean(rate_D[rows]))) <=
+                    deg(cfg.course_max_rate_dps)) and turn <= deg(cfg.course_max_rate_dps) * \
+                    max(cfg.course_steady_s, 0.25):
+                k_c = int(k)
+                break
+        if k_c is None:
+            if src == "gnss_course":
+                raise ValueError(f"init.heading 'gnss_course': stream {gvel.name!r} never "
+                                 f"reaches init.course_min_speed_mps = "
+                                 f"{cfg.course_min_speed_mps} m/s with a steady course after "
+                                 f"the static start (ends {t_e:.3f} s)")
+            info["gnss_course"] = "never moving fast and steadily enough"
+        else:
+            t_c = float(tv[k_c])
+            i_c = min(int(np.searchsorted(t, t_c - tol)), t.size - 1)
+            om_c = dth[i_c] / dt[i_c] - al0.bias_g
+            C_N = R_EN.T @ CvE[k_c] @ R_EN
+            course, s_course = course_heading(vN[k_c], C_N, om_c,
+                                              zyx2R(chi[k_c], al0.pitch, al0.roll),
+                                              np.asarray(getattr(gvel, "p_BS_B", np.zeros(3))),
+                                              deg(cfg.sigma_slip_deg))
+            rows = (t > t_s + tol) & (t <= t_c + tol)
+            D = t_c - t_e  # noise after the window is not in the bias estimate
+            al_c = al0
+            for _ in range(2):
+                nav0 = al_c.nav_state(t_s, lat, lon, h)
+                psi0 = heading_back_to(nav0, al_c.compensation(), dt[rows], dth[rows],
+                                       dv[rows], course)
+                var_bD = float(r_D @ al_c.P[3:6, 3:6] @ r_D)
+                s_psi0 = float(np.sqrt(s_course**2 + D**2 * var_bD + imu.gyro_arw**2 * D))
+                al_c = coarse_alignment(*W, yaw=psi0, sigma_yaw=s_psi0, **common)
+            cands.append((s_psi0, "gnss_course", al_c, D * var_bD, gvel.name in fs,
+                          {"course_t_s": t_c, "course_deg": float(np.rad2deg(course)),
+                           "sigma_course_deg": float(np.rad2deg(s_course)),
+                           "speed_mps": float(sp[k_c])}))
+    if al is None and src in ("auto", "heading_stream") and hstr is not None:
+        from navlab.estimation.models.position_fix import read_sample
+
+        inw = np.flatnonzero((np.asarray(hstr.t) >= t_s - tol) & (np.asarray(hstr.t) <= t_e))
+        got = [g for g in (read_sample(hstr, int(i), "heading", 1) for i in inw)
+               if g is not None]
+        if not got:
+            if src == "heading_stream":
+                raise ValueError(f"init.heading 'heading_stream': stream {hstr.name!r} has no "
+                                 f"valid heading in the static window [{t_s:.3f}, {t_e:.3f}] s")
+            info["heading_stream"] = f"no valid {hstr.name!r} sample in the static window"
+        else:
+            # circular mean; σ of one sample (heading errors are correlated in time: no √n)
+            hd = float(np.angle(np.mean(np.exp(1j * np.array([g[0][0] for g in got])))))
+            s_h = float(np.sqrt(np.median([g[1][0, 0] for g in got]))) \
+                if cfg.heading_stream_sigma_deg is None else deg(cfg.heading_stream_sigma_deg)
+            al0 = coarse_alignment(*W, yaw=0.0, sigma_yaw=np.pi, **common)
+            R_BS = np.asarray(getattr(hstr, "R_BS", np.eye(3)), dtype=float)
+            # the stream gives the yaw of R_NS = R_NB R_BS; a turn Δ about down adds Δ to it
+            psi = hd - float(R2zyx(zyx2R(0.0, al0.pitch, al0.roll) @ R_BS)[0])
+            al_h = coarse_alignment(*W, yaw=(psi + np.pi) % (2 * np.pi) - np.pi, sigma_yaw=s_h,
+                                    **common)
+            cands.append((s_h, "heading_stream", al_h, 0.0, hstr.name in fs,
+                          {"heading_stream": hstr.name, "n_heading_samples": len(got)}))
+    reobserved = src == "gyrocompass"
+    if al is None and cands:
+        _, src, al, cross_D, reobserved, extra = min(cands, key=lambda c: c[0])
+        info.update(extra)
+    if al is None and cfg.yaw_deg is not None and src in ("auto", "given"):
+        reobserved = False
+        if cfg.sigma_yaw_deg is None:
+            raise ValueError("init.sigma_yaw_deg: required with init.yaw_deg in mode 'auto'")
+        al = coarse_alignment(*W, yaw=deg(cfg.yaw_deg), sigma_yaw=deg(cfg.sigma_yaw_deg),
+                              **common)
+        src = "given"
+    if al is None:
+        raise ValueError(
+            "init.mode 'auto': no heading — the gyros cannot find north "
+            f"({info.get('gyrocompass', 'not tried')}), the GNSS course is unavailable "
+            f"({info.get('gnss_course', 'no gnss_velocity stream')}), no heading stream "
+            f"({info.get('heading_stream', 'none')}), and init.yaw_deg/sigma_yaw_deg are not "
+            "given")
+    info["heading_source"] = src
+    R_NB = al.R_NB
+    if not given_pos:  # body origin = antenna − R_EN R_NB p_BA_B
+        p_EB_E = pE[j] - nv.n_E2R_EN(n_A) @ R_NB @ np.asarray(gpos.p_BS_B, dtype=float)
+        n_B, z_B = nv.p_EB_E2n_EB_E(p_EB_E)
+        lat, lon = (float(a) for a in nv.n_E2lat_lon(n_B))
+        h = float(-z_B)
+        R_EN_B = nv.n_E2R_EN(n_B)
+        s_pos = np.sqrt(np.clip(np.diag(R_EN_B.T @ CpE[j] @ R_EN_B), 0.0, None))
+        info["position_from"] = {"stream": gpos.name, "t_s": float(tp[j])}
+    else:
+        s_pos = np.array(cfg.sigma_pos_m)
+    nav = al.nav_state(t_s, lat, lon, h, deg(cfg.wander_azimuth_deg))
+    # The filter runs through the window again with its aiding data, so what it can see there
+    # itself (tilt ↔ accelerometer bias, horizontal gyro biases, the gyrocompass heading) starts
+    # from the priors — the alignment only gives the linearisation point. What it cannot see
+    # while static is handed over: the vertical gyro bias (the window's mean rate) and a course
+    # heading with its correlation to that bias (ψ0 = course − ∫(ω − b̂) dt).
+    P = np.zeros((9, 9))
+    P[0, 0] = P[1, 1] = al.sigma_tilt**2
+    r_D = R_NB[2]
+    var_bD = float(r_D @ al.P[3:6, 3:6] @ r_D)
+    R_BN = R_NB.T
+    P[3:6, 3:6] = R_BN @ np.diag([imu.gyro_bias_sigma**2] * 2 + [var_bD]) @ R_NB
+    P[6:, 6:] = np.diag(al.acc_bias_prior_var)
+    # a heading the filter re-observes itself (gyrocompassing through ZUPTs, a heading or GNSS
+    # velocity stream it processes) starts from 3σ, so it is not counted twice
+    P[2, 2] = (3.0 * al.sigma_yaw) ** 2 if reobserved else al.sigma_yaw**2
+    P[2, 3:6] = P[3:6, 2] = cross_D * r_D
+    info["sigma_yaw_deg"] = float(np.rad2deg(np.sqrt(P[2, 2])))
+    return FilterInit(nav, s_pos, np.array(cfg.sigma_vel_mps), np.sqrt(np.diag(P[:3, :3])),
+                      comp=al.compensation(), P_att=P[:3, :3], P_align=P, info=info)
 
 
 # --------------------------------------------------------------------------- layout
@@ -332,8 +626,10 @@ class FilterRun:
     per block before/after the reset (IMU blocks: the compensation; model blocks: the sum of
     their feedback). Outputs (M): ``out_t``, ``out_k`` (epoch of each sample's last reset),
     ``out_nav`` (filtered navigation arrays), ``out_omega_IB_B`` [rad/s] (compensated),
-    ``out_Phi``, ``out_Qd`` (M, n, n) partial transitions from epoch ``out_k``, ``out_P``
-    (M, n, n) filter covariance, ``out_est`` filtered sensor-error estimates per block.
+    ``out_P`` (M, n, n) filter covariance, ``out_est`` filtered sensor-error estimates per
+    block. The partial transitions from epoch ``out_k`` are not stored per row: ``out_c`` is
+    each row's segment in ``segments`` (−1: the row is at the epoch, Φ = I, Q_d = 0) and
+    :meth:`out_transitions` rebuilds them exactly (``out_Phi``, ``out_Qd``: all rows).
     ``skipped``: per stream, samples not processed and why; ``kf`` the filter (its
     ``records`` are the innovations, ``rejected`` the gated ones).
     """
@@ -349,17 +645,18 @@ class FilterRun:
     out_k: Array
     out_nav: dict[str, Array]
     out_omega_IB_B: Array
-    out_Phi: Array
-    out_Qd: Array
     out_P: Array
     out_est: dict[str, Array]
     skipped: dict[str, dict[str, int]]
     lever_arms: dict[str, Array]
     imu_model: ImuErrorModel
+    out_c: Array
+    segments: TransitionSegments
     timing: dict[str, float] = field(default_factory=dict)
+    _cache: dict = field(default_factory=dict, repr=False, compare=False)
     gate_recoveries: list[tuple[float, str]] = field(default_factory=list)
-    """(t, stream) of samples applied without the gate after a lock-out
-    (``FilterConfig.gate_recovery_s``)."""
+    """(t, stream) of rejected samples re-admitted by the gate's fault detection
+    (``FilterConfig.gate_confirm``, ``gate_recovery_s``; :mod:`navlab.estimation.gating`)."""
 
     @property
     def storage(self):
@@ -370,8 +667,52 @@ class FilterRun:
         """Names of the non-navigation blocks (IMU errors and model blocks)."""
         return tuple(n for n in self.layout.names if n not in ("pos", "vel", "att"))
 
+    def row_blocks(self, rows: int = 4096) -> list[tuple[int, int]]:
+        """``[(lo, hi), …]`` covering the output rows in blocks of about ``rows``, never
+        splitting the rows of one segment (their transitions are rebuilt together)."""
+        M = self.out_t.size
+        cuts = [0]
+        while cuts[-1] < M:
+            hi = min(cuts[-1] + max(int(rows), 1), M)
+            c = self.out_c
+            while hi < M and c[hi] >= 0 and c[hi] == c[hi - 1]:
+                hi += 1
+            cuts.append(hi)
+        return list(itertools.pairwise(cuts))
+
+    def out_transitions(self, lo: int = 0, hi: int | None = None) -> tuple[Array, Array]:
+        """Partial transitions ``Φ(t, t_k)``, ``Q_d(t, t_k)`` (m, n, n) of output rows
+        ``lo:hi`` from the post-reset error at their epoch ``out_k`` (rebuilt)."""
+        hi = self.out_t.size if hi is None else hi
+        n = self.layout.n
+        c = self.out_c[lo:hi]
+        Phi = np.broadcast_to(np.eye(n), (c.size, n, n)).copy()
+        Qd = np.zeros((c.size, n, n))
+        if "inner" not in self._cache:  # rows between epochs and their (non-decreasing) segments
+            inner = np.flatnonzero(self.out_c >= 0)
+            self._cache["inner"] = (inner, self.out_c[inner])
+        inner, cs = self._cache["inner"]
+        for j in np.unique(c[c >= 0]):
+            sel = inner[np.searchsorted(cs, j, "left"):np.searchsorted(cs, j, "right")]
+            P_j, Q_j = self.segments.rebuild(int(j), self.out_t[sel])  # all rows of segment j
+            keep = (sel >= lo) & (sel < hi)
+            Phi[sel[keep] - lo], Qd[sel[keep] - lo] = P_j[keep], Q_j[keep]
+        return Phi, Qd
+
+    @property
+    def out_Phi(self) -> Array:
+        """Partial transitions of all output rows (M, n, n) (rebuilt; memory M·n²·8 bytes)."""
+        return self.out_transitions()[0]
+
+    @property
+    def out_Qd(self) -> Array:
+        """Partial noise covariances of all output rows (M, n, n) (rebuilt)."""
+        return self.out_transitions()[1]
+
 
 class _Recorder:
+    """Rows collected as lists of arrays; ``cat`` joins (and releases) one key."""
+
     def __init__(self) -> None:
         self.rows: dict[str, list] = {}
 
@@ -380,13 +721,48 @@ class _Recorder:
             self.rows.setdefault(k, []).append(v)
 
     def cat(self, key: str, shape: tuple[int, ...]) -> Array:
-        parts = self.rows.get(key, [])
-        return np.concatenate(parts, axis=0) if parts else np.zeros((0, *shape))
+        parts = self.rows.pop(key, [])
+        out = np.concatenate(parts, axis=0) if parts else np.zeros((0, *shape))
+        parts.clear()
+        return out
+
+
+def _split_est(est: Array, names: Sequence[str], sizes: Sequence[int]) -> dict[str, Array]:
+    """``{block: (M, nb)}`` from the concatenated sensor-error rows (M, Σ nb)."""
+    edges = np.cumsum([0, *sizes])
+    return {nm: est[:, a:b].copy() for nm, a, b in zip(names, edges[:-1], edges[1:],
+                                                     strict=True)}
 
 
 def _nav_row(nav: NavState) -> dict[str, Array]:
     return {"R_EL": nav.R_EL[None].copy(), "z_EB": np.array([nav.z_EB]),
             "v_EB_L": nav.v_EB_L[None].copy(), "R_LB": nav.R_LB[None].copy()}
+
+
+def _ins_fq(layout: ErrorState, imu: ImuErrorModel) -> InsFQ:
+    """The compiled equivalent of :func:`build_layout`'s ``F_terms``/``Q_terms`` (same
+    options); :func:`_check_fast_FQ` verifies the equality once per run."""
+    return InsFQ({nm: layout.slice(nm).start for nm in INS_BLOCKS if nm in layout},
+                 scale_factors=imu.scale_factors, misalignment=imu.misalignment,
+                 gyro_bias_tau=imu.gyro_bias_tau if imu.gyro_bias_model == "gauss_markov"
+                 else None,
+                 acc_bias_tau=imu.acc_bias_tau if imu.acc_bias_model == "gauss_markov"
+                 else None, gyro_arw=imu.gyro_arw, acc_vrw=imu.acc_vrw,
+                 gyro_bias_rw=imu.gyro_bias_q, acc_bias_rw=imu.acc_bias_q)
+
+
+def _check_fast_FQ(layout: ErrorState, ctx: NavContext, F: Array, Q: Array) -> None:
+    """Raise if the compiled ``(F, Q)`` differ from the layout's generic assembly at ``ctx``
+    (beyond rounding) — so the two can never drift apart silently."""
+    F0, Q0 = layout.F(ctx), layout.Q(ctx)
+    for what, A, B in (("F", F, F0), ("Q", Q, Q0)):
+        scale = max(float(np.abs(B).max()), 1e-300)
+        err = float(np.abs(A - B).max())
+        if err > 1e-12 * scale:
+            i, j = np.unravel_index(int(np.argmax(np.abs(A - B))), A.shape)
+            raise RuntimeError(f"compiled INS {what} differs from the layout's {what} terms by "
+                               f"{err:.3g} at {layout.labels[i]}/{layout.labels[j]} (compiled "
+                               f"{A[i, j]:.6g}, generic {B[i, j]:.6g})")
 
 
 def _rates(nav: NavState) -> tuple[Array, Array]:
@@ -445,7 +821,8 @@ def run_filter(imu_stream: Any, aiding_streams: Mapping[str, Any] | Sequence[Any
 
     layout = build_layout(init, imu_model, models)
     n = layout.n
-    kf = KalmanFilter(layout, t0=t0, gate_prob=fcfg.gate_prob)
+    kf = KalmanFilter(layout, t0=t0, P0=init.P0(layout),  # init: alignment cross-covariances
+                      gate_prob=fcfg.gate_prob)
     nav = init.nav.copy()
     comp = init.comp.copy()
     model_blocks = {m.name: [b.name for b in m.blocks()] for m in models}
@@ -492,17 +869,29 @@ def run_filter(imu_stream: Any, aiding_streams: Mapping[str, Any] | Sequence[Any
 
     rec_e = _Recorder()
     rec_o = _Recorder()
+    # sub-chunks holding output rows between epochs: their (F, Q) rebuild the rows' partial
+    # transitions on demand (FilterRun.out_transitions) instead of storing n×n per row
+    chunks = TransitionSegments(n, fcfg.discretization, fcfg.series_order)
+    ins_fq = _ins_fq(layout, imu_model)
+    fq_checked = [False]
 
     state = {"nav": nav, "comp": comp}
 
     def record_output(nav_rows: dict[str, Array], omega: Array, Phi: Array, Qd: Array,
-                      t_rows: Array) -> None:
+                      t_rows: Array, chunk: int = -1) -> None:
+        """Rows at ``t_rows`` whose partial transition from the current epoch's reset is
+        ``Φ, Q_d`` (``chunk``: their sub-chunk in ``chunks``; −1: rows at the epoch itself,
+        ``Φ = I``, ``Q_d = 0``)."""
         Pr = kf.P  # post-reset covariance of the current epoch
-        P = Phi @ Pr @ np.swapaxes(Phi, -1, -2) + Qd
-        rec_o.add(t=t_rows, k=np.full(t_rows.size, kf.epoch), omega=omega, Phi=Phi, Qd=Qd,
-                  P=0.5 * (P + np.swapaxes(P, -1, -2)), **nav_rows,
-                  **{f"est.{nm}": np.broadcast_to(est[nm], (t_rows.size, est[nm].size)).copy()
-                     for nm in est_names})
+        m = t_rows.size
+        if chunk < 0:  # at the epoch: Φ = I, Q_d = 0
+            P = np.broadcast_to(0.5 * (Pr + Pr.T), (m, n, n))
+        else:
+            P = Phi @ Pr @ np.swapaxes(Phi, -1, -2) + Qd
+            P = 0.5 * (P + np.swapaxes(P, -1, -2))
+        e = np.concatenate([est[nm] for nm in est_names]) if est_names else np.zeros(0)
+        rec_o.add(t=t_rows, k=np.full(m, kf.epoch), c=np.full(m, chunk), omega=omega, P=P,
+                  est=np.broadcast_to(e, (m, e.size)), **nav_rows)
 
     def propagate_to(T: float, epoch_at_T: bool) -> tuple[Array, Array, list]:
         """Navigation and (Φ, Q_d) from the current time to T; records outputs before T and
@@ -510,20 +899,26 @@ def run_filter(imu_stream: Any, aiding_streams: Mapping[str, Any] | Sequence[Any
         t_end, seg, dth, dv, is_out = cur.take(T)
         Phi_acc, Qd_acc = np.eye(n), np.zeros((n, n))
         deferred: list = []
+        chunks.begin_interval()
         if t_end.size == 0:
             return Phi_acc, Qd_acc, deferred
         start = t_end - seg
         sub = np.floor((start - start[0]) / fcfg.max_interval_s + 1e-9).astype(int)
         bounds = np.flatnonzero(np.diff(np.concatenate([[-1], sub, [sub[-1] + 1]])))
+        pending: list = []  # this interval's sub-chunks, kept if a later one has output rows
         for a, b in itertools.pairwise(bounds):
             nav0, comp0 = state["nav"], state["comp"]
             chunk = (None, seg[a:b], dth[a:b], dv[a:b])
-            nav1, mean = propagate(nav0, chunk, comp0)
+            nav1, mean = propagate(nav0, chunk, comp0, validated=True)  # _imu_arrays checked
             nav1.t = float(t_end[b - 1])
             Tsub = float(seg[a:b].sum())
             ctx = NavContext(nav1.t, nav1, comp0, mean.omega_IB_B, mean.f_IB_B, mean, Tsub)
-            F, Q = layout.F(ctx), layout.Q(ctx)
+            F, Q = layout.F_Q(ctx, ins_fq)
+            if not fq_checked[0]:  # the compiled INS terms must equal the layout's F/Q terms
+                _check_fast_FQ(layout, ctx, F, Q)
+                fq_checked[0] = True
             Phi_s, Qd_s = discretize(F, Q, Tsub, fcfg.discretization, fcfg.series_order)
+            pending.append((F, Q, Tsub, float(start[a])))
             outs = np.flatnonzero(is_out[a:b])
             if epoch_at_T and outs.size and b == t_end.size and outs[-1] == b - a - 1 \
                     and abs(t_end[-1] - T) <= tol:
@@ -534,23 +929,16 @@ def run_filter(imu_stream: Any, aiding_streams: Mapping[str, Any] | Sequence[Any
                 sol = integrate(nav0, None, seg[a:a + last], dth[a:a + last], dv[a:a + last],
                                 bias_g=comp0.bias_g, bias_a=comp0.bias_a, scale_g=comp0.scale_g,
                                 scale_a=comp0.scale_a, mis_g=comp0.mis_g, mis_a=comp0.mis_a)
-                steps_dt = seg[a:a + last]
-                uniq, inv = np.unique(np.round(steps_dt, 12), return_inverse=True)
-                PQ = [discretize(F, Q, float(u), fcfg.discretization, fcfg.series_order)
-                      for u in uniq]
-                Ph = np.stack([PQ[i][0] for i in inv])
-                Qh = np.stack([PQ[i][1] for i in inv])
-                Pp, Qp = accumulate_steps(Ph, Qh, partial=True)
-                Pp, Qp = Pp[outs], Qp[outs]
-                Phi_t = Pp @ Phi_acc
-                Qd_t = Pp @ Qd_acc @ np.swapaxes(Pp, -1, -2) + Qp
+                cid = chunks.extend(pending)
+                pending = []
+                i_rows = a + outs
+                Phi_t, Qd_t = chunks.rows(cid, t_end[i_rows], Phi_acc, Qd_acc)
                 rows = {"R_EL": sol.R_EL[outs], "z_EB": sol.z_EB[outs],
                         "v_EB_L": sol.v_EB_L[outs], "R_LB": sol.R_LB[outs]}
                 # compensated rate of each output row (its own increment)
-                i_rows = a + outs
                 om = comp0.compensate(seg[i_rows], dth[i_rows], dv[i_rows])[0] / seg[
                     i_rows, None]
-                record_output(rows, om, Phi_t, Qd_t, t_end[i_rows])
+                record_output(rows, om, Phi_t, Qd_t, t_end[i_rows], cid)
             Phi_acc, Qd_acc = accumulate(Phi_acc, Qd_acc, Phi_s, Qd_s)
             state["nav"] = nav1
             for nm, tau in gm_decay.items():  # nominal of a GM bias follows its mean
@@ -561,24 +949,12 @@ def run_filter(imu_stream: Any, aiding_streams: Mapping[str, Any] | Sequence[Any
         state["nav"].t = float(T)
         return Phi_acc, Qd_acc, deferred
 
-    rejected_since: dict[str, float] = {}  # stream -> time of its first rejection in a row
-    last_nis: dict[str, tuple[float, int]] = {}  # stream -> (NIS, dof) of its last rejection
-    forced: list[tuple[float, str]] = []
-
-    def recovery_inflation(g: int) -> float:
-        """λ ≥ 1 for epoch g: a stream locked out for gate_recovery_s is re-admitted with the
-        prior covariance inflated by λ = NIS/dof of its last rejection (added as process noise
-        at the epoch, so the smoother stays consistent)."""
-        if fcfg.gate_recovery_s is None:
-            return 1.0
-        lam = 1.0
-        for e in range(g_start[g], g_stop[g]):
-            name = models[ev_m_a[e]].name
-            since = rejected_since.get(name)
-            if since is not None and float(g_t[g]) - since >= fcfg.gate_recovery_s:
-                nis, dof = last_nis[name]
-                lam = max(lam, nis / max(dof, 1))
-        return lam
+    # fault detection and exclusion around the gate (navlab.estimation.gating): wild points
+    # and bursts stay rejected; a run of rejections that agree with each other (the filter,
+    # not the sensor, is wrong), or one lasting gate_recovery_s, is re-admitted with the
+    # prior inflated in the measured subspace (process noise of the epoch)
+    monitor = GateMonitor(confirm=fcfg.gate_confirm, recovery_s=fcfg.gate_recovery_s,
+                          prob=fcfg.gate_prob if fcfg.gate_prob is not None else 0.9999)
 
     def do_updates(g: int) -> None:
         nv_, cp_ = state["nav"], state["comp"]
@@ -593,27 +969,15 @@ def run_filter(imu_stream: Any, aiding_streams: Mapping[str, Any] | Sequence[Any
                 key = "invalid (model returned None)"
                 skipped[m.name][key] = skipped[m.name].get(key, 0) + 1
                 continue
-            # gate lock-out recovery: a stream rejected for gate_recovery_s on end means the
-            # filter, not the sensor, is wrong — the next sample is applied without the gate
-            since = rejected_since.get(m.name)
-            force = (fcfg.gate_recovery_s is not None and since is not None
-                     and float(g_t[g]) - since >= fcfg.gate_recovery_s)
-            gate = False if force else None
             try:
                 if fcfg.iekf_iterations > 1:
                     rec = _iterated_update(kf, m, ctx, stream, i, lin, fcfg.iekf_iterations,
-                                           gate=gate)
+                                           readmit=monitor.screen)
                 else:
-                    rec = kf.update(m.name, lin.residual, lin.H, lin.R, gate=gate)
+                    rec = kf.update(m.name, lin.residual, lin.H, lin.R, readmit=monitor.screen)
             except (ValueError, np.linalg.LinAlgError) as exc:
                 raise type(exc)(f"stream {m.name!r} sample {i} (t = {g_t[g]} s): {exc}") from None
-            if rec is not None and not rec.accepted:
-                rejected_since.setdefault(m.name, float(g_t[g]))
-                last_nis[m.name] = (float(rec.nis), int(np.size(rec.innovation)))
-            else:
-                rejected_since.pop(m.name, None)
-                if force:
-                    forced.append((float(g_t[g]), m.name))
+            monitor.observe(m.name, rec.accepted)
 
     def finish_epoch(deferred: list) -> None:
         nv_ = state["nav"]
@@ -648,9 +1012,6 @@ def run_filter(imu_stream: Any, aiding_streams: Mapping[str, Any] | Sequence[Any
         if progress is not None and g % report_every == 0:
             progress(g / g_t.size)
         Phi, Qd, deferred = propagate_to(float(g_t[g]), True)
-        lam = recovery_inflation(g)
-        if lam > 1.0:
-            Qd = Qd + (lam - 1.0) * (Phi @ kf.P @ Phi.T + Qd)
         kf.predict(Phi, Qd, float(g_t[g]))
         do_updates(g)
         finish_epoch(deferred)
@@ -659,6 +1020,7 @@ def run_filter(imu_stream: Any, aiding_streams: Mapping[str, Any] | Sequence[Any
     kf.finish()
 
     N3 = (3,)
+    est_sizes = [layout.block(nm).n for nm in est_names]
     out_nav = {"R_EL": rec_o.cat("R_EL", (3, 3)), "z_EB": rec_o.cat("z_EB", ()),
                "v_EB_L": rec_o.cat("v_EB_L", N3), "R_LB": rec_o.cat("R_LB", (3, 3))}
     epoch_nav = {"R_EL": rec_e.cat("R_EL", (3, 3)), "z_EB": rec_e.cat("z_EB", ()),
@@ -670,15 +1032,17 @@ def run_filter(imu_stream: Any, aiding_streams: Mapping[str, Any] | Sequence[Any
         epoch_est_pre={nm: rec_e.cat(f"pre.{nm}", (layout.block(nm).n,)) for nm in est_names},
         epoch_est_post={nm: rec_e.cat(f"post.{nm}", (layout.block(nm).n,)) for nm in est_names},
         out_t=rec_o.cat("t", ()), out_k=rec_o.cat("k", ()).astype(int), out_nav=out_nav,
-        out_omega_IB_B=rec_o.cat("omega", N3), out_Phi=rec_o.cat("Phi", (n, n)),
-        out_Qd=rec_o.cat("Qd", (n, n)), out_P=rec_o.cat("P", (n, n)),
-        out_est={nm: rec_o.cat(f"est.{nm}", (layout.block(nm).n,)) for nm in est_names},
+        out_omega_IB_B=rec_o.cat("omega", N3), out_P=rec_o.cat("P", (n, n)),
+        out_est=_split_est(rec_o.cat("est", (sum(est_sizes),)), est_names, est_sizes),
+        out_c=rec_o.cat("c", ()).astype(int), segments=chunks,
         skipped={k: v for k, v in skipped.items() if v}, lever_arms=lever, imu_model=imu_model,
-        timing={"filter_s": time.perf_counter() - tic}, gate_recoveries=forced)
+        timing={"filter_s": time.perf_counter() - tic},
+        gate_recoveries=[(r.t, r.stream) for r in monitor.readmissions])
 
 
 def _iterated_update(kf: KalmanFilter, m: Any, ctx: NavContext, stream: Any, i: int, lin: Any,
-                     iterations: int, gate: bool | float | None = None) -> Any:
+                     iterations: int, gate: bool | float | None = None,
+                     readmit: Any = None) -> Any:
     """Iterated update: the INS blocks enter ``h`` non-linearly (the model re-linearised at the
     corrected navigation state), the model's own blocks linearly (the model keeps their
     estimates)."""
@@ -709,7 +1073,7 @@ def _iterated_update(kf: KalmanFilter, m: Any, ctx: NavContext, stream: Any, i: 
         return li.H if li is not None else lin.H
 
     return kf.update(m.name, z_raw, lin.H, lin.R, h=h, jac=jac, iterations=iterations,
-                     gate=gate)
+                     gate=gate, readmit=readmit)
 
 
 # --------------------------------------------------------------------------- smoothing
@@ -770,10 +1134,32 @@ def smooth(run: FilterRun, block: int = 2048) -> SmoothedRun:
     if M:
         k = run.out_k
         N = len(st)
-        kn = np.minimum(k + 1, N - 1)
-        Phi_all = st.read("Phi")
-        Phi_k1t = Phi_all[kn] @ np.linalg.inv(run.out_Phi)
-        dxo, Po = interpolate(res, st, k, run.out_Phi, run.out_Qd, Phi_k1t=Phi_k1t, cov=True)
+        n = lay.n
+        dxo, Po = np.empty((M, n)), np.empty((M, n, n))
+        # rows at their epoch (Φ = I, Q_d = 0): the interpolation reduces exactly to the
+        # smoothed post-reset epoch, δx = G_k (δx_s(k) − u_k), P = G_k P_s(k) G_kᵀ
+        at = np.flatnonzero(run.out_c < 0)
+        for a in range(0, at.size, block):
+            rows = at[a:a + block]
+            kb = k[rows]
+            G = st.G_range(int(kb.min()), int(kb.max()) + 1)[kb - int(kb.min())]
+            dxo[rows] = res.dx_reset[kb]
+            P = G @ res.P[kb] @ np.swapaxes(G, -1, -2)
+            Po[rows] = 0.5 * (P + np.swapaxes(P, -1, -2))
+        # rows between epochs in blocks: their transitions are rebuilt, never all held at once
+        for lo, hi in run.row_blocks(block):
+            inner = np.flatnonzero(run.out_c[lo:hi] >= 0)
+            if inner.size == 0:
+                continue
+            lo, hi = lo + int(inner[0]), lo + int(inner[-1]) + 1
+            Phi_tk, Qd_tk = run.out_transitions(lo, hi)
+            kb = k[lo:hi]
+            kn = np.minimum(kb + 1, N - 1)
+            k0 = int(kn.min())
+            Phi_n = st.read("Phi", k0, int(kn.max()) + 1)[kn - k0]
+            Phi_k1t = Phi_n @ np.linalg.inv(Phi_tk)
+            dxo[lo:hi], Po[lo:hi] = interpolate(res, st, kb, Phi_tk, Qd_tk, Phi_k1t=Phi_k1t,
+                                                cov=True)
         dxo_b = blocks_of(dxo)
         out_nav = correct_arrays(run.out_nav, dxo_b)
         out_est = {nm: run.epoch_est_post[nm][k] + dxo_b[nm] for nm in run.epoch_est_post}
@@ -841,7 +1227,9 @@ def run_estimator(config: EstimatorConfig, config_text: str = "", *, base_dir: A
         except (TypeError, ValueError, KeyError) as e:
             raise type(e)(f"streams.{name}: {e}") from None
         used[name] = streams[name]
-    init = init_from_config(config.init, imu, imu_model, dataset.truth)
+    init = init_from_config(config.init, imu, imu_model, dataset.truth,  # init: the streams
+                            streams={n: streams[n] for n in config.streams if n in streams},
+                            filter_streams=list(used))
     def stage(name: str, frac: float) -> None:
         if progress is not None:
             progress(name, frac)

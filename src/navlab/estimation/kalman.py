@@ -26,6 +26,7 @@ from scipy.stats import chi2
 
 from navlab.estimation.blocks import ErrorState
 from navlab.estimation.discretize import discretize
+from navlab.estimation.gating import GateCheck, Readmission
 from navlab.estimation.storage import EpochStorage
 
 Array = np.ndarray
@@ -49,6 +50,11 @@ class UpdateRecord:
     threshold: float | None
     accepted: bool
     iterations: int = 1
+    inflation: float = 1.0
+    """λ of a re-admission (``readmit``): ``S`` and ``nis`` are then those of the update as
+    made (inflated prior or scaled R), and ``nis_gate`` the NIS the gate rejected; 1 = an
+    ordinary update."""
+    nis_gate: float | None = None
 
 
 @functools.lru_cache(maxsize=256)
@@ -253,7 +259,9 @@ class KalmanFilter:
                h: Callable[[Array], Array] | None = None,
                jac: Callable[[Array], HSource] | None = None, iterations: int = 1,
                tol: float = 1e-10, line_search: bool = True,
-               gate: bool | float | None = None, sequential: bool = False) -> UpdateRecord:
+               gate: bool | float | None = None, sequential: bool = False,
+               readmit: Callable[[GateCheck], Readmission | None] | None = None
+               ) -> UpdateRecord:
         """Process one (vector) measurement ``name`` at the current epoch.
 
         Linear: ``z`` = measured − predicted-from-nominal, ``H`` (m, n) or ``{block: (m, nb)}``;
@@ -265,6 +273,11 @@ class KalmanFilter:
         ``R``: scalar, variances (m,) or (m, m). ``gate``: ``None`` = filter default,
         ``False`` = off, a probability = that gate.
         ``sequential``: process the whitened components one at a time (linear only).
+        ``readmit``: called with a :class:`~navlab.estimation.gating.GateCheck` when the gate
+        rejects; a returned :class:`~navlab.estimation.gating.Readmission` has the sample
+        processed without the gate, with ``R·R_factor``, after adding its ``Q`` (if any) to
+        the prior as process noise of this epoch (stored, so the smoother sees it; only
+        before the epoch's first update).
         """
         self._can_update(name)
         z = np.atleast_1d(np.asarray(z, dtype=float))
@@ -289,6 +302,24 @@ class KalmanFilter:
         nis = float(nu @ _solve(cS, nu))
         thr = self._threshold(gate, m)
         accepted = thr is None or nis <= thr
+        lam, nis_gate = 1.0, None
+        if not accepted and readmit is not None:
+            clean = bool(np.array_equal(x0, self._x_prior) and np.array_equal(P0, self._P_prior))
+            ra = readmit(GateCheck(name, self.t, nu, S, Hm, Rm, P0, nis, thr, clean))
+            if ra is not None:
+                if ra.Q is not None:
+                    if not clean:
+                        raise RuntimeError(f"measurement {name!r} at t={self.t}: a "
+                                           f"re-admission can add process noise only before "
+                                           f"the epoch's first update")
+                    # process noise of this epoch: the stored prior includes it (smoother)
+                    self._P = P0 = _sym(P0 + ra.Q)
+                    self._P_prior = P0.copy()
+                Rm = Rm * ra.R_factor
+                S = _sym(Hm @ P0 @ Hm.T + Rm)
+                cS = _chol(S, f"measurement {name!r} at t={self.t} (re-admitted)")
+                nis_gate, nis, lam = nis, float(nu @ _solve(cS, nu)), ra.inflation
+                accepted = True
         its = 0
         if accepted:
             if h is None and sequential:
@@ -302,7 +333,8 @@ class KalmanFilter:
             else:
                 self._x, self._P, its = self._iterated(name, z, h, jac, H, Rm, x0, P0,
                                                        iterations, tol, line_search)
-        rec = UpdateRecord(self.t, self.epoch, name, nu, S, nis, thr, accepted, its)
+        rec = UpdateRecord(self.t, self.epoch, name, nu, S, nis, thr, accepted, its, lam,
+                           nis_gate)
         self.records.append(rec)
         return rec
 
@@ -397,13 +429,17 @@ class KalmanFilter:
         """
         if self._stored:
             raise RuntimeError(f"take_feedback at t={self.t}: epoch already stored by finish()")
-        names = self.layout.names if names is None else tuple(names)
-        idx = self.layout.indices(names)
+        if names is None:  # all blocks (the usual full feedback)
+            names = self.layout.names
+            u = self._x.copy()
+        else:
+            names = tuple(names)
+            idx = self.layout.indices(names)
+            u = np.zeros(self.n)
+            u[idx] = self._x[idx]
         out = {nm: self._x[self.layout.slice(nm)].copy() for nm in names}
         if self._x_post is None:
             self._x_post, self._P_post = self._x.copy(), self._P.copy()
-        u = np.zeros(self.n)
-        u[idx] = self._x[idx]
         Gm = None
         if G is not None:
             Gm = self.layout.assemble_G(G(out) if callable(G) else G)

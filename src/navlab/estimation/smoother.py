@@ -212,8 +212,9 @@ def interpolate(result: SmootherResult, storage: EpochStorage, k: Array | int, P
         P_post = np.where(last[:, None, None], result.P[k], P_post)  # last: smoothed = post
         GT = np.swapaxes(G, -1, -2)
         Pt = Phi_tk @ (G @ P_post @ GT) @ np.swapaxes(Phi_tk, -1, -2) + Qd_tk  # prior at t
-        P_prior_n = storage.read("P_prior", lo, hi)[kn - lo]
-        At = Pt @ np.swapaxes(Phi_k1t, -1, -2) @ spd_inverse(P_prior_n)
+        P_prior_e = storage.read("P_prior", lo, hi)  # inverted once per epoch, not per row
+        P_prior_n = P_prior_e[kn - lo]
+        At = Pt @ np.swapaxes(Phi_k1t, -1, -2) @ spd_inverse(P_prior_e)[kn - lo]
         At = np.where(last[:, None, None], 0.0, At)
         Ps = Pt + At @ (result.P[kn] - P_prior_n) @ np.swapaxes(At, -1, -2)
         P_out = 0.5 * (Ps + np.swapaxes(Ps, -1, -2))

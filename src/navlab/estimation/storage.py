@@ -27,9 +27,11 @@ from typing import Any
 import h5py
 import numpy as np
 
+from navlab.estimation.discretize import accumulate, accumulate_steps, discretize
+
 Array = np.ndarray
 
-__all__ = ["EpochStorage", "pack_sym", "unpack_sym"]
+__all__ = ["EpochStorage", "TransitionSegments", "pack_sym", "unpack_sym"]
 
 _FORMAT = "navlab.estimation.EpochStorage/1"
 
@@ -64,13 +66,22 @@ class EpochStorage:
 
     ``n``: error-state size; ``labels``: state labels (``ErrorState.labels``) kept as metadata;
     ``path``: HDF5 file to stream to (``None`` = memory only); ``chunk``: epochs per chunk.
+    ``memory_limit`` [bytes] (memory mode; default :attr:`MEMORY_LIMIT`, ``None`` = never):
+    once the in-memory epochs exceed it, the storage spills to an anonymous temporary HDF5 file
+    in ``spill_dir`` (default: the system's temporary folder; the file is unlinked at once and
+    vanishes with the object) and streams from then on, so long missions keep memory bounded.
     """
+
+    #: default in-memory budget before spilling to a temporary file (≈ 9 h at 1 Hz, 21 states)
+    MEMORY_LIMIT = 256 * 2**20
 
     _VEC = ("x_prior", "x_post", "dx_fb")
     _SYM = ("P_prior", "P_post")
 
     def __init__(self, n: int, labels: Sequence[str] | None = None,
-                 path: str | Path | None = None, chunk: int = 1024) -> None:
+                 path: str | Path | None = None, chunk: int = 1024,
+                 memory_limit: int | str | None = "default",
+                 spill_dir: str | Path | None = None) -> None:
         if n <= 0:
             raise ValueError(f"state size must be positive, got {n}")
         if chunk <= 0:
@@ -90,8 +101,32 @@ class EpochStorage:
         self.path = Path(path) if path is not None else None
         self.readonly = False
         self.last_t = -np.inf
+        self.memory_limit = self.MEMORY_LIMIT if memory_limit == "default" else memory_limit
+        self.spill_dir = spill_dir
+        self.spilled = False
         if self.path is not None:
             self._open_new_file()
+
+    def _memory_bytes(self) -> int:
+        """Bytes of the in-memory chunks and reset Jacobians."""
+        per_chunk = 8 * self.chunk * (1 + self.n * self.n + 3 * self.n + 2 * self._np)
+        return len(self._chunks) * per_chunk + 8 * self.n * self.n * len(self._G)
+
+    def _spill(self) -> None:
+        """Move to an anonymous temporary HDF5 file and stream from now on."""
+        import os
+        import tempfile
+
+        fd, name = tempfile.mkstemp(prefix="navlab_epochs_", suffix=".h5", dir=self.spill_dir)
+        os.close(fd)
+        self.path = Path(name)
+        self._open_new_file()
+        try:  # POSIX: the open file lives on without a name and vanishes when closed
+            os.unlink(name)
+        except OSError:  # pragma: no cover - (Windows) removed by close()
+            pass
+        self.spilled = True
+        self._flush_full_chunks()
 
     # --- file backend -------------------------------------------------------------------
     def _shapes(self) -> dict[str, tuple[int, ...]]:
@@ -128,6 +163,7 @@ class EpochStorage:
         self._len = int(f["t"].shape[0])
         self._chunks, self._first_mem, self._G = [], self._len, {}
         self._file, self.path, self.readonly = f, Path(path), True
+        self.memory_limit, self.spill_dir, self.spilled = None, None, False
         self.last_t = float(f["t"][-1]) if self._len else -np.inf
         self._G_row = {int(k): i for i, k in enumerate(f["G_epoch"][:])}
         return self
@@ -186,6 +222,8 @@ class EpochStorage:
                 self.flush()
             self._file.close()
             self._file = None
+            if self.spilled and self.path is not None and self.path.exists():
+                self.path.unlink()  # pragma: no cover - only where open files keep a name
 
     def __enter__(self) -> EpochStorage:
         return self
@@ -235,6 +273,9 @@ class EpochStorage:
         self.last_t = vals["t"]
         if self._file is not None and len(self._chunks) > 1:
             self._flush_full_chunks()
+        elif (self._file is None and self.memory_limit is not None and row == 0
+              and self._memory_bytes() > self.memory_limit):
+            self._spill()
         return self._len - 1
 
     # --- reading ------------------------------------------------------------------------
@@ -280,10 +321,15 @@ class EpochStorage:
         """Reset Jacobians for epochs ``start:stop`` (m, n, n), identity where none."""
         stop = min(stop, self._len)
         out = np.broadcast_to(np.eye(self.n), (max(stop - start, 0), self.n, self.n)).copy()
-        for k in set(self._G) | set(self._G_row):
+        if self._G_row and self._file is not None and stop > start:
+            ep = np.fromiter(self._G_row.keys(), dtype=np.int64, count=len(self._G_row))
+            rows = np.fromiter(self._G_row.values(), dtype=np.int64, count=len(self._G_row))
+            sel = (ep >= start) & (ep < stop)
+            if sel.any():
+                order = np.argsort(rows[sel])
+                out[ep[sel][order] - start] = self._file["G"][rows[sel][order]]
+        for k, G in self._G.items():
             if start <= k < stop:
-                G = self.G(k)
-                assert G is not None
                 out[k - start] = G
         return out
 
@@ -298,3 +344,76 @@ class EpochStorage:
     def nbytes_per_epoch(self) -> int:
         """Bytes stored per epoch (excluding reset Jacobians)."""
         return 8 * (1 + self.n * self.n + 3 * self.n + 2 * self._np)
+
+
+class TransitionSegments:
+    """Piecewise-constant ``(F, Q)`` of the sub-chunks between filter epochs that hold output
+    rows, from which the rows' partial transitions ``Φ(t, t_k)``, ``Q_d(t, t_k)`` (from the
+    post-reset error at epoch k to the row at t) are rebuilt on demand — by the same
+    computation as in the filter, so bit for bit — instead of storing two n×n matrices per
+    output row.
+
+    Segment j: ``F_j``, ``Q_j`` (n, n), length ``T_j`` [s], start time ``t_j`` [s] and the first
+    segment of its epoch interval. ``begin_interval()`` opens an interval; ``extend`` appends
+    its segments in time order (all of them up to the last one with rows). ``method``,
+    ``order``: the filter's discretisation.
+    """
+
+    def __init__(self, n: int, method: str = "van_loan", order: int = 3) -> None:
+        self.n, self.method, self.order = int(n), method, int(order)
+        self._F: list[Array] = []
+        self._Q: list[Array] = []
+        self._T: list[float] = []
+        self._t0: list[float] = []
+        self._first: list[int] = []
+        self._open = -1
+
+    def __len__(self) -> int:
+        return len(self._T)
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes held (the F and Q matrices)."""
+        return 16 * self.n * self.n * len(self)
+
+    def begin_interval(self) -> None:
+        """The next segments belong to a new epoch interval (Φ, Q_d restart from I, 0)."""
+        self._open = -1
+
+    def extend(self, segments: Sequence[tuple[Array, Array, float, float]]) -> int:
+        """Append ``(F, Q, T, t_start)`` segments of the open interval; returns the last id."""
+        for F, Q, T, t0 in segments:
+            if self._open < 0:
+                self._open = len(self._T)
+            self._F.append(F)
+            self._Q.append(Q)
+            self._T.append(float(T))
+            self._t0.append(float(t0))
+            self._first.append(self._open)
+        return len(self._T) - 1
+
+    def accumulated(self, j: int) -> tuple[Array, Array]:
+        """``(Φ, Q_d)`` from the start of segment j's interval to the start of segment j."""
+        Phi, Qd = np.eye(self.n), np.zeros((self.n, self.n))
+        for i in range(self._first[j], j):
+            Ps, Qs = discretize(self._F[i], self._Q[i], self._T[i], self.method, self.order)
+            Phi, Qd = accumulate(Phi, Qd, Ps, Qs)
+        return Phi, Qd
+
+    def rows(self, j: int, t_rows: Array, Phi_acc: Array, Qd_acc: Array) -> tuple[Array, Array]:
+        """Partial transitions (m, n, n) of rows at ``t_rows`` (all rows of segment j, in
+        order) given ``(Φ, Q_d)`` at the segment's start: the steps between consecutive rows
+        are discretised once per distinct length and chained."""
+        F, Q = self._F[j], self._Q[j]
+        gaps = np.diff(np.asarray(t_rows, dtype=float) - self._t0[j], prepend=0.0)
+        uniq, inv = np.unique(np.round(gaps, 12), return_inverse=True)
+        PQ = [discretize(F, Q, float(u), self.method, self.order) for u in uniq]
+        Pp, Qp = accumulate_steps(np.stack([PQ[i][0] for i in inv]),
+                                  np.stack([PQ[i][1] for i in inv]), partial=True)
+        return Pp @ Phi_acc, Pp @ Qd_acc @ np.swapaxes(Pp, -1, -2) + Qp
+
+    def rebuild(self, j: int, t_rows: Array) -> tuple[Array, Array]:
+        """:meth:`rows` of segment j from the stored segments alone."""
+        if not 0 <= j < len(self):
+            raise IndexError(f"transition segment {j} out of range 0..{len(self) - 1}")
+        return self.rows(j, t_rows, *self.accumulated(j))

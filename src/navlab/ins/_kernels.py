@@ -115,6 +115,19 @@ def _orthonormalize(R, tmp, r):
 
 
 @numba.njit(cache=True)
+def curvature_terms(nz, z, a, e2):
+    """``(N + h, c)`` of the regular curvature operator ``K_L = P/(N+h) + c·h_L h_Lᵀ``:
+    ``nz`` = the n-vector's z component (−R_EL[2, 2]), ``z`` depth [m], ``c = a e²/(W³ (M+h)
+    (N+h))`` with ``W² = 1 − e² nz²``. Real or complex (complex-step derivatives)."""
+    h = -z
+    W2 = 1.0 - e2 * nz * nz
+    W = np.sqrt(W2)
+    Nh = a / W + h
+    Mh = a * (1.0 - e2) / (W2 * W) + h
+    return Nh, a * e2 / (W2 * W * Mh * Nh)
+
+
+@numba.njit(cache=True)
 def slow_terms(R_EL, z, v, a, e2, omega_ie, rho, w_ie, g_L):
     """Transport rate ``rho`` = ω_EL_L, Earth rate ``w_ie`` = ω_IE_L and gravity ``g_L``.
 
@@ -122,13 +135,7 @@ def slow_terms(R_EL, z, v, a, e2, omega_ie, rho, w_ie, g_L):
     ``h_L = [R_EL[2,0], R_EL[2,1], 0]`` (the polar axis projected on the horizontal plane),
     ``c = a e²/(W³ (M+h)(N+h))``; ``ω_EL_L = (K_L v) × e3``.
     """
-    nz = -R_EL[2, 2]
-    h = -z
-    W2 = 1.0 - e2 * nz * nz
-    W = math.sqrt(W2)
-    Nh = a / W + h
-    Mh = a * (1.0 - e2) / (W2 * W) + h
-    c = a * e2 / (W2 * W * Mh * Nh)
+    Nh, c = curvature_terms(-R_EL[2, 2], z, a, e2)
     hx = R_EL[2, 0]
     hy = R_EL[2, 1]
     hv = c * (hx * v[0] + hy * v[1])
@@ -142,7 +149,7 @@ def slow_terms(R_EL, z, v, a, e2, omega_ie, rho, w_ie, g_L):
     w_ie[2] = omega_ie * R_EL[2, 2]
     g_L[0] = 0.0
     g_L[1] = 0.0
-    g_L[2] = gravity(nz, h)
+    g_L[2] = gravity(-R_EL[2, 2], -z)
 
 
 @numba.njit(cache=True)

@@ -298,6 +298,25 @@ class Compensation:
                 raise ValueError(f"Compensation: I + diag(scale_{key}) + mis_{key} is "
                                  f"near-singular (condition {np.linalg.cond(A):.3g})")
 
+    @classmethod
+    def _checked(cls, bias_g: Array, bias_a: Array, scale_g: Array, scale_a: Array,
+                 mis_g: Array, mis_a: Array) -> Compensation:
+        """Fast construction from float arrays of the right shapes (the feedback path): the
+        checks of ``__post_init__`` that the inputs can fail — finite, scale > −1, and the
+        near-singularity test, skipped when ``‖diag(s) + M‖_F ≤ 0.99`` bounds the condition
+        number by 199."""
+        obj = cls.__new__(cls)
+        obj.bias_g, obj.bias_a, obj.scale_g, obj.scale_a = bias_g, bias_a, scale_g, scale_a
+        obj.mis_g, obj.mis_a = mis_g, mis_a
+        vals = np.concatenate([bias_g, bias_a, scale_g, scale_a, mis_g.ravel(), mis_a.ravel()])
+        if not (np.isfinite(vals).all() and scale_g.min() > -1.0 and scale_a.min() > -1.0):
+            obj.__post_init__()  # raises the error naming the field
+        for s, M in ((scale_g, mis_g), (scale_a, mis_a)):
+            if M.any() and float(s @ s) + float(np.sum(M * M)) > 0.99**2:
+                obj.__post_init__()
+                break
+        return obj
+
     def sensor_matrix(self, key: str) -> Array:
         """``I + diag(s) + M`` of the gyro (``key='g'``) or accelerometer (``'a'``) triad."""
         s, M = (self.scale_g, self.mis_g) if key == "g" else (self.scale_a, self.mis_a)
@@ -411,8 +430,14 @@ def _imu_arrays(t0: float, t, dt, dtheta, dv) -> tuple[Array, Array, Array, Arra
 
 
 def _run(state, t, dt, dtheta, dv, comp, ellipsoid, omega_ie, coning, sculling, hold_z,
-         out_every):
-    t, dt, dtheta, dv = _imu_arrays(state.t, t, dt, dtheta, dv)
+         out_every, validated=False):
+    if validated and t is None:  # checked by the caller: only the kernel's array layout
+        dtheta = np.ascontiguousarray(dtheta, dtype=float)
+        dv = np.ascontiguousarray(dv, dtype=float)
+        dt = np.ascontiguousarray(np.broadcast_to(np.asarray(dt, dtype=float), (len(dv),)))
+        t = state.t + np.cumsum(dt)
+    else:
+        t, dt, dtheta, dv = _imu_arrays(state.t, t, dt, dtheta, dv)
     comp = Compensation() if comp is None else comp
     n = len(dt)
     hold = hold_z is not None
@@ -496,13 +521,17 @@ def propagate(
     vertical_aid=None,
     ellipsoid: Ellipsoid = WGS84,
     omega_ie: float = OMEGA_IE,
+    validated: bool = False,
 ) -> tuple[NavState, Accumulated]:
     """Propagate ``state`` through one chunk ``(t, dt, dtheta, dv)`` of IMU data.
 
     For the filter between updates: returns the new state (with coning memory) and the
     :class:`Accumulated` means used by :func:`navlab.ins.error_model.F_ins`.
+    ``validated=True`` (with ``t = None``): the caller has already checked the increments
+    (finite, ``dt > 0``; e.g. the estimator checks the whole stream once), so the per-chunk
+    checks are skipped.
     """
     t, dt, dtheta, dv = imu_chunk
     final, acc, _ = _run(state, t, dt, dtheta, dv, compensation, ellipsoid, omega_ie, True,
-                         True, vertical_aid, 0)
+                         True, vertical_aid, 0, validated)
     return final, Accumulated.from_array(acc)

@@ -62,13 +62,16 @@ def _load(result: Any, dataset: Any) -> tuple[Any, Any, bool | None]:
 
 
 def make_report(result: Any, out_dir: str | Path, dataset: Any = None,
-                reference: str | None = None, title: str | None = None) -> ReportFiles:
+                reference: str | None = None, title: str | None = None,
+                verdict: dict[str, Any] | None = None) -> ReportFiles:
     """Write the report of ``result`` (a ``Result`` or its file) into ``out_dir``.
 
     ``dataset`` (a ``Dataset`` or its file, optional) supplies the position measurements for
     the track, the truth (error-vs-σ plots and statistics, true sensor errors) and reference
     streams. ``reference``: name of a dataset stream with ECEF positions to score against
-    instead of the truth (position errors only, at the stream's lever arm)."""
+    instead of the truth (position errors only, at the stream's lever arm). ``verdict``: a
+    one-click verdict (``navlab.oneclick.Verdict.as_dict()``), shown first on the page and
+    stored as ``summary["verdict"]``."""
     result, dataset, match = _load(result, dataset)
     out = Path(out_dir)
     try:
@@ -133,6 +136,8 @@ def make_report(result: Any, out_dir: str | Path, dataset: Any = None,
     summary = summarize(result, errors, title=title or "navlab result report")
     summary["dataset_matches_result"] = match
     summary["plots"] = [f for _, f, _ in figs]
+    if verdict is not None:
+        summary["verdict"] = verdict
     js = atomic_write_text(out / "summary.json",
                            json.dumps(summary, indent=2, allow_nan=False) + "\n")
     index = atomic_write_text(out / "index.html", render_html(summary, figs))

@@ -18,6 +18,9 @@ th { background: #eee; } td.l, th.l { text-align: left; }
 figure { margin: 1em 0 2em 0; } figure img { max-width: 100%; border: 1px solid #ddd; }
 figcaption { font-size: 0.85em; color: #555; }
 .legend span { display: inline-block; padding: 0 0.6em; font-weight: bold; }
+.light { display: inline-block; font-size: 2em; font-weight: bold; padding: 0.2em 1em;
+         border-radius: 0.4em; color: white; } .light.green { background: #080; }
+.light.red { background: #c00; }
 """
 
 
@@ -99,6 +102,28 @@ def _errors(s: dict[str, Any]) -> str:
                    "RMS / mean σ"], rows, left=3)
 
 
+def _verdict(v: dict[str, Any]) -> str:
+    """The one-click light and its criteria (value, threshold, result), then the warnings."""
+    green = bool(v.get("green"))
+    light = (f'<p class="light {"green" if green else "red"}" data-verdict="{_e(v["light"])}">'
+             f'{_e(v["light"])}</p>')
+    rows = []
+    for c in v.get("criteria", []):
+        res = "pass" if c["passed"] else ("FAIL" if c["required"] else "warn")
+        cls = "ok" if c["passed"] else ("bad" if c["required"] else "")
+        rows.append([_e(c["name"]), _num(c["value"]), _e(c["threshold"]),
+                     f'<span class="{cls}">{res}</span>',
+                     "required" if c["required"] else "advisory", _e(c["detail"])])
+    parts = [light, _table(["criterion", "value", "threshold", "result", "kind", "detail"],
+                           rows)]
+    warn = v.get("warnings") or []
+    if warn:
+        parts.append("<p>Warnings:</p><ul>" + "".join(
+            f"<li>{_e(w['step'])}: {_e(w['stream'])}: {_e(w['message'])}</li>" for w in warn)
+            + "</ul>")
+    return "\n".join(parts)
+
+
 def render_html(summary: dict[str, Any], figures: list[tuple[str, str, str]]) -> str:
     """The page: ``figures`` = [(section, file name, caption)] in display order."""
     title = _e(summary.get("title", "navlab result"))
@@ -109,6 +134,8 @@ def render_html(summary: dict[str, Any], figures: list[tuple[str, str, str]]) ->
              '<span style="color:#1f77b4">measurements</span>'
              '<span style="color:magenta">INS</span><span style="color:green">filter</span>'
              '<span style="color:red">smoother</span></p>',
+             *(["<h2>One-click verdict</h2>", _verdict(summary["verdict"])]
+               if summary.get("verdict") else []),
              "<h2>Summary</h2>", _overview(summary),
              "<h2>Innovation statistics</h2>", _innovations(summary),
              "<h2>Errors</h2>", _errors(summary)]

@@ -16,7 +16,19 @@ sensors:
     kind: dvl
     times: {rate: 1 Hz}
     lever_arm: {value: [0.5, 0, 0.4], unit: m}
-    errors: {scale_sigma: 0.2 %, bias_sigma: 1 mm/s, sigma: 5 mm/s}   # "±0.2 % ± 1 mm/s"
+    # RDI WHN-600 "±0.2 % o.s. ± 1 mm/s", 1σ, "two independent varying components" (Paper VI
+    # Table 2): scale factor and bias as Gauss–Markov processes; the "of speed" error also
+    # reaches the cross axes (Paper VI §4: σ(δψ_DVL) = 0.1° for a WHN-600), modelled as a
+    # slowly varying misalignment. τ = 1800 s (30 min): no published value,
+    # see docs/paper4.md for the sensitivity. The estimator models exactly these processes.
+    errors:
+      scale_sigma: 0.2 %
+      bias_sigma: 1 mm/s
+      misalignment_sigma: 0.1 deg
+      scale_tau: 30 min
+      bias_tau: 30 min
+      misalignment_tau: 30 min
+      sigma: 5 mm/s
   depth:
     kind: depth
     times: {rate: 1 Hz}

@@ -314,16 +314,19 @@ Current = ArrayLike | Callable[[Array, Array, Array], Array]
 class DvlParams(SensorParams):
     """DVL bottom track, ``v_meas = (I + diag(s)) R_mis v_ES_S + b + w`` in S.
 
-    ``scale_sigma`` (3,) σ of the random-constant scale-factor errors s [1]; ``bias_sigma`` (3,)
-    σ of the random-constant bias b [m/s]; ``misalignment_sigma`` (3,) σ of the random-constant
-    rotation vector of ``R_mis = rotvec2R(θ)`` [rad]; ``sigma`` (3,) white noise w [m/s] (the
-    reported σ). Altitude: ``seabed`` is the depth of a flat seabed below the ellipsoid [m], or
-    a callable ``n_E (N,3) -> seabed depth (N,)``, or ``None`` (no altitude output, no range
-    limit); the altitude is ``seabed depth − z_ES`` (vertical) plus white noise
-    ``altitude_sigma`` [m]. Bottom lock needs ``min_range ≤ true altitude ≤ max_range`` [m] and
-    is otherwise lost at random with probability ``lock_loss_prob`` per sample: a number in
-    [0, 1], or a callable ``true altitude (N,) -> probability (N,)`` (altitude-dependent loss,
-    e.g. rising towards ``max_range``; needs ``seabed``).
+    ``scale_sigma`` (3,) σ of the scale-factor errors s [1]; ``bias_sigma`` (3,) σ of the bias b
+    [m/s]; ``misalignment_sigma`` (3,) σ of the rotation vector θ of ``R_mis = rotvec2R(θ)``
+    [rad]; each a random constant, or with ``scale_tau``/``bias_tau``/``misalignment_tau`` [s]
+    a stationary first-order Gauss–Markov process per component (σ = its stationary σ, τ its
+    correlation time: the slowly varying sound-speed, absorption, terrain and beam terms of a
+    DVL error budget); ``sigma`` (3,) white noise w [m/s] (the reported σ). Altitude:
+    ``seabed`` is the depth of a flat seabed below the ellipsoid [m], or a callable ``n_E (N,3)
+    -> seabed depth (N,)``, or ``None`` (no altitude output, no range limit); the altitude is
+    ``seabed depth − z_ES`` (vertical) plus white noise ``altitude_sigma`` [m]. Bottom lock
+    needs ``min_range ≤ true altitude ≤ max_range`` [m] and is otherwise lost at random with
+    probability ``lock_loss_prob`` per sample: a number in [0, 1], or a callable ``true altitude
+    (N,) -> probability (N,)`` (altitude-dependent loss, e.g. rising towards ``max_range``;
+    needs ``seabed``).
     """
 
     name: str = "dvl"
@@ -331,6 +334,9 @@ class DvlParams(SensorParams):
     bias_sigma: Any = (0.0, 0.0, 0.0)
     misalignment_sigma: Any = (0.0, 0.0, 0.0)
     sigma: Any = (0.003, 0.003, 0.003)
+    scale_tau: float | None = None
+    bias_tau: float | None = None
+    misalignment_tau: float | None = None
     seabed: Seabed = None
     altitude_sigma: float = 0.0
     min_range: float = 0.0
@@ -340,6 +346,9 @@ class DvlParams(SensorParams):
     def _validate(self) -> None:
         for f in ("scale_sigma", "bias_sigma", "misalignment_sigma", "sigma"):
             self._set(f, _vec(getattr(self, f), self._q(f), nonneg=True))
+        for f in ("scale_tau", "bias_tau", "misalignment_tau"):
+            if getattr(self, f) is not None:
+                self._set(f, _scalar(getattr(self, f), self._q(f), positive=True))
         if self.seabed is not None and not callable(self.seabed):
             self._set("seabed", _scalar(self.seabed, self._q("seabed")))
         self._set(
@@ -830,14 +839,28 @@ def _dvl_common(
         v_rel_E = v_ES_E
     R_SE = R_SB @ np.swapaxes(tr["R_EB"], -1, -2)
     v_true_S = _mv(R_SE, v_rel_E)
-    s = _constant(params.scale_sigma, rf("scale_factor"), 3)
-    b = _constant(params.bias_sigma, rf("bias"), 3)
-    theta = _constant(params.misalignment_sigma, rf("misalignment"), 3)
-    M = (np.eye(3) + np.diag(s)) @ rotvec2R(theta)
+    constants: dict[str, Array] = {}
+    errors: dict[str, Array] = {}
+    sbm = []  # scale factor, bias, misalignment: (3,) constants or (N, 3) Gauss–Markov series
+    for key, sig, tau in (("scale_factor", params.scale_sigma, params.scale_tau),
+                          ("bias", params.bias_sigma, params.bias_tau),
+                          ("misalignment", params.misalignment_sigma, params.misalignment_tau)):
+        if tau is None:
+            sbm.append(_constant(sig, rf(key), 3))
+            constants[key] = sbm[-1]
+        else:
+            sbm.append(_gm(sig, tau, t, rf(key), 3))
+            errors[key] = sbm[-1]
+    s, b, theta = sbm
     w = _white(params.sigma, t, rf("white"), 3)
-    v_meas = v_true_S @ M.T + b + w
+    if s.ndim == 1 and theta.ndim == 1:  # constants: one matrix (bit-identical to before)
+        v_meas = v_true_S @ ((np.eye(3) + np.diag(s)) @ rotvec2R(theta)).T + b + w
+    else:
+        R_mis = rotvec2R(theta)
+        v_mis = v_true_S @ R_mis.T if theta.ndim == 1 else np.einsum("nij,nj->ni", R_mis, v_true_S)
+        v_meas = (1.0 + s) * v_mis + b + w
     values = {"v_S": v_meas}
-    errors = {"v_S": v_meas - v_true_S, "white": w}
+    errors |= {"v_S": v_meas - v_true_S, "white": w}
     valid = np.ones(n, dtype=bool)
     p_loss: Any = params.lock_loss_prob
     if params.seabed is not None:
@@ -870,7 +893,7 @@ def _dvl_common(
         values,
         valid,
         errors=errors,
-        constants={"scale_factor": s, "bias": b, "misalignment": theta},
+        constants=constants,
         sigma=_rows(params.sigma, n, 3),
     )
 

@@ -151,6 +151,9 @@ _ERROR_DIMS: dict[str, dict[str, str]] = {
         "min_range": "length",
         "max_range": "length",
         "lock_loss_prob": "ratio",
+        "scale_tau": "time",
+        "bias_tau": "time",
+        "misalignment_tau": "time",
     },
     "depth": {"sigma": "length", "bias_sigma": "length", "bias": "length", "scale_sigma": "ratio"},
     "compass": {"sigma": "angle", "gm_sigma": "angle", "gm_tau": "time", "bias_sigma": "angle"},
@@ -367,6 +370,10 @@ def simulate(
     return SimulationResult(ds, traj, imu_spec, {n: p for n, (p, _) in sensors.items()})
 
 
+# true-error series whose unit is not the measurement's (a scale factor, an angle)
+_ERROR_UNITS = {"scale_factor": "1", "misalignment": "rad"}
+
+
 def _error_series(out):
     """True errors of one sensor as a Series: per-sample arrays (in the unit of the stream's
     measurement field) and constants (e.g. a drawn scale factor) as attributes."""
@@ -382,7 +389,7 @@ def _error_series(out):
             per_sample[key] = v
         else:
             constants[key] = v
-    units = {k: unit for k in per_sample if default_unit_frame(k) is None}
+    units = {k: _ERROR_UNITS.get(k, unit) for k in per_sample if default_unit_frame(k) is None}
     return Series(
         out.t, per_sample, units=units, attrs=constants, name=f"errors.{out.name}", allow_nan=True
     )

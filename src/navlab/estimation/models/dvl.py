@@ -6,7 +6,9 @@ Bottom track (kind ``dvl``): ``v_meas = (I + diag(ŝ)) R̂_mis R_SB u_B + b̂``,
 Water track (kind ``dvl_water``): ``u_B = R_BE (v_ES_E − R_EN ĉ_N)`` with the sea current
 ``ĉ_N = v_EW_N`` (in N at B) as a state block.
 
-Own blocks (each enabled by its σ; random constant, or random walk with ``*_psd``):
+Own blocks (each enabled by its σ; random constant, random walk with ``*_psd``, or first-order
+Gauss–Markov with ``*_tau``, whose nominal estimate then decays as ``e^{−Δt/τ}`` like the
+process mean):
 ``"<stream>.scale"`` δs [1], ``"<stream>.bias"`` δb [m/s] (in S), ``"<stream>.misalignment"`` δm
 [rad] with ``R_mis,true = exp(S(δm)) R̂_mis`` (feedback ``R̂_mis ← exp(S(δm̂)) R̂_mis``), and for
 water track ``"<current>.v_EW_N"`` [m/s] (Gauss–Markov with ``current_tau`` or random walk with
@@ -53,10 +55,15 @@ class DvlBottomTrack:
 
     ``scale_sigma``, ``bias_sigma`` [m/s], ``misalignment_sigma`` [rad]: initial σ (3,) of the
     own blocks (``None``: block not estimated, its estimate stays at the initial value);
-    ``*_psd``: random-walk root-PSDs (0: random constant). ``scale0``, ``bias0``,
-    ``misalignment0`` (rotation vector): initial estimates. ``gyro_blocks``: IMU blocks whose
-    coupling through ``ω × l`` goes into H (default none; see :class:`~.gnss.GnssVelocity`).
-    ``sigma`` (3,) [m/s] overrides the stream's σ.
+    ``*_psd``: random-walk root-PSDs (0: random constant); ``scale_tau``, ``bias_tau``,
+    ``misalignment_tau`` [s]: Gauss–Markov correlation times (σ is then the stationary σ; not
+    with a ``*_psd``). The nominal of a Gauss–Markov block decays as ``e^{−Δt/τ}`` from one
+    ``linearize`` of this stream to the next (feedback from epochs of other streams in
+    between is decayed from the previous sample of this stream: a relative error ≤ Δt/τ of
+    that feedback). ``scale0``, ``bias0``, ``misalignment0`` (rotation vector): initial
+    estimates. ``gyro_blocks``: IMU blocks whose coupling through ``ω × l`` goes into H
+    (default none; see :class:`~.gnss.GnssVelocity`). ``sigma`` (3,) [m/s] overrides the
+    stream's σ.
     """
 
     kinds: tuple[str, ...] = ("dvl",)
@@ -67,7 +74,9 @@ class DvlBottomTrack:
                  bias_psd: ArrayLike = 0.0, misalignment_psd: ArrayLike = 0.0,
                  scale0: ArrayLike = 0.0, bias0: ArrayLike = 0.0,
                  misalignment0: ArrayLike = 0.0, gyro_blocks: Sequence[str] = (),
-                 sigma: ArrayLike | None = None, min_quality: int = 1) -> None:
+                 sigma: ArrayLike | None = None, min_quality: int = 1,
+                 scale_tau: float | None = None, bias_tau: float | None = None,
+                 misalignment_tau: float | None = None) -> None:
         who = type(self).__name__
         self.name = check_kind(stream, self.kinds, who)
         self.R_BS, self.p_BS_B = read_mounting(stream, who)
@@ -80,11 +89,25 @@ class DvlBottomTrack:
         self.bias = _vec3(bias0, f"{who}.bias0")
         self.R_mis = rotvec2R(_vec3(misalignment0, f"{who}.misalignment0"))
         self._blocks: dict[str, StateBlock] = {}
-        for what, s0, q in (("scale", scale_sigma, scale_psd), ("bias", bias_sigma, bias_psd),
-                            ("misalignment", misalignment_sigma, misalignment_psd)):
+        self._tau: dict[str, float] = {}  # Gauss–Markov blocks: "scale" etc. -> τ [s]
+        self._t_nominal: float | None = None  # time the GM nominals refer to
+        for what, s0, q, tau in (("scale", scale_sigma, scale_psd, scale_tau),
+                                 ("bias", bias_sigma, bias_psd, bias_tau),
+                                 ("misalignment", misalignment_sigma, misalignment_psd,
+                                  misalignment_tau)):
+            if tau is not None:
+                tau = float(tau)
+                if not np.isfinite(tau) or tau <= 0:
+                    raise ValueError(f"{who}.{what}_tau must be a finite time > 0 s, got {tau}")
+                if np.any(np.asarray(q, dtype=float) != 0):
+                    raise ValueError(f"{who}: give {what}_tau (Gauss–Markov) or {what}_psd "
+                                     "(random walk), not both")
+                if s0 is None:
+                    raise ValueError(f"{who}: {what}_tau needs {what}_sigma (the stationary σ)")
+                self._tau[what] = tau
             if s0 is not None:
                 nm = f"{self.name}.{what}"
-                self._blocks[nm] = make_block(nm, _XYZ, s0, q)
+                self._blocks[nm] = make_block(nm, _XYZ, s0, q, tau)
 
     @property
     def misalignment(self) -> Array:
@@ -110,14 +133,29 @@ class DvlBottomTrack:
             H[b] = -skew(l) @ J
         return u, H
 
+    def _nominal(self, t: float) -> tuple[Array, Array, Array]:
+        """Scale, bias and ``R_mis`` estimates at ``t`` (Gauss–Markov ones decayed from their
+        time; the misalignment's rotation vector decays, its mean to first order)."""
+        scale, bias, R_mis = self.scale, self.bias, self.R_mis
+        if self._tau and self._t_nominal is not None:
+            dt = float(t) - self._t_nominal
+            if "scale" in self._tau:
+                scale = scale * np.exp(-dt / self._tau["scale"])
+            if "bias" in self._tau:
+                bias = bias * np.exp(-dt / self._tau["bias"])
+            if "misalignment" in self._tau:
+                R_mis = rotvec2R(R2rotvec(R_mis) * np.exp(-dt / self._tau["misalignment"]))
+        return scale, bias, R_mis
+
     def _evaluate(self, ctx: NavContext, jacobian: bool) -> tuple[Array, dict[str, Array]]:
         u, dU = self._u_B(ctx, jacobian)
-        mu = self.R_mis @ (self.R_BS.T @ u)
-        h = (1.0 + self.scale) * mu + self.bias
+        scale, bias, R_mis = self._nominal(ctx.t)
+        mu = R_mis @ (self.R_BS.T @ u)
+        h = (1.0 + scale) * mu + bias
         if not jacobian:
             return h, {}
-        D = np.diag(1.0 + self.scale)
-        A = D @ self.R_mis @ self.R_BS.T
+        D = np.diag(1.0 + scale)
+        A = D @ R_mis @ self.R_BS.T
         H = {k: A @ J for k, J in dU.items()}
         nm = self.name
         if f"{nm}.scale" in self._blocks:
@@ -140,6 +178,9 @@ class DvlBottomTrack:
         if s is None:
             return None
         z, R = s
+        if self._tau:  # move the Gauss–Markov nominals to this sample's time
+            self.scale, self.bias, self.R_mis = self._nominal(ctx.t)
+            self._t_nominal = float(ctx.t)
         h, H = self._evaluate(ctx, True)
         return Linearization(z - h, H, R, f"{self.name}[{i}]")
 

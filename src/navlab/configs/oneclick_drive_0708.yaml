@@ -1,0 +1,29 @@
+# One-click processing of the real drive drive_0708 (consumer MEMS IMU + RTK GNSS), read in
+# place from ../shared/data/drive_0708 beside the repository (paths are relative to this file).
+#   navlab oneclick src/navlab/configs/oneclick_drive_0708.yaml -o drive_0708_oneclick
+# The same chain as the hand-written navlab.cases.drive_0708 (prepare → load_config → estimate):
+# geometry from the data's README, estimator settings from drive_0708.yaml (engineer A's file,
+# referenced, not copied), the 11 outages of outages.csv withheld from the estimator.
+name: drive_0708
+description: rtklibexplorer car drive, ICM45686 IMU + u-blox X20 RTK, GNSS withheld in 11 outages
+inputs:
+  imu: {file: ../../../../shared/data/drive_0708/imu_raw_sensor_frame.csv,
+        format: drive_0708_imu}                       # sow, acc [m/s²], gyro [rad/s], S frame
+  gnss: {file: ../../../../shared/data/drive_0708/original/gnss_1934_sf.pos,
+         format: rtklib_pos}                          # → gnss, gnss_velocity, gnss_status
+preproc:
+  streams:
+    imu:
+      time_offset_s: -0.125                          # true time = IMU tag − 0.125 s
+      R_SB_zyx_deg: [185.35, -6.79, 180.0]           # README: R_SB = zyx2R(185.35°, −6.79°, 180°)
+    gnss: {lever_arm_m: [0.0, -0.05, 0.0]}           # IMU → antenna, in B
+    gnss_velocity: {lever_arm_m: [0.0, -0.05, 0.0]}
+  outages:
+    file: ../../../../shared/data/drive_0708/outages.csv
+    streams: [gnss, gnss_velocity]
+init_position: {stream: gnss, velocity_stream: gnss_velocity}   # at init.t0_s of drive_0708.yaml
+estimator: drive_0708.yaml
+outputs:
+  solution: smoother
+  point: gnss                                        # export the antenna track
+  report_reference: gnss_withheld                    # score the report in the outages

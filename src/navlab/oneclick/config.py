@@ -1,0 +1,362 @@
+"""The one-click configuration (pydantic, YAML): inputs → preproc → estimator → outputs → verdict.
+
+Numbers are in the unit named by the key (``_s``, ``_m``, ``_deg``), as in the estimator
+configuration; relative paths are relative to the configuration file's folder. Unknown keys are
+refused and every error names its key path (:class:`OneClickConfigError`). Reference and
+example: ``docs/oneclick.md``.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import yaml
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
+
+from navlab.estimation.config import ConfigError, EstimatorConfig, parse_config
+from navlab.io import FORMATS, TextFormat
+from navlab.preproc import POLICIES
+
+__all__ = [
+    "IMPORTERS",
+    "InitPositionConfig",
+    "InputConfig",
+    "OneClickConfig",
+    "OneClickConfigError",
+    "OutagesConfig",
+    "OutputsConfig",
+    "PreprocConfig",
+    "StaticConfig",
+    "StreamPreproc",
+    "VerdictConfig",
+    "WildPointConfig",
+    "load_oneclick",
+    "parse_oneclick",
+]
+
+#: importer names besides the built-in text formats of :data:`navlab.io.FORMATS`
+IMPORTERS = ("rtklib_pos", "nmea", "dataset")
+
+
+class OneClickConfigError(ValueError):
+    """An invalid one-click configuration; the message names every offending key path."""
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+def _base(info: ValidationInfo) -> Path | None:
+    ctx = info.context or {}
+    return None if ctx.get("base_dir") is None else Path(ctx["base_dir"])
+
+
+def _existing(value: str, info: ValidationInfo) -> str:
+    base = _base(info)
+    if base is not None and not (base / value).is_file():
+        raise ValueError(f"no such file: {(base / value).resolve()}")
+    return value
+
+
+def _vec3(v: Any) -> tuple[float, float, float]:
+    a = np.asarray(v, dtype=float)
+    if a.shape != (3,) or not np.all(np.isfinite(a)):
+        raise ValueError(f"expected 3 finite numbers, got {v!r}")
+    return (float(a[0]), float(a[1]), float(a[2]))
+
+
+class InputConfig(_Strict):
+    """One raw file. ``format``: a built-in text format (``kf_gins_imu``, ``kf_gins_gnss``,
+    ``drive_0708_imu``), a :class:`~navlab.io.TextFormat` column map (inline mapping or a
+    ``.yaml``/``.json`` file), ``rtklib_pos``, ``nmea`` or ``dataset`` (a navlab HDF5 dataset;
+    ``streams`` picks some). The input's key names the stream (importers with several streams
+    use it as the prefix: ``gnss``, ``gnss_velocity``, ``gnss_status``). ``time_policy``
+    overrides ``preproc.time_policy``; ``options``: extra keyword arguments of the importer
+    (e.g. NMEA ``date``, ``leap_seconds_utc``)."""
+
+    file: str
+    format: str | dict[str, Any]
+    streams: list[str] | None = None
+    time_policy: str | list[str] | None = None
+    options: dict[str, Any] = Field(default_factory=dict)
+
+    @field_validator("file")
+    @classmethod
+    def _file(cls, v: str, info: ValidationInfo) -> str:
+        return _existing(v, info)
+
+    @field_validator("format")
+    @classmethod
+    def _format(cls, v: str | dict[str, Any], info: ValidationInfo) -> str | dict[str, Any]:
+        if isinstance(v, dict):
+            TextFormat.model_validate(v)
+            return v
+        if v in FORMATS or v in IMPORTERS:
+            return v
+        if Path(v).suffix.lower() in (".yaml", ".yml", ".json"):
+            return _existing(v, info)
+        raise ValueError(f"unknown format {v!r}: use a built-in text format "
+                         f"({', '.join(FORMATS)}), {', '.join(IMPORTERS)}, a column map "
+                         "(mapping) or a .yaml/.json column-map file")
+
+    @field_validator("time_policy")
+    @classmethod
+    def _policy(cls, v: Any) -> Any:
+        return _check_policy(v)
+
+    @model_validator(mode="after")
+    def _streams_only_for_datasets(self) -> InputConfig:
+        if self.streams is not None and self.format != "dataset":
+            raise ValueError("streams: only for format 'dataset'")
+        return self
+
+
+def _check_policy(v: Any) -> Any:
+    if v is None:
+        return v
+    for p in [v] if isinstance(v, str) else v:
+        if p not in POLICIES:
+            raise ValueError(f"unknown time policy {p!r}; use one of {', '.join(POLICIES)}")
+    return v
+
+
+class WildPointConfig(_Strict):
+    """Wild-point detection (:func:`navlab.preproc.detect_wild_points`) on position streams:
+    flagged samples get quality 0 (kept, listed)."""
+
+    enabled: bool = True
+    half_window: int = Field(3, ge=1)
+    degree: int = Field(2, ge=0, le=4)
+    threshold: float = Field(6.0, gt=0)
+    min_scale: float = Field(1e-3, gt=0)
+
+
+class StreamPreproc(_Strict):
+    """Per-stream pre-processing. ``time_offset_s``: true time = tag + offset [s];
+    mounting ``R_BS`` from z-y-x Euler angles [deg] ``R_BS_zyx_deg: [yaw, pitch, roll]``
+    (``R_BS = zyx2R(yaw, pitch, roll)``) or of the inverse, ``R_SB_zyx_deg`` (``R_BS = R_SBᵀ``,
+    the form of the drive_0708 README); ``lever_arm_m``: ``p_BS_B`` [m] in B;
+    ``wild_points``: overrides ``preproc.wild_points`` for this stream."""
+
+    time_offset_s: float = 0.0
+    R_BS_zyx_deg: tuple[float, float, float] | None = None
+    R_SB_zyx_deg: tuple[float, float, float] | None = None
+    lever_arm_m: tuple[float, float, float] | None = None
+    wild_points: WildPointConfig | bool | None = None
+
+    @field_validator("R_BS_zyx_deg", "R_SB_zyx_deg", "lever_arm_m", mode="before")
+    @classmethod
+    def _v3(cls, v: Any) -> Any:
+        return None if v is None else _vec3(v)
+
+    @model_validator(mode="after")
+    def _one_mounting(self) -> StreamPreproc:
+        if self.R_BS_zyx_deg is not None and self.R_SB_zyx_deg is not None:
+            raise ValueError("R_BS_zyx_deg, R_SB_zyx_deg: give one of them, not both")
+        return self
+
+
+class StaticConfig(_Strict):
+    """Static (ZUPT) detection (:func:`navlab.preproc.detect_static`) on the IMU stream ``imu``
+    into a ``zupt`` stream ``name`` (the estimator uses it if ``estimator.streams`` names it).
+    ``reference_s``: [start, end] of a known static interval to measure the noise on
+    (seconds after the IMU start); otherwise the quietest ``quantile`` of the data."""
+
+    enabled: bool = False
+    imu: str = "imu"
+    name: str = "zupt"
+    window_s: float = Field(1.0, gt=0)
+    factor: float = Field(1.0, gt=0)
+    alpha: float = Field(1e-3, gt=0, lt=1)
+    quantile: float = Field(0.05, gt=0, lt=1)
+    reference_s: tuple[float, float] | None = None
+    min_duration_s: float = Field(2.0, ge=0)
+    merge_gap_s: float = Field(0.0, ge=0)
+    zupt_rate_hz: float = Field(10.0, gt=0)
+    sigma_v_mps: float = Field(0.02, gt=0)
+
+    @field_validator("reference_s")
+    @classmethod
+    def _ref(cls, v: Any) -> Any:
+        if v is not None and not v[1] > v[0] >= 0:
+            raise ValueError(f"expected [start, end] with end > start >= 0, got {list(v)}")
+        return v
+
+
+class OutagesConfig(_Strict):
+    """GNSS withheld for a test: samples of ``streams`` with ``start <= t < end`` [s, the
+    data clock] are removed and kept as ``<stream>_withheld`` (for scoring; no model uses
+    them). Windows from ``windows_s`` and/or ``file`` (CSV rows ``start,end``, ``#`` comments)."""
+
+    streams: list[str] = Field(default_factory=lambda: ["gnss"])
+    windows_s: list[tuple[float, float]] = Field(default_factory=list)
+    file: str | None = None
+
+    @field_validator("file")
+    @classmethod
+    def _file(cls, v: str | None, info: ValidationInfo) -> str | None:
+        return None if v is None else _existing(v, info)
+
+    @field_validator("windows_s")
+    @classmethod
+    def _windows(cls, v: list[tuple[float, float]]) -> list[tuple[float, float]]:
+        for i, (a, b) in enumerate(v):
+            if not (np.isfinite(a) and np.isfinite(b) and b > a):
+                raise ValueError(f"window {i}: expected [start, end] with end > start, got "
+                                 f"[{a}, {b}]")
+        return v
+
+
+class PreprocConfig(_Strict):
+    """Pre-processing. ``time_policy`` (default for every input): ``error`` or the repairs
+    ``sort``, ``drop_exact_duplicates``, ``drop_duplicates``, ``drop_backwards`` (in order);
+    ``gap_factor``: an interval longer than this × the median is a gap."""
+
+    time_policy: str | list[str] = "error"
+    gap_factor: float = Field(5.0, gt=1)
+    streams: dict[str, StreamPreproc] = Field(default_factory=dict)
+    wild_points: WildPointConfig = Field(default_factory=WildPointConfig)
+    static: StaticConfig = Field(default_factory=StaticConfig)
+    outages: OutagesConfig | None = None
+
+    @field_validator("time_policy")
+    @classmethod
+    def _policy(cls, v: Any) -> Any:
+        return _check_policy(v)
+
+
+class InitPositionConfig(_Strict):
+    """Fill the estimator's initial position (``init.lat_deg``, ``lon_deg``, ``height_m``) from
+    the position fix of ``stream`` nearest to the start (``init.t0_s``, or the IMU start), and
+    with mode ``given`` the velocity ``init.v_EB_N_mps`` from ``velocity_stream``; the fix is
+    moved back by the stream's lever arm with the configured attitude (yaw 0 if unknown).
+    The fix must lie within ``max_dt_s`` of the start."""
+
+    stream: str = "gnss"
+    velocity_stream: str | None = None
+    max_dt_s: float = Field(0.5, gt=0)
+
+
+class OutputsConfig(_Strict):
+    """Outputs, in ``dir`` (relative to the configuration; ``navlab oneclick -o`` overrides;
+    default ``<name>_oneclick`` in the current folder): the pre-processed ``dataset`` and the
+    ``result``
+    (HDF5), the ``solution`` (``smoother``/``filter``) at ``point`` (``imu`` or a stream name:
+    its lever arm) in ``formats`` (``csv`` with the fixed 19-column header, ``kml``,
+    ``geojson``, ``sbet``), and the HTML ``report`` folder (``null``: none), optionally scored
+    against the dataset stream ``report_reference``."""
+
+    dir: str | None = None
+    dataset: str | None = "dataset.h5"
+    result: str = "result.h5"
+    solution: Literal["smoother", "filter"] = "smoother"
+    point: str = "imu"
+    formats: list[Literal["csv", "kml", "geojson", "sbet"]] = Field(
+        default_factory=lambda: ["csv", "kml", "geojson", "sbet"])
+    report: str | None = "report"
+    report_reference: str | None = None
+
+
+class VerdictConfig(_Strict):
+    """Thresholds of the green/red verdict (reasoning in docs/oneclick.md).
+
+    ``band_prob``: two-sided probability of the χ² bands; ``variance_tolerance`` k ≥ 1: each
+    band is widened to [lo/k, hi·k] (time correlation, model approximations); ``outlier_prob``:
+    an innovation with NIS above the χ²(m) quantile at this probability is an outlier;
+    ``max_outlier_fraction``: allowed fraction of outliers (rejected by the gate or above that
+    quantile) per stream; ``min_variance_reduction``: smoother–filter differences are used
+    where σ_f² − σ_s² exceeds this fraction of σ_f²; ``max_gate_recoveries``;
+    ``warnings_fail``: a pre-processing warning (repair, gap, wild point, skipped samples)
+    turns the light red (default: listed, advisory)."""
+
+    band_prob: float = Field(0.95, gt=0, lt=1)
+    variance_tolerance: float = Field(2.0, ge=1)
+    outlier_prob: float = Field(0.9999, gt=0.5, lt=1)
+    max_outlier_fraction: float = Field(0.01, ge=0, le=1)
+    smoother: bool = True
+    min_variance_reduction: float = Field(1e-3, gt=0, lt=1)
+    max_gate_recoveries: int = Field(0, ge=0)
+    warnings_fail: bool = False
+
+
+class OneClickConfig(_Strict):
+    """The whole one-click configuration. ``estimator``: an estimator configuration
+    (:class:`~navlab.estimation.config.EstimatorConfig`, inline) or the path of its YAML file;
+    its ``dataset`` and ``outputs`` are replaced by the one-click pipeline's."""
+
+    name: str = "oneclick"
+    description: str = ""
+    inputs: dict[str, InputConfig] = Field(min_length=1)
+    preproc: PreprocConfig = Field(default_factory=PreprocConfig)
+    init_position: InitPositionConfig | None = None
+    estimator: str | EstimatorConfig
+    outputs: OutputsConfig = Field(default_factory=OutputsConfig)
+    verdict: VerdictConfig = Field(default_factory=VerdictConfig)
+
+    @field_validator("estimator", mode="before")
+    @classmethod
+    def _estimator(cls, v: Any, info: ValidationInfo) -> Any:
+        if isinstance(v, str):
+            return _existing(v, info)
+        if isinstance(v, dict):
+            try:
+                return parse_config(v, "estimator")
+            except ConfigError as exc:  # re-root the estimator's key paths under "estimator."
+                lines = str(exc).splitlines()
+                body = [re.sub(r"^  ", "  estimator.", ln) for ln in lines[1:]]
+                raise ValueError("\n".join(["the estimator section is invalid:", *body])
+                                 ) from None
+        return v
+
+
+def _format_errors(exc: ValidationError, source: str) -> str:
+    lines = [f"{source}: {exc.error_count()} problem(s) in the one-click configuration:"]
+    for err in exc.errors():
+        loc = ".".join(str(p) for p in err["loc"]) or "(top level)"
+        msg = err["msg"].removeprefix("Value error, ")
+        if err["type"] == "extra_forbidden":
+            msg = "unknown key (check its spelling against docs/oneclick.md)"
+        elif err["type"] == "missing":
+            msg = "required key is missing"
+        lines.append(f"  {loc}: {msg}")
+    return "\n".join(lines)
+
+
+def parse_oneclick(data: Any, source: str = "<oneclick>", base_dir: str | Path | None = None
+                   ) -> OneClickConfig:
+    """Validate a configuration mapping; files are checked to exist under ``base_dir`` when
+    it is given. Raises :class:`OneClickConfigError` naming every bad key."""
+    if not isinstance(data, dict):
+        raise OneClickConfigError(f"{source}: a configuration is a mapping of keys, got "
+                                  f"{type(data).__name__}")
+    try:
+        return OneClickConfig.model_validate(data, context={"base_dir": base_dir})
+    except ValidationError as exc:
+        raise OneClickConfigError(_format_errors(exc, source)) from None
+
+
+def load_oneclick(path: str | Path) -> tuple[OneClickConfig, str]:
+    """Read and validate a one-click YAML file (files relative to its folder); returns
+    ``(config, text)``."""
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except OSError as exc:
+        raise OneClickConfigError(f"{path}: cannot read the configuration ({exc.strerror})"
+                                  ) from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise OneClickConfigError(f"{path}: not valid YAML: {exc}") from None
+    return parse_oneclick(data, str(path), base_dir=p.parent), text

@@ -1,0 +1,144 @@
+"""One-click step 2: pre-processing of the imported streams (``navlab.preproc``) as configured:
+time offsets, mounting ``R_BS`` and lever arms, wild points on position streams, static (ZUPT)
+detection and GNSS withheld in outage windows. Nothing is lost: withheld samples are kept as
+``<stream>_withheld``, wild points keep their rows with quality 0."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import navlab.preproc as npp
+from navlab.data import Stream
+from navlab.oneclick.config import OneClickConfig, OutagesConfig, WildPointConfig
+from navlab.oneclick.notes import Note, OneClickError
+from navlab.rotations import zyx2R
+
+__all__ = ["POSITION_KINDS", "in_windows", "outage_windows", "preprocess"]
+
+#: stream kinds whose positions are checked for wild points
+POSITION_KINDS = ("gnss_position", "usbl")
+
+
+def in_windows(t: Any, windows: np.ndarray, tol: float = 1e-6) -> np.ndarray:
+    """Boolean mask of ``t`` [s] inside any half-open window ``[start, end)`` of ``windows``
+    (K, 2); a time within ``tol`` [s] of an edge counts as on it (float time stamps)."""
+    t = np.asarray(t, dtype=float)
+    w = np.asarray(windows, dtype=float).reshape(-1, 2) - tol
+    inside = (t[:, None] >= w[None, :, 0]) & (t[:, None] < w[None, :, 1])
+    return inside.any(axis=1) if w.size else np.zeros(t.shape, dtype=bool)
+
+
+def outage_windows(cfg: OutagesConfig, base_dir: str | Path) -> np.ndarray:
+    """The windows (K, 2) [s] of ``windows_s`` and of the CSV ``file``."""
+    rows = [np.asarray(cfg.windows_s, dtype=float).reshape(-1, 2)]
+    if cfg.file is not None:
+        path = Path(base_dir) / cfg.file
+        try:
+            a = np.loadtxt(path, delimiter=",", comments="#", ndmin=2)
+        except ValueError as e:
+            raise OneClickError(f"preproc.outages.file ({path}): {e}") from None
+        bad = np.flatnonzero(~(np.isfinite(a).all(axis=1) & (a[:, -1] > a[:, 0]))) \
+            if a.shape[1] == 2 else np.array([0])
+        if bad.size:
+            raise OneClickError(f"preproc.outages.file ({path}): expected rows 'start,end' "
+                                f"with end > start; data row {int(bad[0]) + 1} is not")
+        rows.append(a)
+    return np.concatenate(rows, axis=0)
+
+
+def _need(streams: dict[str, Stream], name: str, key: str) -> Stream:
+    if name not in streams:
+        raise OneClickError(f"{key}: no stream {name!r}; the inputs gave "
+                            f"{', '.join(sorted(streams))}")
+    return streams[name]
+
+
+def _wild_settings(cfg: OneClickConfig, name: str) -> WildPointConfig:
+    sp = cfg.preproc.streams.get(name)
+    w = None if sp is None else sp.wild_points
+    if w is None:
+        return cfg.preproc.wild_points
+    if isinstance(w, bool):
+        return cfg.preproc.wild_points.model_copy(update={"enabled": w})
+    return w
+
+
+def preprocess(cfg: OneClickConfig, streams: dict[str, Stream], base_dir: str | Path
+               ) -> tuple[dict[str, Stream], list[Any], list[Note]]:
+    """Apply ``cfg.preproc`` to ``streams``; returns the new streams, the step reports
+    (``navlab.preproc`` reports, in order) and the warnings."""
+    pp = cfg.preproc
+    out = dict(streams)
+    reports: list[Any] = []
+    notes: list[Note] = []
+    for name, sp in pp.streams.items():
+        s = _need(out, name, f"preproc.streams.{name}")
+        if sp.time_offset_s:
+            s, rep = npp.shift_time(s, sp.time_offset_s)
+            reports.append(rep)
+        R_BS = None
+        if sp.R_BS_zyx_deg is not None:
+            R_BS = zyx2R(*np.deg2rad(sp.R_BS_zyx_deg))
+        elif sp.R_SB_zyx_deg is not None:
+            R_BS = zyx2R(*np.deg2rad(sp.R_SB_zyx_deg)).T
+        p = None if sp.lever_arm_m is None else np.asarray(sp.lever_arm_m, dtype=float)
+        if R_BS is not None or p is not None:
+            s, rep = npp.set_mounting(s, R_BS=R_BS, p_BS_B=p)
+            reports.append(rep)
+        out[name] = s
+    for name in list(out):
+        s = out[name]
+        w = _wild_settings(cfg, name)
+        if s.kind not in POSITION_KINDS or not w.enabled:
+            continue
+        try:
+            s, rep = npp.detect_wild_points(s, half_window=w.half_window, degree=w.degree,
+                                            threshold=w.threshold, min_scale=w.min_scale)
+        except ValueError as e:
+            raise OneClickError(f"preproc.wild_points ({name}): {e}") from None
+        reports.append(rep)
+        out[name] = s
+        if rep.n_flagged:
+            notes.append(Note("wild points", name,
+                              f"{rep.n_flagged} of {rep.n} samples flagged invalid (quality 0) "
+                              f"at t = {np.array2string(rep.t[:5], precision=3)}"
+                              f"{' …' if rep.n_flagged > 5 else ''}"))
+    st = pp.static
+    if st.enabled:
+        imu = _need(out, st.imu, "preproc.static.imu")
+        if st.name in out:
+            raise OneClickError(f"preproc.static.name: a stream {st.name!r} exists already")
+        t0 = float(imu.t[0])
+        ref = None if st.reference_s is None else (t0 + st.reference_s[0],
+                                                   t0 + st.reference_s[1])
+        try:
+            _, z, rep = npp.detect_static(imu, window=st.window_s, alpha=st.alpha,
+                                          factor=st.factor, quantile=st.quantile,
+                                          reference=ref, min_duration=st.min_duration_s,
+                                          merge_gap=st.merge_gap_s, zupt_rate=st.zupt_rate_hz,
+                                          sigma_v=st.sigma_v_mps, name=st.name)
+        except ValueError as e:
+            raise OneClickError(f"preproc.static: {e}") from None
+        reports.append(rep)
+        out[st.name] = z
+    if pp.outages is not None:
+        win = outage_windows(pp.outages, base_dir)
+        for name in pp.outages.streams:
+            s = _need(out, name, "preproc.outages.streams")
+            m = in_windows(s.t, win)
+            kept = s.rows(~m)
+            kept.params = {**s.params, "outages_removed": int(m.sum())}
+            out[name] = kept.check()
+            wname = f"{name}_withheld"
+            if wname in out:
+                raise OneClickError(f"preproc.outages: a stream {wname!r} exists already")
+            held = dataclasses.replace(s.rows(m), name=wname,
+                                       params={**s.params, "withheld_from": name})
+            out[wname] = held.check()
+            reports.append({"step": "outages", "stream": name, "windows": win.tolist(),
+                            "withheld": int(m.sum()), "kept": int(kept.n)})
+    return out, reports, notes

@@ -1,0 +1,30 @@
+"""Verification tools: Monte Carlo consistency of the estimator against simulated truth.
+
+``monte_carlo(scenario, config, runs, workers)`` → :class:`MonteCarloResult` (per-sample NEES
+of position, velocity and attitude for filter and smoother, χ² bounds, inside-fractions, RMS);
+``navlab montecarlo SCENARIO CONFIG --runs N`` is :func:`navlab.verify.cli.montecarlo_command`.
+Names are imported lazily, so ``navlab.verify.cli`` stays cheap to import for the command line.
+"""
+
+_NAMES = {
+    "BLOCKS": "navlab.verify.montecarlo",
+    "MonteCarloResult": "navlab.verify.montecarlo",
+    "RunErrors": "navlab.verify.montecarlo",
+    "monte_carlo": "navlab.verify.montecarlo",
+    "run_once": "navlab.verify.montecarlo",
+    "effective_epochs": "navlab.verify.stats",
+    "inside_fraction": "navlab.verify.stats",
+    "inside_fraction_sigma": "navlab.verify.stats",
+    "nees": "navlab.verify.stats",
+    "nees_bounds": "navlab.verify.stats",
+}
+
+__all__ = sorted(_NAMES)
+
+
+def __getattr__(name: str):
+    if name in _NAMES:
+        import importlib
+
+        return getattr(importlib.import_module(_NAMES[name]), name)
+    raise AttributeError(f"module 'navlab.verify' has no attribute {name!r}")

@@ -1,0 +1,204 @@
+"""Gade's Paper IV Figure 5 (filter vs smoother north σ over a 2 h fix gap) and the slowly varying
+DVL error processes it needs (Gauss–Markov scale factor, bias and misalignment in the simulator
+and the estimator's DVL model). Derivations and the error budget: docs/paper4.md."""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from navlab.estimation.models.dvl import DvlBottomTrack
+from navlab.rotations import rotvec2R
+from navlab.sim.aiding import DvlParams, simulate_dvl
+
+_spec = importlib.util.spec_from_file_location(
+    "paper4_figure5", Path(__file__).resolve().parents[1] / "benchmarks" / "paper4_figure5.py"
+)
+fig5 = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(fig5)
+
+
+# ---------------------------------------------------------------------------------------------
+# simulator: Gauss–Markov DVL errors
+
+
+def _straight_truth(n: int, dt: float = 1.0, speed: float = 2.0):
+    """Truth double: eastward at 45° N, level, constant speed (what simulate_dvl reads)."""
+    from navlab import nvector as nv
+    from navlab.rotations import zyx2R
+
+    t = np.arange(n) * dt
+    n_E = np.broadcast_to(nv.lat_lon2n_E(np.deg2rad(45.0), 0.0), (n, 3)).copy()
+    z = np.full(n, 100.0)
+    R_EN = nv.n_E2R_EN(n_E)
+    R_EB = R_EN @ zyx2R(np.pi / 2, 0.0, 0.0)
+    v_E = R_EN @ np.array([0.0, speed, 0.0])
+    return SimpleNamespace(t=t, p_EB_E=nv.n_EB_E2p_EB_E(n_E, z), n_EB_E=n_E, z_EB=z, R_EB=R_EB,
+                           v_EB_E=v_E, omega_EB_B=np.zeros((n, 3)))
+
+
+def test_gauss_markov_dvl_errors_have_the_stated_sigma_and_time_constant():
+    n, tau, dt = 20000, 50.0, 1.0
+    sig = {"scale_factor": 0.002, "bias": 0.001, "misalignment": 0.0017}
+    p = DvlParams(scale_sigma=sig["scale_factor"], bias_sigma=sig["bias"],
+                  misalignment_sigma=sig["misalignment"], scale_tau=tau, bias_tau=tau,
+                  misalignment_tau=tau, sigma=0.0)
+    out = simulate_dvl(_straight_truth(n, dt), p, 3)
+    phi = math.exp(-dt / tau)
+    for key, s in sig.items():
+        x = out.true_errors[key]
+        assert x.shape == (n, 3)
+        # innovations of the exact AR(1) are iid N(0, σ²(1 − φ²)): χ² bounds at P = 1e-6
+        w = x[1:] - phi * x[:-1]
+        m = w.size
+        lo, hi = stats.chi2.ppf([1e-6, 1 - 1e-6], m) / m
+        ratio = np.mean(w**2) / (s**2 * (1 - phi**2))
+        assert lo < ratio < hi, (key, ratio)
+        # a wrong τ (×1.2) is detected by the same test
+        phi_bad = math.exp(-dt / (1.2 * tau))
+        w_bad = x[1:] - phi_bad * x[:-1]
+        assert not lo < np.mean(w_bad**2) / (s**2 * (1 - phi_bad**2)) < hi
+
+
+def test_dvl_measurement_is_the_documented_sum_of_its_error_processes():
+    n = 500
+    tr = _straight_truth(n)
+    p = DvlParams(scale_sigma=0.01, bias_sigma=0.01, misalignment_sigma=0.02, scale_tau=30.0,
+                  bias_tau=60.0, misalignment_tau=90.0, sigma=0.003)
+    out = simulate_dvl(tr, p, 11)
+    e = out.true_errors
+    v_true_S = np.einsum("nji,nj->ni", tr.R_EB, tr.v_EB_E)  # R_BE v_EB_E (identity R_BS)
+    rebuilt = (1 + e["scale_factor"]) * np.einsum("nij,nj->ni", rotvec2R(e["misalignment"]),
+                                                  v_true_S) + e["bias"] + e["white"]
+    np.testing.assert_allclose(out.fields["v_S"], rebuilt, atol=1e-12)
+    # without τ the processes stay random constants
+    out_c = simulate_dvl(tr, DvlParams(scale_sigma=0.01, bias_sigma=0.01), 11)
+    assert out_c.true_errors["scale_factor"].shape == (3,)
+    assert out_c.true_errors["bias"].shape == (3,)
+
+
+@pytest.mark.parametrize("field", ["scale_tau", "bias_tau", "misalignment_tau"])
+def test_bad_dvl_time_constant_names_the_field(field):
+    with pytest.raises(ValueError, match=f"DvlParams.{field} must be > 0"):
+        DvlParams(**{field: 0.0})
+
+
+# ---------------------------------------------------------------------------------------------
+# estimator model: Gauss–Markov blocks and the decaying nominal
+
+
+def _dvl_stream(n: int = 3):
+    from navlab.data.stream import Stream
+
+    return Stream(name="dvl", kind="dvl", t=np.arange(n, dtype=float),
+                  fields={"v_S": np.tile([2.0, 0.0, 0.0], (n, 1))},
+                  sigma=np.full((n, 3), 0.005))
+
+
+def test_gauss_markov_blocks_have_the_gm_dynamics():
+    m = DvlBottomTrack(_dvl_stream(), scale_sigma=0.002, bias_sigma=0.001,
+                       misalignment_sigma=0.0017, scale_tau=1800.0, bias_tau=600.0,
+                       misalignment_tau=3600.0)
+    for b in m.blocks():
+        what = b.name.split(".")[1]
+        tau = {"scale": 1800.0, "bias": 600.0, "misalignment": 3600.0}[what]
+        sigma = {"scale": 0.002, "bias": 0.001, "misalignment": 0.0017}[what]
+        np.testing.assert_allclose(b.F_at(), -np.eye(3) / tau)
+        np.testing.assert_allclose(b.Q_at(), np.eye(3) * 2 * sigma**2 / tau)  # PSD 2σ²/τ
+        np.testing.assert_allclose(b.P0, np.eye(3) * sigma**2)
+
+
+def test_gauss_markov_nominal_decays_with_the_process_mean(monkeypatch):
+    """After feedback at t0 the prediction at t0 + Δt uses ŝ e^{−Δt/τ}, b̂ e^{−Δt/τ} and
+    exp(θ̂ e^{−Δt/τ}): compared with a model built with those values as fixed estimates."""
+    tau_s, tau_b, tau_m, dt = 1800.0, 600.0, 3600.0, 250.0
+    stream = _dvl_stream()
+    m = DvlBottomTrack(stream, scale_sigma=0.002, bias_sigma=0.001, misalignment_sigma=0.002,
+                       scale_tau=tau_s, bias_tau=tau_b, misalignment_tau=tau_m)
+    u = np.array([2.0, 0.1, -0.05])
+    monkeypatch.setattr(DvlBottomTrack, "_u_B", lambda self, ctx, jac: (u, {}))
+    ctx0 = SimpleNamespace(t=10.0)
+    m.linearize(ctx0, stream, 0)  # sets the nominal's time
+    ds, db, dm = np.array([1e-3, -2e-3, 5e-4]), np.array([3e-3, 1e-3, -1e-3]), np.array(
+        [1e-3, -2e-3, 3e-3])
+    m.apply_feedback({"dvl.scale": ds, "dvl.bias": db, "dvl.misalignment": dm})
+    ref = DvlBottomTrack(stream, scale0=ds * math.exp(-dt / tau_s),
+                         bias0=db * math.exp(-dt / tau_b),
+                         misalignment0=dm * math.exp(-dt / tau_m))
+    ctx1 = SimpleNamespace(t=10.0 + dt)
+    np.testing.assert_allclose(m.predict(ctx1), ref.predict(ctx1), atol=1e-15)
+    # linearize moves the nominal to its time (same prediction afterwards)
+    m.linearize(ctx1, stream, 1)
+    np.testing.assert_allclose(m.scale, ds * math.exp(-dt / tau_s), rtol=1e-14)
+    np.testing.assert_allclose(m.predict(ctx1), ref.predict(ctx1), atol=1e-15)
+
+
+def test_bad_gauss_markov_options_are_refused():
+    s = _dvl_stream()
+    with pytest.raises(ValueError, match="scale_tau must be a finite time > 0"):
+        DvlBottomTrack(s, scale_sigma=0.002, scale_tau=-1.0)
+    with pytest.raises(ValueError, match=r"bias_tau \(Gauss–Markov\) or bias_psd"):
+        DvlBottomTrack(s, bias_sigma=0.001, bias_tau=60.0, bias_psd=1e-5)
+    with pytest.raises(ValueError, match="misalignment_tau needs misalignment_sigma"):
+        DvlBottomTrack(s, misalignment_tau=60.0)
+
+
+# ---------------------------------------------------------------------------------------------
+# Figure 5
+
+
+def _check_shape(res, scn) -> dict[str, float]:
+    """The three shape properties (smoother below the filter, peak in the middle, equal at the
+    last epoch); returns the figures."""
+    p = fig5.properties(res, scn)
+    f, s = res.filter, res.smoother
+    np.testing.assert_array_equal(f.t, s.t)
+    assert np.all(s.sigma_p_EB_N[:, 0] <= f.sigma_p_EB_N[:, 0] * (1 + 1e-9))
+    assert abs(p["smoother_peak_t_s"] - p["gap_middle_t_s"]) < 0.05 * p["gap_length_s"]
+    assert p["smoother_last_m"] == pytest.approx(p["filter_last_m"], rel=1e-9)
+    last, first, _ = fig5.gap_of(scn)
+    gap = (f.t > last + 50) & (f.t < first)
+    assert np.all(np.diff(f.sigma_p_EB_N[gap, 0]) > 0)  # the filter's σ grows all through
+    # the cross-track Gauss–Markov velocity error, perfectly calibrated at the last fix, is a
+    # lower bound of the filter's north σ (docs/paper4.md §3)
+    in_gap = (f.t > last) & (f.t < first)
+    closed = fig5.closed_form_north_sigma(scn, f.t[in_gap] - last)
+    assert np.all(f.sigma_p_EB_N[in_gap, 0] >= closed)
+    return p
+
+
+def test_figure5_shape_on_a_shortened_gap():
+    """Fixes 100 s, gap 1500 s, fixes 100 s: the shape of Figure 5 (not the 5 m figures)."""
+    data = fig5.shortened(fig5.scenario_data(), 100.0, 1500.0, 100.0)
+    data["imu"]["rate"] = "20 Hz"  # a straight line: the navigation is exact at any rate
+    scn, _, res = fig5.run_case(data)
+    p = _check_shape(res, scn)
+    assert p["smoother_max_m"] < 0.75 * p["filter_max_m"]
+
+
+@pytest.mark.slow
+def test_figure5_reproduced():
+    """The paper's figures: the filter passes 5 m about 2500 s after the last fix (we accept
+    ±25 %: "about", read from a plot), the smoothed σ stays below 5 m through the 2 h gap and
+    peaks in its middle, and equals the filter's at the last epoch; actual errors inside 4σ."""
+    scn, ds, res = fig5.run_case(fig5.scenario_data())
+    p = _check_shape(res, scn)
+    assert 0.75 * 2500 < p["filter_crosses_after_last_fix_s"] < 1.25 * 2500
+    assert p["smoother_max_m"] < fig5.THRESHOLD_M
+    # ... and it explains the growth: beyond 1500 s the other sources add < 20 % (measured:
+    # 8 % at the 5 m crossing, 5 % at the end of the gap)
+    last, first, _ = fig5.gap_of(scn)
+    f = res.filter
+    late = (f.t > last + 1500) & (f.t < first)
+    ratio = f.sigma_p_EB_N[late, 0] / fig5.closed_form_north_sigma(scn, f.t[late] - last)
+    assert np.all(ratio < 1.2)
+    for sol in (res.filter, res.smoother):
+        t, e = fig5.north_error(sol, ds)
+        sig = np.interp(t, sol.t, sol.sigma_p_EB_N[:, 0])
+        assert np.max(np.abs(e) / sig) < 4.0
