@@ -323,7 +323,8 @@ def test_genuine_step_is_followed_after_confirmation(iekf):
         _shift(ds, k, step)
     res = _estimate(ds, gate_confirm=3, iekf_iterations=iekf)
     np.testing.assert_allclose(res.rejected["t"], g.t[k0:k0 + 2])
-    assert res.meta["gate_recoveries"] == [f"{g.t[k0 + 2]:.3f} s gnss"]
+    rec, = res.meta["gate_recoveries"]
+    assert rec.startswith(f"{g.t[k0 + 2]:.3f} s gnss trend step λ="), rec
     # error against the shifted datum: the filter must have moved by the step
     t, d_N, s = _errors_N(res, ds)
     late = t > g.t[k0 + 2] + 5

@@ -301,8 +301,13 @@ def test_monte_carlo_car_gnss_ins_acceptance():
     consistent estimator scatters around 0.95 by σ_in; on one lap σ_in was 0.020–0.060 per
     block (``inside_fraction_sigma``, seeds 0–99), and 0.90 was only 0.8–2.5 σ_in below 0.95.
     Nine nearly independent laps divide σ_in by 3, to ≤ 0.020, so that a consistent estimator
-    misses 0.90 with probability < 1 % per block (docs/monte_carlo.md §2). The duration was
-    chosen, and these seeds fixed, before the first run of this case."""
+    misses 0.90 with probability < 1 % per block (docs/monte_carlo.md §2.1). The duration was
+    chosen, and these seeds fixed, before the first run of this case; a 20-run pilot on seeds
+    500–519 confirmed σ_in = 0.007–0.021.
+
+    Measured (session 2, the one run, 250 s under load): inside filter 0.951 / 0.938 / 0.954,
+    smoother 0.942 / 0.935 / 0.965 (pos / vel / att), σ_in 0.007–0.017; smoothed RMS 2.4–4.7×
+    below filtered."""
     _acceptance("mc_car_gnss")
 
 
@@ -314,7 +319,10 @@ def test_monte_carlo_auv_dvl_ins_acceptance():
 
     Not lengthened: without fixes the horizontal position error drifts, its NEES is correlated
     over the whole record at any length (N_eff ≈ 1), so the position fraction is nearly one
-    95 % trial of the whole curve; vel/att would need ≈ 8× the length (over the time budget).
+    95 % trial of the whole curve; vel/att would need ≈ 7× the length (over the time budget).
     A consistent estimator therefore misses 0.90 here with a few % to ≈ 20 % per block
-    (docs/monte_carlo.md §2); the seeds were fixed before the run."""
+    (docs/monte_carlo.md §2.1); the seeds were fixed before the run.
+
+    Measured (session 2, the one run, 59 s): inside filter 0.994 / 0.961 / 1.000, smoother
+    1.000 / 0.977 / 0.939 (pos / vel / att)."""
     _acceptance("mc_auv_dvl")

@@ -202,3 +202,26 @@ def test_figure5_reproduced():
         t, e = fig5.north_error(sol, ds)
         sig = np.interp(t, sol.t, sol.sigma_p_EB_N[:, 0])
         assert np.max(np.abs(e) / sig) < 4.0
+
+
+def test_recorded_gauss_markov_dvl_estimates_decay_between_epochs():
+    """A DVL every 5 s, depth every 1 s: the DVL Gauss–Markov bias estimate the filter records
+    before an epoch's feedback is the previous epoch's (after feedback) decayed by
+    e^{−Δt/τ} — the model's own nominal, not a constant sum of corrections."""
+    from navlab.estimation.ins_filter import prepare_run, run_filter
+
+    data = fig5.shortened(fig5.scenario_data(), 60.0, 60.0, 20.0)
+    data["imu"]["rate"] = "20 Hz"
+    data["sensors"]["dvl"]["times"] = {"rate": "0.2 Hz"}
+    scn, ds, _ = fig5.run_case(data)
+    cfg = fig5.estimator_config(scn)
+    tau = float(cfg.streams["dvl"].options["bias_tau"])
+    imu, used, models, init, _ = prepare_run(cfg, ds)
+    run = run_filter(imu, used, models, init, cfg)
+    t, pre, post = run.epoch_t, run.epoch_est_pre["dvl.bias"], run.epoch_est_post["dvl.bias"]
+    assert t.size > 100 and np.abs(post).max() > 1e-5
+    np.testing.assert_allclose(pre[1:], post[:-1] * np.exp(-np.diff(t) / tau)[:, None],
+                               rtol=1e-12, atol=1e-16)
+    # and the model's nominal at the end is the last recorded estimate
+    dvl = next(m for m in models if m.name == "dvl")
+    np.testing.assert_allclose(dvl.estimates(t[-1])["dvl.bias"], post[-1], rtol=1e-12)

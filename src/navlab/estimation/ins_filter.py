@@ -33,22 +33,20 @@ from numpy.typing import NDArray
 from threadpoolctl import threadpool_limits
 
 from navlab import nvector as nv
-from navlab.earth import WGS84
 from navlab.estimation.blocks import ErrorState, StateBlock, random_constant
-from navlab.estimation.config import EstimatorConfig, FilterConfig, ImuErrorModel, InitConfig
+from navlab.estimation.config import EstimatorConfig, FilterConfig, ImuErrorModel
 from navlab.estimation.discretize import accumulate, discretize
 from navlab.estimation.gating import GateMonitor
+from navlab.estimation.initial import FilterInit, imu_arrays, init_from_config, pos_jacobian_NED
 from navlab.estimation.kalman import KalmanFilter
 from navlab.estimation.models.base import NavContext
 from navlab.estimation.smoother import interpolate, rts_smooth
 from navlab.estimation.storage import TransitionSegments
 from navlab.ins import (
-    Compensation,
     F_ins,
     NavState,
     Q_state,
     apply_correction,
-    coarse_alignment,
     integrate,
     propagate,
     reset_jacobian,
@@ -68,6 +66,7 @@ __all__ = [
     "init_from_config",
     "nav_state_at",
     "pos_jacobian_NED",
+    "prepare_run",
     "run_estimator",
     "run_filter",
     "smooth",
@@ -77,399 +76,6 @@ INS_BLOCKS = ("pos", "vel", "att", "gyro_bias", "acc_bias", "gyro_scale", "acc_s
               "gyro_misalignment", "acc_misalignment")
 _MIS_COMPONENTS = tuple(f"{'xyz'[i]}{'xyz'[j]}" for i, j in MISALIGNMENT_INDEX)
 NAV_KEYS = ("R_EL", "z_EB", "v_EB_L", "R_LB")
-
-
-# --------------------------------------------------------------------------- initial state
-
-
-def pos_jacobian_NED(R_EL: Array, z_EB: Array, ellipsoid=WGS84) -> Array:
-    """``∂(δp_N, δp_E, δp_D)/∂(δθ_x, δθ_y, δz)`` [m/rad, m/rad, 1] (..., 3, 3).
-
-    The ``pos`` error block is the small rotation ``δθ`` (in L) of the n-vector plus the depth
-    error; a rotation ``ω`` (in N) moves the position by ``[−ω_y (M+h), ω_x (N+h), δz]``."""
-    R_EL = np.asarray(R_EL, dtype=float)
-    n = -R_EL[..., :, 2]
-    lat = nv.n_E2lat_lon(n)[0]
-    h = -np.asarray(z_EB, dtype=float)
-    M = ellipsoid.meridian_radius(lat) + h
-    N = ellipsoid.transverse_radius(lat) + h
-    R_NL = np.swapaxes(nv.n_E2R_EN(n), -1, -2) @ R_EL
-    J = np.zeros((*np.shape(h), 3, 3))
-    # δθ_N = R_NL δθ_L (horizontal; R_NL is a rotation about down)
-    J[..., 0, :2] = -M[..., None] * R_NL[..., 1, :2]
-    J[..., 1, :2] = N[..., None] * R_NL[..., 0, :2]
-    J[..., 2, 2] = 1.0
-    return J
-
-
-@dataclass
-class FilterInit:
-    """Initial navigation state and its uncertainty.
-
-    ``nav``: the initial :class:`~navlab.ins.NavState` (its ``t`` is the start time);
-    ``sigma_pos_N`` N-E-D [m], ``sigma_vel_N`` [m/s], ``sigma_att_N`` [rad] (tilt about north,
-    tilt about east, heading); ``P_att`` optionally the full attitude covariance in N [rad²];
-    ``comp``: initial IMU compensation (default zero); ``P_align`` optionally the joint
-    covariance (9, 9) of ``[δψ (N), δb_g (B), δb_a (B)]`` from an alignment
-    (:attr:`navlab.ins.Alignment.P`): it replaces the ``att``, ``gyro_bias`` and ``acc_bias``
-    blocks of the initial covariance and their cross-covariances (:meth:`P0`)."""
-
-    nav: NavState
-    sigma_pos_N: Array
-    sigma_vel_N: Array
-    sigma_att_N: Array
-    comp: Compensation = field(default_factory=Compensation)
-    P_att: Array | None = None
-    P_align: Array | None = None
-    info: dict[str, Any] = field(default_factory=dict)
-    """How the state was found (alignment window, heading source, …), for the result/report."""
-
-    def P0(self, layout: ErrorState) -> Array:
-        """The initial covariance for ``layout``: its block-diagonal ``P0`` with the alignment's
-        joint block (attitude rotated N → L) when ``P_align`` is given; blocks the layout
-        does not have are dropped (marginalised)."""
-        P = layout.P0()
-        if self.P_align is None:
-            return P
-        A = np.asarray(self.P_align, dtype=float)
-        if A.shape != (9, 9) or not np.all(np.isfinite(A)):
-            raise ValueError(f"FilterInit.P_align: expected a finite (9, 9) matrix, got "
-                             f"{A.shape}")
-        R_LN = self.nav.R_NL.T
-        parts = [(nm, i, R_LN if nm == "att" else np.eye(3))
-                 for i, nm in enumerate(("att", "gyro_bias", "acc_bias")) if nm in layout]
-        for na, ia, Ta in parts:
-            for nb, ib, Tb in parts:
-                P[layout.slice(na), layout.slice(nb)] = \
-                    Ta @ A[3 * ia:3 * ia + 3, 3 * ib:3 * ib + 3] @ Tb.T
-        return 0.5 * (P + P.T)
-
-    def block_P0(self) -> dict[str, Array]:
-        """Initial covariances of the ``pos``, ``vel``, ``att`` blocks (in the L conventions)."""
-        R_NL = self.nav.R_NL
-        J = pos_jacobian_NED(self.nav.R_EL, self.nav.z_EB)
-        Ji = np.linalg.inv(J)
-        out = {}
-        for name, sig in (("pos", self.sigma_pos_N), ("vel", self.sigma_vel_N),
-                          ("att", self.sigma_att_N)):
-            s = np.broadcast_to(np.asarray(sig, dtype=float), (3,))
-            if not np.all(np.isfinite(s)) or np.any(s < 0):
-                raise ValueError(f"FilterInit: sigma of {name!r} must be finite and >= 0, "
-                                 f"got {s}")
-            D = np.diag(s**2)
-            if name == "att" and self.P_att is not None:
-                D = np.asarray(self.P_att, dtype=float)
-            out[name] = Ji @ D @ Ji.T if name == "pos" else R_NL.T @ D @ R_NL
-            out[name] = 0.5 * (out[name] + out[name].T)
-        return out
-
-
-def init_from_config(cfg: InitConfig, imu_stream: Any, imu_model: ImuErrorModel,
-                     truth: Any = None, streams: Mapping[str, Any] | None = None,
-                     filter_streams: Any = None) -> FilterInit:
-    """:class:`FilterInit` from the ``init`` section: given values, coarse alignment on the
-    first ``alignment_s`` of IMU data, ``auto`` (static start, heading by gyrocompassing or
-    GNSS course, position from GNSS; needs the aiding ``streams`` by name), or the truth at
-    the start (simulations). ``filter_streams``: the names of the streams the filter processes
-    (``None``: all of ``streams``), so ``auto`` does not count their information twice."""
-    t, dt, dth, dv = _imu_arrays(imu_stream)
-    if cfg.mode == "auto":
-        return _auto_init(cfg, t, dt, dth, dv, imu_model, streams, filter_streams)
-    t_start = float(t[0] - dt[0]) if cfg.t0_s is None else float(cfg.t0_s)
-    deg = np.deg2rad
-    s_pos, s_vel = np.array(cfg.sigma_pos_m), np.array(cfg.sigma_vel_mps)
-    s_att = deg(np.array(cfg.sigma_att_deg))
-    if cfg.mode == "truth":
-        if truth is None:
-            raise ValueError("init.mode: 'truth' needs a dataset with truth")
-        i = int(np.searchsorted(np.asarray(truth.t), t_start - 1e-9))
-        if i >= len(truth.t) or abs(float(truth.t[i]) - t_start) > 1e-6:
-            raise ValueError(f"init.mode 'truth': the truth has no sample at t0 = {t_start} s")
-        R_EL = np.asarray(truth.R_EL[i])
-        nav = NavState(t_start, R_EL, float(truth.z_EB[i]), R_EL.T @ np.asarray(truth.v_EB_E[i]),
-                       np.asarray(truth.R_LB[i]))
-        return FilterInit(nav, s_pos, s_vel, s_att)
-    lat, lon = deg(cfg.lat_deg), deg(cfg.lon_deg)
-    if cfg.mode == "given":
-        if cfg.yaw_deg is None:
-            raise ValueError("init.yaw_deg: required with init.mode 'given'")
-        nav = NavState.from_lat_lon(t_start, lat, lon, cfg.height_m, v_EB_N=cfg.v_EB_N_mps,
-                                    roll=deg(cfg.roll_deg), pitch=deg(cfg.pitch_deg),
-                                    yaw=deg(cfg.yaw_deg),
-                                    wander_azimuth=deg(cfg.wander_azimuth_deg))
-        return FilterInit(nav, s_pos, s_vel, s_att)
-    # alignment
-    sel = (t - dt >= t_start - 1e-9) & (t <= t_start + cfg.alignment_s + 1e-9)
-    if sel.sum() < 2:
-        raise ValueError(f"init.alignment_s: fewer than 2 IMU samples in the window "
-                         f"[{t_start}, {t_start + cfg.alignment_s}] s")
-    al = coarse_alignment(dt[sel], dth[sel], dv[sel], lat, cfg.height_m,
-                          gyro_bias_sigma=imu_model.gyro_bias_sigma,
-                          acc_bias_sigma=imu_model.acc_bias_sigma, gyro_arw=imu_model.gyro_arw,
-                          acc_vrw=imu_model.acc_vrw, gyro_bias_q=imu_model.gyro_bias_q,
-                          acc_bias_q=imu_model.acc_bias_q,
-                          acc_scale_sigma=imu_model.acc_scale_sigma,
-                          acc_mis_sigma=imu_model.acc_mis_sigma,
-                          yaw=None if cfg.yaw_deg is None else deg(cfg.yaw_deg),
-                          sigma_yaw=None if cfg.sigma_yaw_deg is None else deg(cfg.sigma_yaw_deg))
-    t_al = float(t[sel][-1])
-    nav = al.nav_state(t_al, lat, lon, cfg.height_m, deg(cfg.wander_azimuth_deg))
-    # the filter starts after the window: the alignment's joint posterior (attitude, biases
-    # and their correlations) and bias estimates are its prior — nothing is counted twice
-    return FilterInit(nav, s_pos, s_vel, np.sqrt(np.diag(al.P_att)), comp=al.compensation(),
-                      P_att=al.P_att, P_align=al.P,
-                      info={"mode": "alignment", "window_s": [float(t[sel][0] - dt[sel][0]),
-                                                              t_al],
-                            "heading_source": "gyrocompass" if al.heading_from_gyros
-                            else "given"})
-
-
-def _init_stream(streams: Mapping[str, Any] | None, name: str | None, kind: str | tuple,
-                 key: str) -> Any:
-    """The stream ``name`` (of ``kind``) or, with ``name`` None, the one stream of that kind."""
-    streams = {} if streams is None else streams
-    kinds = (kind,) if isinstance(kind, str) else tuple(kind)
-    want = " or ".join(repr(k) for k in kinds)
-    if name is not None:
-        if name not in streams:
-            raise KeyError(f"init.{key}: no stream {name!r} among {sorted(streams)}")
-        if getattr(streams[name], "kind", None) not in kinds:
-            raise ValueError(f"init.{key}: stream {name!r} is of kind "
-                             f"{getattr(streams[name], 'kind', None)!r}, expected {want}")
-        return streams[name]
-    found = [s for s in streams.values() if getattr(s, "kind", None) in kinds]
-    if len(found) > 1:
-        raise ValueError(f"init.{key}: several streams of kind {want} "
-                         f"({sorted(s.name for s in found)}); name one")
-    return found[0] if found else None
-
-
-def _valid_rows(stream: Any, field_name: str) -> tuple[Array, Array, Array]:
-    """``t, value (K, 3), cov (K, 3, 3)`` of the usable samples (quality, NaN) of a 3-vector
-    stream, as the measurement models read them."""
-    from navlab.estimation.models.position_fix import read_sample
-
-    ts, zs, Rs = [], [], []
-    for i in range(len(stream.t)):
-        got = read_sample(stream, i, field_name, 3)
-        if got is not None:
-            ts.append(float(stream.t[i]))
-            zs.append(got[0])
-            Rs.append(got[1])
-    if not ts:
-        return np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3, 3))
-    return np.array(ts), np.array(zs), np.array(Rs)
-
-
-def _auto_init(cfg: InitConfig, t: Array, dt: Array, dth: Array, dv: Array,
-               imu: ImuErrorModel, streams: Mapping[str, Any] | None,
-               filter_streams: Any = None) -> FilterInit:
-    """``init.mode: auto`` — see :class:`~navlab.estimation.config.InitConfig` and
-    docs/drive_0708.md ("Alignment from the first IMU sample"). ``filter_streams``: names of
-    the streams the filter itself processes (``None``: all of ``streams``)."""
-    from navlab.ins.alignment import course_heading, heading_back_to
-    from navlab.rotations import R2zyx, zyx2R
-
-    deg = np.deg2rad
-    tol = 1e-6
-    t_s = float(t[0] - dt[0]) if cfg.t0_s is None else float(cfg.t0_s)
-    gpos = _init_stream(streams, cfg.gnss_position_stream, "gnss_position",
-                        "gnss_position_stream")
-    gvel = _init_stream(streams, cfg.gnss_velocity_stream, "gnss_velocity",
-                        "gnss_velocity_stream")
-    hstr = _init_stream(streams, cfg.heading_stream, ("compass", "gnss_heading"),
-                        "heading_stream")
-    fs = set(streams or {}) if filter_streams is None else set(filter_streams)
-    given_pos = "lat_deg" in cfg.model_fields_set or "lon_deg" in cfg.model_fields_set
-    if given_pos:
-        lat, lon, h = deg(cfg.lat_deg), deg(cfg.lon_deg), cfg.height_m
-    elif gpos is None:
-        raise ValueError("init.mode 'auto': no init.lat_deg/lon_deg and no gnss_position stream "
-                         "to take the initial position from")
-    else:
-        tp, pE, CpE = _valid_rows(gpos, "p_EB_E")
-        if not np.any(tp >= t_s - 1.0):
-            raise ValueError(f"init.mode 'auto': stream {gpos.name!r} has no valid position "
-                             f"after t = {t_s:.3f} s; give init.lat_deg/lon_deg/height_m")
-        n_A, z_A = nv.p_EB_E2n_EB_E(pE[np.argmax(tp >= t_s - 1.0)])
-        lat, lon = (float(a) for a in nv.n_E2lat_lon(n_A))
-        h = float(-z_A)
-    R_EN0 = nv.n_E2R_EN(nv.lat_lon2n_E(lat, lon))
-    # ---- the static window: from t_s until the GNSS speed first reaches static_max_speed_mps
-    t_e, why = t_s + cfg.alignment_s, f"init.alignment_s = {cfg.alignment_s} s"
-    tv = np.zeros(0)
-    if gvel is not None:
-        tv, vE, CvE = _valid_rows(gvel, "v_EB_E")
-        # horizontal speed, above the threshold and 4σ of the receiver's own velocity noise
-        vN0 = np.einsum("ij,kj->ki", R_EN0.T, vE)
-        CN0 = np.einsum("ij,kjl,lm->kim", R_EN0.T, CvE, R_EN0)
-        speed = np.hypot(vN0[:, 0], vN0[:, 1])
-        sig_h = np.sqrt(np.linalg.eigvalsh(CN0[:, :2, :2])[:, -1])
-        moving = (tv >= t_s - tol) & (speed >= np.maximum(cfg.static_max_speed_mps, 4 * sig_h))
-        if moving.any():
-            k = int(np.argmax(moving))
-            before = tv[(tv < tv[k]) & (tv >= t_s - tol)]
-            if tv[k] - 1e-9 < t_e:  # 0.5 s before the last slow epoch: motion starts earlier
-                t_e = float(before[-1]) - 0.5 if before.size else t_s
-                why = (f"the horizontal GNSS speed of {gvel.name!r} reaches {speed[k]:.2f} m/s "
-                       f"(≥ init.static_max_speed_mps and 4σ) at t = {tv[k]:.3f} s")
-    sel = (t - dt >= t_s - 1e-9) & (t <= t_e + 1e-9)
-    T_w = float(dt[sel].sum())
-    if T_w < cfg.static_min_s:
-        raise ValueError(f"init.mode 'auto': no static start: static for {T_w:.2f} s from "
-                         f"t = {t_s:.3f} s ({why}); init.static_min_s = {cfg.static_min_s} s")
-    t_e = float(t[sel][-1])
-    if not given_pos:
-        near = np.flatnonzero((tp >= t_s - 1.0) & (tp <= t_e + tol))
-        if near.size == 0:
-            raise ValueError(f"init.mode 'auto': stream {gpos.name!r} has no valid position in "
-                             f"the static window [{t_s - 1.0:.3f}, {t_e:.3f}] s; give "
-                             "init.lat_deg/lon_deg/height_m")
-        j = int(near[np.argmin(np.abs(tp[near] - t_s))])
-        n_A, z_A = nv.p_EB_E2n_EB_E(pE[j])
-        lat, lon = (float(a) for a in nv.n_E2lat_lon(n_A))
-        h = float(-z_A)
-    common = {"gyro_bias_sigma": imu.gyro_bias_sigma, "acc_bias_sigma": imu.acc_bias_sigma,
-              "gyro_arw": imu.gyro_arw, "acc_vrw": imu.acc_vrw,
-              "gyro_bias_q": imu.gyro_bias_q, "acc_bias_q": imu.acc_bias_q,
-              "acc_scale_sigma": imu.acc_scale_sigma, "acc_mis_sigma": imu.acc_mis_sigma}
-    W = (dt[sel], dth[sel], dv[sel], lat, h)
-    info: dict[str, Any] = {"mode": "auto", "window_s": [t_s, t_e], "window_end": why}
-    # ---- heading: gyrocompassing; else the better of a heading stream and the GNSS course
-    # carried back through the gyros; else given
-    al, cross_D, src, cands = None, 0.0, cfg.heading, []
-    if src in ("auto", "gyrocompass"):
-        try:
-            al = coarse_alignment(*W, max_sigma_yaw=deg(cfg.max_sigma_yaw_deg), **common)
-            src = "gyrocompass"
-        except ValueError as exc:
-            if src == "gyrocompass" or "max_sigma_yaw" not in str(exc):
-                raise ValueError(f"init (mode 'auto'): {exc}") from None
-            info["gyrocompass"] = str(exc)
-    if al is None and src in ("auto", "gnss_course") and gvel is not None and tv.size:
-        al0 = coarse_alignment(*W, yaw=0.0, sigma_yaw=np.pi, **common)
-        R_EN = R_EN0
-        vN = vN0
-        sp = np.hypot(vN[:, 0], vN[:, 1])
-        chi = np.arctan2(vN[:, 1], vN[:, 0])
-        r_D = al0.R_NB[2]
-        rate_D = (dth @ r_D) / dt  # levelled yaw rate [rad/s] of every IMU sample
-        k_c = None
-        for k in np.flatnonzero((tv > t_e) & (sp >= cfg.course_min_speed_mps)):
-            a = tv[k] - cfg.course_steady_s
-            w = (tv >= a - tol) & (tv <= tv[k] + tol)
-            rows = (t > a) & (t <= tv[k])
-            turn = abs(float(np.angle(np.exp(1j * (chi[k] - chi[w][0])))))
-            if a >= t_e and np.all(sp[w] >= cfg.course_min_speed_mps) and (
-                    not rows.any() or abs(float(np.mean(rate_D[rows]))) <=
-                    deg(cfg.course_max_rate_dps)) and turn <= deg(cfg.course_max_rate_dps) * \
-                    max(cfg.course_steady_s, 0.25):
-                k_c = int(k)
-                break
-        if k_c is None:
-            if src == "gnss_course":
-                raise ValueError(f"init.heading 'gnss_course': stream {gvel.name!r} never "
-                                 f"reaches init.course_min_speed_mps = "
-                                 f"{cfg.course_min_speed_mps} m/s with a steady course after "
-                                 f"the static start (ends {t_e:.3f} s)")
-            info["gnss_course"] = "never moving fast and steadily enough"
-        else:
-            t_c = float(tv[k_c])
-            i_c = min(int(np.searchsorted(t, t_c - tol)), t.size - 1)
-            om_c = dth[i_c] / dt[i_c] - al0.bias_g
-            C_N = R_EN.T @ CvE[k_c] @ R_EN
-            course, s_course = course_heading(vN[k_c], C_N, om_c,
-                                              zyx2R(chi[k_c], al0.pitch, al0.roll),
-                                              np.asarray(getattr(gvel, "p_BS_B", np.zeros(3))),
-                                              deg(cfg.sigma_slip_deg))
-            rows = (t > t_s + tol) & (t <= t_c + tol)
-            D = t_c - t_e  # noise after the window is not in the bias estimate
-            al_c = al0
-            for _ in range(2):
-                nav0 = al_c.nav_state(t_s, lat, lon, h)
-                psi0 = heading_back_to(nav0, al_c.compensation(), dt[rows], dth[rows],
-                                       dv[rows], course)
-                var_bD = float(r_D @ al_c.P[3:6, 3:6] @ r_D)
-                s_psi0 = float(np.sqrt(s_course**2 + D**2 * var_bD + imu.gyro_arw**2 * D))
-                al_c = coarse_alignment(*W, yaw=psi0, sigma_yaw=s_psi0, **common)
-            cands.append((s_psi0, "gnss_course", al_c, D * var_bD, gvel.name in fs,
-                          {"course_t_s": t_c, "course_deg": float(np.rad2deg(course)),
-                           "sigma_course_deg": float(np.rad2deg(s_course)),
-                           "speed_mps": float(sp[k_c])}))
-    if al is None and src in ("auto", "heading_stream") and hstr is not None:
-        from navlab.estimation.models.position_fix import read_sample
-
-        inw = np.flatnonzero((np.asarray(hstr.t) >= t_s - tol) & (np.asarray(hstr.t) <= t_e))
-        got = [g for g in (read_sample(hstr, int(i), "heading", 1) for i in inw)
-               if g is not None]
-        if not got:
-            if src == "heading_stream":
-                raise ValueError(f"init.heading 'heading_stream': stream {hstr.name!r} has no "
-                                 f"valid heading in the static window [{t_s:.3f}, {t_e:.3f}] s")
-            info["heading_stream"] = f"no valid {hstr.name!r} sample in the static window"
-        else:
-            # circular mean; σ of one sample (heading errors are correlated in time: no √n)
-            hd = float(np.angle(np.mean(np.exp(1j * np.array([g[0][0] for g in got])))))
-            s_h = float(np.sqrt(np.median([g[1][0, 0] for g in got]))) \
-                if cfg.heading_stream_sigma_deg is None else deg(cfg.heading_stream_sigma_deg)
-            al0 = coarse_alignment(*W, yaw=0.0, sigma_yaw=np.pi, **common)
-            R_BS = np.asarray(getattr(hstr, "R_BS", np.eye(3)), dtype=float)
-            # the stream gives the yaw of R_NS = R_NB R_BS; a turn Δ about down adds Δ to it
-            psi = hd - float(R2zyx(zyx2R(0.0, al0.pitch, al0.roll) @ R_BS)[0])
-            al_h = coarse_alignment(*W, yaw=(psi + np.pi) % (2 * np.pi) - np.pi, sigma_yaw=s_h,
-                                    **common)
-            cands.append((s_h, "heading_stream", al_h, 0.0, hstr.name in fs,
-                          {"heading_stream": hstr.name, "n_heading_samples": len(got)}))
-    reobserved = src == "gyrocompass"
-    if al is None and cands:
-        _, src, al, cross_D, reobserved, extra = min(cands, key=lambda c: c[0])
-        info.update(extra)
-    if al is None and cfg.yaw_deg is not None and src in ("auto", "given"):
-        reobserved = False
-        if cfg.sigma_yaw_deg is None:
-            raise ValueError("init.sigma_yaw_deg: required with init.yaw_deg in mode 'auto'")
-        al = coarse_alignment(*W, yaw=deg(cfg.yaw_deg), sigma_yaw=deg(cfg.sigma_yaw_deg),
-                              **common)
-        src = "given"
-    if al is None:
-        raise ValueError(
-            "init.mode 'auto': no heading — the gyros cannot find north "
-            f"({info.get('gyrocompass', 'not tried')}), the GNSS course is unavailable "
-            f"({info.get('gnss_course', 'no gnss_velocity stream')}), no heading stream "
-            f"({info.get('heading_stream', 'none')}), and init.yaw_deg/sigma_yaw_deg are not "
-            "given")
-    info["heading_source"] = src
-    R_NB = al.R_NB
-    if not given_pos:  # body origin = antenna − R_EN R_NB p_BA_B
-        p_EB_E = pE[j] - nv.n_E2R_EN(n_A) @ R_NB @ np.asarray(gpos.p_BS_B, dtype=float)
-        n_B, z_B = nv.p_EB_E2n_EB_E(p_EB_E)
-        lat, lon = (float(a) for a in nv.n_E2lat_lon(n_B))
-        h = float(-z_B)
-        R_EN_B = nv.n_E2R_EN(n_B)
-        s_pos = np.sqrt(np.clip(np.diag(R_EN_B.T @ CpE[j] @ R_EN_B), 0.0, None))
-        info["position_from"] = {"stream": gpos.name, "t_s": float(tp[j])}
-    else:
-        s_pos = np.array(cfg.sigma_pos_m)
-    nav = al.nav_state(t_s, lat, lon, h, deg(cfg.wander_azimuth_deg))
-    # The filter runs through the window again with its aiding data, so what it can see there
-    # itself (tilt ↔ accelerometer bias, horizontal gyro biases, the gyrocompass heading) starts
-    # from the priors — the alignment only gives the linearisation point. What it cannot see
-    # while static is handed over: the vertical gyro bias (the window's mean rate) and a course
-    # heading with its correlation to that bias (ψ0 = course − ∫(ω − b̂) dt).
-    P = np.zeros((9, 9))
-    P[0, 0] = P[1, 1] = al.sigma_tilt**2
-    r_D = R_NB[2]
-    var_bD = float(r_D @ al.P[3:6, 3:6] @ r_D)
-    R_BN = R_NB.T
-    P[3:6, 3:6] = R_BN @ np.diag([imu.gyro_bias_sigma**2] * 2 + [var_bD]) @ R_NB
-    P[6:, 6:] = np.diag(al.acc_bias_prior_var)
-    # a heading the filter re-observes itself (gyrocompassing through ZUPTs, a heading or GNSS
-    # velocity stream it processes) starts from 3σ, so it is not counted twice
-    P[2, 2] = (3.0 * al.sigma_yaw) ** 2 if reobserved else al.sigma_yaw**2
-    P[2, 3:6] = P[3:6, 2] = cross_D * r_D
-    info["sigma_yaw_deg"] = float(np.rad2deg(np.sqrt(P[2, 2])))
-    return FilterInit(nav, s_pos, np.array(cfg.sigma_vel_mps), np.sqrt(np.diag(P[:3, :3])),
-                      comp=al.compensation(), P_att=P[:3, :3], P_align=P, info=info)
 
 
 # --------------------------------------------------------------------------- layout
@@ -526,53 +132,6 @@ def build_layout(init: FilterInit, imu: ImuErrorModel, models: Sequence[Any]) ->
 
 
 # --------------------------------------------------------------------------- IMU data
-
-
-def _imu_arrays(imu: Any) -> tuple[Array, Array, Array, Array]:
-    """``t, dt, dtheta, dv`` of an IMU stream (``navlab.data.Stream`` of kind ``imu`` or any
-    object with ``t, dt, dtheta, dv``), increments rotated to B with the stream's ``R_BS``."""
-    fields = getattr(imu, "fields", None)
-    if fields is not None:
-        try:
-            dt, dth, dv = fields["dt"], fields["dtheta"], fields["dv"]
-        except KeyError as e:
-            raise ValueError(f"IMU stream {getattr(imu, 'name', '?')!r}: missing field "
-                             f"{e.args[0]!r}") from None
-    else:
-        dt, dth, dv = imu.dt, imu.dtheta, imu.dv
-    t = np.asarray(imu.t, dtype=float)
-    dt = np.broadcast_to(np.asarray(dt, dtype=float), t.shape).copy()
-    dth = np.asarray(dth, dtype=float)
-    dv = np.asarray(dv, dtype=float)
-    R_BS = getattr(imu, "R_BS", None)
-    if R_BS is not None and not np.allclose(R_BS, np.eye(3), rtol=0, atol=1e-15):
-        R_BS = np.asarray(R_BS, dtype=float)
-        dth, dv = dth @ R_BS.T, dv @ R_BS.T
-    if t.ndim != 1 or t.size < 1:
-        raise ValueError("IMU stream: t must be (N,) with N >= 1")
-    for name, a in (("dtheta", dth), ("dv", dv)):
-        if a.shape != (t.size, 3):
-            raise ValueError(f"IMU stream field {name!r}: expected shape ({t.size}, 3), got "
-                             f"{a.shape}")
-        bad = ~np.isfinite(a).all(axis=1)
-        if bad.any():
-            raise ValueError(f"IMU stream field {name!r}: non-finite value in row "
-                             f"{int(np.argmax(bad))}")
-    if np.any(~(dt > 0)):
-        i = int(np.argmax(~(dt > 0)))
-        raise ValueError(f"IMU stream field 'dt': must be positive, row {i} has {dt[i]}")
-    if t.size > 1 and np.any(np.diff(t) <= 0):
-        raise ValueError(f"IMU stream t: not increasing at row "
-                         f"{int(np.argmax(np.diff(t) <= 0)) + 1}")
-    if t.size > 1:  # the intervals (t − dt, t] must tile the time axis: no gaps, no overlaps
-        gap = (t[1:] - dt[1:]) - t[:-1]
-        bad = np.abs(gap) > 1e-6 * dt[1:] + 1e-9 * np.maximum(1.0, np.abs(t[1:]))
-        if bad.any():
-            i = int(np.argmax(bad)) + 1
-            raise ValueError(f"IMU stream t/dt: row {i} covers ({t[i] - dt[i]:.9g}, {t[i]:.9g}] "
-                             f"but the previous sample ended at {t[i - 1]:.9g} (gap/overlap of "
-                             f"{gap[i - 1]:.3g} s); the navigation cannot cross IMU gaps")
-    return t, dt, np.ascontiguousarray(dth), np.ascontiguousarray(dv)
 
 
 class _ImuCursor:
@@ -657,6 +216,9 @@ class FilterRun:
     gate_recoveries: list[tuple[float, str]] = field(default_factory=list)
     """(t, stream) of rejected samples re-admitted by the gate's fault detection
     (``FilterConfig.gate_confirm``, ``gate_recovery_s``; :mod:`navlab.estimation.gating`)."""
+    readmissions: list = field(default_factory=list)
+    """The same re-admissions in full (:class:`~navlab.estimation.gating.Readmission`: reason
+    ``trend``/``trend step``/``timeout``, inflation λ, rejected NIS, run length)."""
 
     @property
     def storage(self):
@@ -806,7 +368,7 @@ def run_filter(imu_stream: Any, aiding_streams: Mapping[str, Any] | Sequence[Any
         if m.name not in aiding_streams:
             raise KeyError(f"run_filter: model for stream {m.name!r}, but there is no such "
                            f"stream; streams are {sorted(aiding_streams)}")
-    t_imu, dt_imu, dth_imu, dv_imu = _imu_arrays(imu_stream)
+    t_imu, dt_imu, dth_imu, dv_imu = imu_arrays(imu_stream)
     t0 = float(init.nav.t)
     t_last = float(t_imu[-1])
     if not (t_imu[0] - dt_imu[0] - 1e-9 <= t0 < t_last):
@@ -909,7 +471,7 @@ def run_filter(imu_stream: Any, aiding_streams: Mapping[str, Any] | Sequence[Any
         for a, b in itertools.pairwise(bounds):
             nav0, comp0 = state["nav"], state["comp"]
             chunk = (None, seg[a:b], dth[a:b], dv[a:b])
-            nav1, mean = propagate(nav0, chunk, comp0, validated=True)  # _imu_arrays checked
+            nav1, mean = propagate(nav0, chunk, comp0, validated=True)  # imu_arrays checked
             nav1.t = float(t_end[b - 1])
             Tsub = float(seg[a:b].sum())
             ctx = NavContext(nav1.t, nav1, comp0, mean.omega_IB_B, mean.f_IB_B, mean, Tsub)
@@ -979,8 +541,19 @@ def run_filter(imu_stream: Any, aiding_streams: Mapping[str, Any] | Sequence[Any
                 raise type(exc)(f"stream {m.name!r} sample {i} (t = {g_t[g]} s): {exc}") from None
             monitor.observe(m.name, rec.accepted)
 
+    est_models = [m for m in models if hasattr(m, "estimates")]
+
+    def sync_estimates(t: float) -> None:
+        """Models that keep their own nominal (e.g. a decaying Gauss–Markov DVL error) report
+        it; the others' estimates are the sum of their feedback corrections."""
+        for m in est_models:
+            for b, v in m.estimates(t).items():
+                if b in est:
+                    est[b] = np.asarray(v, dtype=float).copy()
+
     def finish_epoch(deferred: list) -> None:
         nv_ = state["nav"]
+        sync_estimates(kf.t)
         rec_e.add(t=np.array([kf.t]), **_nav_row(nv_),
                   **{f"pre.{nm}": est[nm][None].copy() for nm in est_names})
         x = kf.x
@@ -995,6 +568,7 @@ def run_filter(imu_stream: Any, aiding_streams: Mapping[str, Any] | Sequence[Any
                     m.apply_feedback(mine)
             for nm in est_names:
                 est[nm] = est[nm] + out[nm]
+            sync_estimates(kf.t)
         rec_e.add(**{f"post.{nm}": est[nm][None].copy() for nm in est_names})
         if deferred:
             om, _ = _rates(state["nav"])
@@ -1037,7 +611,8 @@ def run_filter(imu_stream: Any, aiding_streams: Mapping[str, Any] | Sequence[Any
         out_c=rec_o.cat("c", ()).astype(int), segments=chunks,
         skipped={k: v for k, v in skipped.items() if v}, lever_arms=lever, imu_model=imu_model,
         timing={"filter_s": time.perf_counter() - tic},
-        gate_recoveries=[(r.t, r.stream) for r in monitor.readmissions])
+        gate_recoveries=[(r.t, r.stream) for r in monitor.readmissions],
+        readmissions=list(monitor.readmissions))
 
 
 def _iterated_update(kf: KalmanFilter, m: Any, ctx: NavContext, stream: Any, i: int, lin: Any,
@@ -1189,26 +764,13 @@ def wander_R_NL(R_EL: Array) -> Array:
 # --------------------------------------------------------------------------- pipeline
 
 
-def run_estimator(config: EstimatorConfig, config_text: str = "", *, base_dir: Any = None,
-                  dataset: Any = None, progress: Any = None) -> Any:
-    """The whole pipeline from a configuration: read the dataset, build the models from the
-    registry, initialise, filter, smooth, write the outputs; returns the
-    :class:`~navlab.estimation.result.Result`. Relative paths are relative to ``base_dir``.
-    ``dataset``: an already loaded :class:`~navlab.data.Dataset` (then ``config.dataset`` only
-    names it for the hash, if the file exists). ``progress(stage, fraction)`` is called
-    as the work proceeds (``stage`` ∈ filter, smoother, done)."""
-    from pathlib import Path
-
-    from navlab.data import read_dataset
+def prepare_run(config: EstimatorConfig, dataset: Any) -> tuple[Any, dict, list, FilterInit,
+                                                                  ImuErrorModel]:
+    """What :func:`run_filter` needs from a configuration and a loaded dataset: the IMU stream,
+    the enabled aiding streams by name, their models (from the registry), the initial state
+    and the IMU error model. Errors name the configuration key."""
     from navlab.estimation.models import build_model
-    from navlab.estimation.result import dataset_hash, export_csv, make_result
 
-    base = Path(base_dir) if base_dir is not None else Path(".")
-    path = None if config.dataset is None else base / config.dataset
-    if dataset is None:
-        if path is None:
-            raise ValueError("dataset: no dataset path in the configuration")
-        dataset = read_dataset(path)
     streams = dataset.streams
     if config.imu.stream not in streams:
         raise KeyError(f"imu.stream: no stream {config.imu.stream!r} in the dataset; streams "
@@ -1230,6 +792,30 @@ def run_estimator(config: EstimatorConfig, config_text: str = "", *, base_dir: A
     init = init_from_config(config.init, imu, imu_model, dataset.truth,  # init: the streams
                             streams={n: streams[n] for n in config.streams if n in streams},
                             filter_streams=list(used))
+    return imu, used, models, init, imu_model
+
+
+def run_estimator(config: EstimatorConfig, config_text: str = "", *, base_dir: Any = None,
+                  dataset: Any = None, progress: Any = None) -> Any:
+    """The whole pipeline from a configuration: read the dataset, build the models from the
+    registry, initialise, filter, smooth, write the outputs; returns the
+    :class:`~navlab.estimation.result.Result`. Relative paths are relative to ``base_dir``.
+    ``dataset``: an already loaded :class:`~navlab.data.Dataset` (then ``config.dataset`` only
+    names it for the hash, if the file exists). ``progress(stage, fraction)`` is called
+    as the work proceeds (``stage`` ∈ filter, smoother, done)."""
+    from pathlib import Path
+
+    from navlab.data import read_dataset
+    from navlab.estimation.result import dataset_hash, export_csv, make_result
+
+    base = Path(base_dir) if base_dir is not None else Path(".")
+    path = None if config.dataset is None else base / config.dataset
+    if dataset is None:
+        if path is None:
+            raise ValueError("dataset: no dataset path in the configuration")
+        dataset = read_dataset(path)
+    imu, used, models, init, imu_model = prepare_run(config, dataset)
+
     def stage(name: str, frac: float) -> None:
         if progress is not None:
             progress(name, frac)

@@ -287,7 +287,10 @@ def make_result(run: Any, smoothed: Any = None, *, config_text: str = "",
     meta = {"skipped": {k: {kk.replace(" ", "_").replace("(", "").replace(")", ""): vv
                             for kk, vv in v.items()} for k, v in run.skipped.items()},
             **{k: float(v) for k, v in run.timing.items()}}
-    meta["gate_recoveries"] = [f"{t:.3f} s {name}" for t, name in run.gate_recoveries]
+    # "<t> s <stream> <reason> λ=<inflation>" (reason: trend, trend step, timeout)
+    meta["gate_recoveries"] = [f"{r.t:.3f} s {r.stream} {r.reason} λ={r.inflation:.3g}"
+                               for r in getattr(run, "readmissions", ())] or [
+        f"{t:.3f} s {name}" for t, name in run.gate_recoveries]
     if smoothed is not None:
         meta.update({k: float(v) for k, v in smoothed.timing.items()})
     return Result(filt, smo, inn, rejected, dict(run.lever_arms), blocks, config_text,

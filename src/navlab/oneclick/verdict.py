@@ -12,7 +12,9 @@ Criteria (thresholds and their reasoning in docs/oneclick.md):
   have covariance ``P_f − P_s`` for an optimal smoother (the smoothing error is orthogonal to the
   data, so ``x − x̂_f = (x − x̂_s) + (x̂_s − x̂_f)`` splits into uncorrelated parts); the mean of
   ``d_i²/(σ_f,i² − σ_s,i²)`` per group must lie in its χ² band widened by k;
-- **gate recoveries** (the filter locked out a stream) at most ``max_gate_recoveries``;
+- **gate lock-outs** (a stream re-admitted only by the ``gate_recovery_s`` timeout: it stayed
+  locked out) at most ``max_gate_recoveries``; re-admissions confirmed by the gate's trend test
+  are listed, advisory;
 - **warnings** (time repairs, IMU gaps, wild points, samples the estimator skipped): listed;
   they turn the light red only with ``warnings_fail``.
 """
@@ -210,10 +212,16 @@ def compute_verdict(result: Any, notes: Iterable[Note] = (), cfg: VerdictConfig 
     crit = _innovation_criteria(result, cfg)
     if cfg.smoother and result.smoother is not None:
         crit += _smoother_criteria(result, cfg)
+    # a re-admission confirmed by the trend test is the gate working as designed (the filter
+    # was wrong and is corrected consistently); a timeout means a stream stayed locked out
     rec = list(result.meta.get("gate_recoveries") or [])
-    crit.append(Criterion("gate recoveries", "estimator", float(len(rec)), None,
-                          float(cfg.max_gate_recoveries), len(rec) <= cfg.max_gate_recoveries,
-                          detail=", ".join(rec[:5]) + (" …" if len(rec) > 5 else "")))
+    lock = [r for r in rec if " timeout" in r]
+    crit.append(Criterion("gate lock-outs", "estimator", float(len(lock)), None,
+                          float(cfg.max_gate_recoveries), len(lock) <= cfg.max_gate_recoveries,
+                          detail=", ".join(lock[:5]) + (" …" if len(lock) > 5 else "")))
+    crit.append(Criterion("gate re-admissions (trend)", "estimator",
+                          float(len(rec) - len(lock)), None, None, True, required=False,
+                          detail="confirmed by the trend test; see docs/estimator.md §8"))
     crit.append(Criterion("warnings", "data", float(len(notes)), None, 0.0, not notes,
                           required=cfg.warnings_fail,
                           detail="see the list" if notes else "none"))

@@ -138,29 +138,12 @@ def run_once(scenario: Any, config: Any, seed: int, *, perturb_init: bool = True
 
     from threadpoolctl import threadpool_limits
 
-    from navlab.estimation.ins_filter import init_from_config, run_filter, smooth
-    from navlab.estimation.models import build_model
+    from navlab.estimation.ins_filter import prepare_run, run_filter, smooth
     from navlab.sim.run import simulate
 
     tic = time.perf_counter()
     ds = simulate(_with_seed(scenario, seed)).dataset
-    streams = ds.streams
-    if config.imu.stream not in streams:
-        raise KeyError(f"imu.stream: no stream {config.imu.stream!r} in the simulated dataset; "
-                       f"streams are {sorted(streams)}")
-    enabled = {n: sc for n, sc in config.streams.items() if sc.enabled}
-    missing = sorted(set(enabled) - set(streams))
-    if missing:
-        raise KeyError(f"streams.{missing[0]}: the scenario has no such sensor; streams are "
-                       f"{sorted(streams)}")
-    used = {n: streams[n] for n in enabled}
-    models = [build_model(sc.model, used[n], **sc.options) for n, sc in enabled.items()]
-    imu_model = config.imu.error_model()
-    imu = streams[config.imu.stream]
-    if config.init.mode == "auto":
-        init = init_from_config(config.init, imu, imu_model, ds.truth, streams=used)
-    else:
-        init = init_from_config(config.init, imu, imu_model, ds.truth)
+    imu, used, models, init, imu_model = prepare_run(config, ds)
     if perturb_init and config.init.mode == "truth":
         init = _perturbed_init(init, seed)
     with threadpool_limits(limits=1, user_api="blas"):

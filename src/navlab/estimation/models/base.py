@@ -9,6 +9,9 @@ Error-state conventions are those of :mod:`navlab.ins.error_model` ("true − es
 ``∂h/∂δx_block`` where the true state is ``apply_correction(nav_est, comp_est, δx)``. A model may
 contribute its own error-state blocks (e.g. ``"<stream>.scale"`` for a DVL scale factor); it keeps
 their current *estimates* itself and receives their feedback through :meth:`apply_feedback`.
+A model whose nominal estimates change between its updates (a decaying Gauss–Markov error) also
+defines ``estimates(t) -> {block: array}``, which the filter records instead of the sum of
+corrections.
 """
 
 from __future__ import annotations

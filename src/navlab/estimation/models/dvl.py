@@ -184,6 +184,19 @@ class DvlBottomTrack:
         h, H = self._evaluate(ctx, True)
         return Linearization(z - h, H, R, f"{self.name}[{i}]")
 
+    def estimates(self, t: float) -> dict[str, Array]:
+        """The estimates of this model's blocks at ``t`` (the filter's epoch; Gauss–Markov ones
+        decayed, and the nominal moved to ``t`` so that the feedback of this epoch is added at
+        its own time): scale [-], bias [m/s], misalignment as the rotation vector of ``R̂_mis``
+        [rad]."""
+        if self._tau:
+            self.scale, self.bias, self.R_mis = self._nominal(t)
+            self._t_nominal = float(t)
+        scale, bias, R_mis = self.scale, self.bias, self.R_mis
+        nm = self.name
+        vals = {f"{nm}.scale": scale, f"{nm}.bias": bias, f"{nm}.misalignment": R2rotvec(R_mis)}
+        return {k: np.array(v, dtype=float) for k, v in vals.items() if k in self._blocks}
+
     def apply_feedback(self, dx: Mapping[str, ArrayLike]) -> None:
         """``ŝ += δs``, ``b̂ += δb``, ``R̂_mis ← exp(S(δm)) R̂_mis`` for the blocks present."""
         nm = self.name
