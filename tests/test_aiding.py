@@ -677,3 +677,13 @@ def test_empty_and_single_sample():
         assert len(out) <= 1
         out0 = sim(static_truth(np.zeros(0), depth=30.0), prm, 0)
         assert len(out0) == 0
+
+
+@pytest.mark.parametrize("cls, field", [(A.ZuptParams, "speed_threshold"),
+                                        (A.DepthParams, "sigma"), (A.DvlParams, "sigma"),
+                                        (A.CompassParams, "gm_tau")])
+def test_params_refuse_none_for_required_numbers(cls, field):
+    """``None`` is not a number: a required parameter given as ``None`` is refused with the
+    field named (only the documented optional ones may be ``None``)."""
+    with pytest.raises(ValueError, match=rf"{cls.__name__}\.{field} must be (a number|finite)"):
+        cls(**{field: None})

@@ -51,8 +51,9 @@ def test_prepare_time_offset_lever_arm_and_outages(ds):
     raw = np.loadtxt(ROOT / "imu_raw_sensor_frame.csv", delimiter=",", comments="#",
                      usecols=0)
     imu = ds.streams["imu"]
-    # the first row only opens the first interval; every tag moved by −0.125 s
-    np.testing.assert_allclose(imu.t, raw[1:] - 0.125, atol=1e-9)
+    # the first row only opens the first interval; every tag moved by the README's −0.125 s
+    assert d.IMU_TIME_OFFSET == -0.125
+    np.testing.assert_allclose(imu.t, raw[1:] + d.IMU_TIME_OFFSET, atol=1e-9)
     g, w = ds.streams["gnss"], ds.streams["gnss_withheld"]
     np.testing.assert_array_equal(g.p_BS_B, [0.0, -0.05, 0.0])
     out = d.read_outages(ROOT)
@@ -108,20 +109,54 @@ def test_readme_noise_is_overconfident(ds):
     assert nis[lo] > 20.0 and nis[hi] < 3.0 * 2.0, nis
 
 
-def test_time_offset_sign_is_confirmed_by_innovations():
-    """README: IMU tags late by 0.125 s. With the shift the GNSS innovations are smaller than
-    without it (all-GNSS, filter, first 120 s; full run: mean NIS 2.8 against 7.3)."""
+def _innovation_nll(inn, t_from: float) -> tuple[float, float]:
+    """−2 log L + const = Σ (log det S + νᵀS⁻¹ν) and the mean NIS of every GNSS innovation
+    after ``t_from`` (accepted or rejected by the gate: the same samples for every run)."""
+    t = np.asarray(inn["t"])
+    k = (t > t_from) & np.isfinite(np.asarray(inn["nis"], dtype=float))
+    S, e = np.asarray(inn["S"])[k], np.asarray(inn["innovation"])[k]
+    nis = np.einsum("ni,nij,nj->n", e, np.linalg.inv(S), e)
+    return float(np.sum(np.linalg.slogdet(S)[1] + nis)), float(nis.mean())
+
+
+def test_time_offset_by_innovation_likelihood():
+    """The IMU time offset from the GNSS innovations of the run WITH ALL GNSS (no outage
+    score used): navlab's estimate −0.20 s has a clearly higher likelihood than the README's
+    −0.125 s and than −0.275 s. Measured −2 log L (1 728 innovations after T0 + 60 s):
+    −39 788 / −37 746 / −38 844 (no offset: −21 176), mean NIS 1.99 / 3.17 / 2.54 (12.7);
+    the parabola through −0.1625/−0.20/−0.2375 peaks at −0.213 s (docs/drive_0708.md)."""
     import navlab.preproc as npp
 
-    ds_all = d.prepare(ROOT, remove_outages=False).slice(None, d.T0 + 120.0)
-    nis = []
-    for extra in (0.0, -d.IMU_TIME_OFFSET):
-        ds_all.streams["imu"] = npp.shift_time(ds_all.streams["imu"], extra)[0]
+    ds_all = d.prepare(ROOT, remove_outages=False)
+    imu0 = ds_all.streams["imu"]
+    out = {}
+    for off in (d.ESTIMATED_IMU_TIME_OFFSET, d.IMU_TIME_OFFSET, -0.275):
+        ds_all.streams["imu"] = npp.shift_time(imu0, off - d.IMU_TIME_OFFSET)[0]
         cfg, _ = d.load_config(ds_all, filter={"smoother": False})
-        inn = d.estimate(ds_all, cfg).innovations["gnss"]
-        k = np.asarray(inn["t"]) > d.T0 + 30.0
-        nis.append(float(np.nanmean(np.asarray(inn["nis"])[k])))
-    assert nis[0] < 0.7 * nis[1], nis
+        out[off] = _innovation_nll(d.estimate(ds_all, cfg).innovations["gnss"], d.T0 + 60.0)
+    best = out[d.ESTIMATED_IMU_TIME_OFFSET][0]
+    # a log-likelihood ratio of ≥ 250 (−2 log L differences ≥ 500) is decisive
+    assert best < out[d.IMU_TIME_OFFSET][0] - 1000.0, out
+    assert best < out[-0.275][0] - 500.0, out
+    assert out[d.ESTIMATED_IMU_TIME_OFFSET][1] < out[d.IMU_TIME_OFFSET][1], out
+
+
+def test_verdict_flags_the_readme_time_offset_and_is_green_with_the_estimate(run):
+    """The one-click verdict from the estimator's own statistics (docs/oneclick.md): with the
+    README's −0.125 s it is RED — GNSS outliers above 1 % (tight turns) and the smoother −
+    filter attitude z² above its band (measured 1.7 %, 2.91); with navlab's estimated offset
+    (−0.20 s) it is GREEN (0 outliers, attitude z² 1.41)."""
+    from navlab.oneclick.verdict import compute_verdict
+
+    v = compute_verdict(run[1])
+    crit = {c.name: c for c in v.criteria}
+    assert not v.green
+    assert crit["gnss: outlier fraction"].value > 0.01
+    assert not crit["smoother − filter attitude: mean z²"].passed
+    ds_est = d.prepare(ROOT, time_offset=d.ESTIMATED_IMU_TIME_OFFSET)
+    cfg, text = d.load_config(ds_est)
+    v = compute_verdict(d.estimate(ds_est, cfg, text))
+    assert v.green, [(c.name, c.value, c.threshold) for c in v.failed]
 
 
 # acceptance (issue 5 §5): the figures are reported in docs/drive_0708.md; thresholds fixed.

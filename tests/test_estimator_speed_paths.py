@@ -472,3 +472,66 @@ def test_rows_at_epochs_use_the_exact_reduction_of_the_interpolation():
                                        for nm in ("pos", "vel", "att")})
     np.testing.assert_allclose(sm.out_nav["v_EB_L"], nav["v_EB_L"], rtol=0, atol=1e-12)
     np.testing.assert_allclose(sm.out_nav["z_EB"], nav["z_EB"], rtol=0, atol=1e-9)
+
+
+# --------------------------------------------------------------------------- compact row covariance
+
+
+def _scaled_err(A, B):
+    """max |A − B| / √(B_ii B_jj) over the rows of (m, n, n) covariances (B the reference)."""
+    d = np.sqrt(np.abs(np.diagonal(B, axis1=-2, axis2=-1)))
+    scale = d[..., :, None] * d[..., None, :] + 1e-300
+    return float((np.abs(A - B) / scale).max())
+
+
+def test_propagated_cov_blocks_equal_the_full_product():
+    from navlab.estimation.storage import cov_blocks, propagated_cov_blocks
+
+    rng = np.random.default_rng(5)
+    m, n = 7, 12
+    Phi = np.eye(n) + 0.3 * rng.normal(size=(m, n, n))
+    B = rng.normal(size=(n, n))
+    P0 = B @ B.T
+    C = rng.normal(size=(m, n, n))
+    Qd = C @ np.swapaxes(C, -1, -2)
+    sl = {"pos": slice(0, 3), "vel": slice(3, 6), "att": slice(6, 9)}
+    full = Phi @ P0 @ np.swapaxes(Phi, -1, -2) + Qd
+    ref = cov_blocks(full, sl)
+    got = propagated_cov_blocks(Phi, P0, Qd, sl)
+    assert set(got) == set(ref) == {"var", "pos", "vel", "att"}
+    np.testing.assert_allclose(got["var"], np.einsum("kii->ki", full), rtol=1e-13)
+    for nm, s in sl.items():
+        np.testing.assert_allclose(got[nm], full[:, s, s], rtol=1e-12, atol=1e-13)
+        assert np.array_equal(got[nm], np.swapaxes(got[nm], -1, -2))
+
+
+@pytest.mark.parametrize("out_rate", [10.0, None])  # None: every IMU sample
+def test_compact_row_covariances_equal_the_rebuilt_full_ones(out_rate):
+    """The filter keeps per row only σ² and the pos/vel/att 3×3 blocks, computed from the live
+    ``kf.P`` and the live partial transitions; ``out_P_rows`` rebuilds the full covariance from
+    the epoch store and the transition segments — two paths that must agree. The smoothed
+    compact rows are the blocks of the full rebuilt smoothed covariance."""
+    run, sm = _short_run(out_rate, {"scale_factors": True}, {"max_interval_s": 0.4},
+                         duration=32.0)
+    M, n = run.out_t.size, run.layout.n
+    assert M == (3200 if out_rate is None else 320) and (run.out_c >= 0).sum() > M // 2
+    Pf, Ps = run.out_P, sm.out_P
+    assert Pf.shape == Ps.shape == (M, n, n)
+    for P, cov, tol in ((Pf, run.out_cov, 1e-12), (Ps, sm.out_cov, 0.0)):
+        var = np.einsum("kii->ki", P)
+        assert np.abs(cov["var"] - var).max() <= tol * np.abs(var).max()
+        for nm in ("pos", "vel", "att"):
+            s = run.layout.slice(nm)
+            assert _scaled_err(cov[nm], P[:, s, s]) <= max(tol, 1e-300), nm
+    # rebuilt in arbitrary row ranges (cutting segments) = the same rows of the whole
+    for lo, hi in ((0, 1), (5, 17), (M - 9, M)):
+        assert _scaled_err(run.out_P_rows(lo, hi), Pf[lo:hi]) == 0.0
+        assert _scaled_err(sm.out_P_rows(lo, hi), Ps[lo:hi]) <= 1e-12
+    # no per-row n×n array is kept: the per-row record is O(n) (nav, est, σ², 3×3 blocks)
+    per_row = 0
+    for obj in (run.out_nav, run.out_cov, run.out_est, sm.out_nav, sm.out_cov, sm.out_est):
+        for v in obj.values():
+            assert v.shape[0] == M and v[0].size < n * n
+            per_row += v[0].nbytes
+    per_row += sum(a[0].nbytes for a in (run.out_t, run.out_k, run.out_c, run.out_omega_IB_B))
+    assert per_row <= 2 * 8 * (22 + 27 + 2 * n) + 8 * 6

@@ -134,6 +134,33 @@ def test_rates_to_increments_closed_form_with_axis_map_and_units(tmp_path, rule)
     np.testing.assert_allclose(s.fields["dv"], exact_f, rtol=1e-9, atol=1e-15)
 
 
+def test_rate_rules_against_the_exact_integral_of_a_turn():
+    """ω(t) = A sin(2π f t) at 100 Hz (f = 1 Hz, A = 50 °/s: a tight turn). Against the exact
+    ∫ω over (t_{k−1}, t_k]: the trapezoid's error is ≤ A Ω² dt³/12 (Ω = 2πf); the rectangular
+    rule is off by ≈ ω̇ dt²/2 (first order) and equals instead the exact integral over the
+    interval shifted by +dt/2 to second order, i.e. it delays the whole IMU by dt/2."""
+    from navlab.io.text import rates2increments
+
+    dt, A, Om = 0.01, np.deg2rad(50.0), 2 * np.pi * 1.0
+    t = np.arange(301) * dt + 0.123
+    w = A * np.sin(Om * t)[:, None] * np.ones(3)
+    f = np.zeros((t.size, 3))
+
+    def exact(a, b):  # ∫_a^b A sin(Ω s) ds
+        return (A / Om * (np.cos(Om * a) - np.cos(Om * b)))[:, None] * np.ones(3)
+
+    ex = exact(t[:-1], t[1:])
+    tt, dts, d_trap, _ = rates2increments(t, w, f, "trapezoid")
+    _, _, d_rect, _ = rates2increments(t, w, f, "rectangular")
+    np.testing.assert_allclose(tt, t[1:])
+    np.testing.assert_allclose(dts, dt, rtol=1e-9)
+    assert np.abs(d_trap - ex).max() <= A * Om**2 * dt**3 / 12 * 1.001
+    err_rect = np.abs(d_rect - ex).max()
+    assert err_rect == pytest.approx(A * Om * dt**2 / 2, rel=0.02)  # max |ω̇| dt²/2
+    assert err_rect > 50 * np.abs(d_trap - ex).max()  # ratio 6/(Ω dt) ≈ 95
+    shifted = exact(t[:-1] + dt / 2, t[1:] + dt / 2)
+    assert np.abs(d_rect - shifted).max() <= A * Om**2 * dt**3 / 24 * 1.001
+
 def test_time_unit_and_week_column(tmp_path):
     p = tmp_path / "g.txt"
     p.write_text("2374 604799.5 1 2 3\n2375 0.5 1 2 3\n2375 1.5 1 2 3\n")

@@ -14,6 +14,7 @@ import pytest
 from pydantic import ValidationError
 from scipy import stats
 
+from navlab import units
 from navlab.sim import errors as E
 from navlab.sim.imu import AccelSpec, GyroSpec, ImuSpec, imu_preset, simulate_imu
 from navlab.sim.seeding import sensor_rng
@@ -99,6 +100,51 @@ def test_validation_errors_name_the_key():
         GyroSpec(quantization=True)
     with pytest.raises(ValidationError, match="extra"):
         ImuSpec(magnetometer={})
+
+
+@pytest.mark.parametrize("cls", [GyroSpec, AccelSpec])
+def test_unit_tables_are_consistent_with_navlab_units(cls):
+    """Each field's (dimension, default unit) is a valid pair of navlab.units, to_si uses that
+    unit's factor, and a bare number is stored bit-exactly (no SI round trip)."""
+    assert set(cls.UNITS) == set(cls.model_fields)
+    # ~15 % of these change in the last bit under x·f/f (f ≠ 1), so a round trip would fail
+    xs = np.random.default_rng(0).uniform(0.5, 10.0, 40)
+    for field, (dim, unit) in cls.UNITS.items():
+        assert units.dimension(unit) == dim, field
+        for x in xs:
+            x = float(x)
+            spec = cls(**{field: x})
+            assert getattr(spec, field) == x, field  # exact
+            assert getattr(spec.to_si(), field) == x * units.unit_factor(unit)
+            assert cls(**{field: repr(x)}).model_dump()[field] == x  # unit-less string: default
+
+
+@pytest.mark.parametrize("cls", [GyroSpec, AccelSpec])
+def test_every_unit_of_a_fields_dimension_is_accepted(cls):
+    """A string in any unit of the field's dimension lands in the default unit (hand formula
+    x·f_unit/f_default), and a unit of every other dimension is rejected naming the key."""
+    all_units = units.known_units()
+    for field, (dim, unit) in cls.UNITS.items():
+        for u in all_units:
+            if units.dimension(u) == dim:
+                got = getattr(cls(**{field: f"2.5 {u}"}), field)
+                want = 2.5 * units.unit_factor(u) / units.unit_factor(unit)
+                assert got == pytest.approx(want, rel=1e-15), (field, u)
+            else:
+                with pytest.raises(ValidationError, match=rf"{cls.SENSOR}\.{field}: unit"):
+                    cls(**{field: f"2.5 {u}"})
+
+
+def test_wrong_unit_message_names_the_dimension_and_default_unit():
+    with pytest.raises(ValidationError, match=r"accel\.white: unit 'deg/h' is for angular rate"
+                       r", but this is velocity random walk .*a bare number is in m/s/sqrt\(h\)"):
+        AccelSpec(white="1 deg/h")
+    with pytest.raises(ValidationError, match=r"gyro\.white: unknown unit 'furlong'"):
+        GyroSpec(white="1 furlong")
+    with pytest.raises(ValidationError, match=r"gyro\.bias: expected a number"):
+        GyroSpec(bias=[1.0, 2.0])
+    with pytest.raises(ValidationError, match=r"accel\.bias_tau.*finite"):
+        AccelSpec(bias_tau="inf s")
 
 
 # ---------------------------------------------------------------------------------------------

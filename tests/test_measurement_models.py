@@ -531,3 +531,45 @@ def test_gyro_coupling_only_on_request():
     e = np.array([1.0, 0.0, 0.0])
     np.testing.assert_allclose(H["gyro_bias"][:, 0],
                                -nav.R_EB @ np.cross(e, LEVER) / (1 + comp.scale_g[0]), rtol=1e-12)
+
+
+# ---------------------------------------------------------------------------------------------
+# ModelBase: the skeleton a new model derives from (docs/measurement_models.md §5)
+
+
+def test_model_base_skeleton_gives_predict_jacobian_linearize():
+    """A minimal model written as the docs show (the depth of B itself, h = z_EB) gets
+    ``predict``, ``jacobian`` and ``linearize`` from ``_evaluate``; its Jacobian passes the
+    finite-difference check; a wrong stream kind and a missing ``_evaluate`` are refused."""
+    from navlab.estimation.models.base import ModelBase
+
+    class DepthOfB(ModelBase):
+        kinds = ("depth",)
+        field = "depth"
+        size = 1
+        mounted = False
+
+        def _evaluate(self, ctx, jacobian, stream=None, i=None):
+            h = np.array([ctx.nav.z_EB])
+            return h, ({"pos": np.array([[0.0, 0.0, 1.0]])} if jacobian else {})
+
+    nav, comp = STATES[0]
+    s = stream("depth", {"depth": [nav.z_EB + 0.3]}, sigma=np.full((1, 1), 0.1))
+    m = DepthOfB(s)
+    assert m.name == "depth" and m.blocks() == []
+    lin = m.linearize(ctx_for(nav, comp), s, 0)
+    np.testing.assert_allclose(lin.residual, [0.3], atol=1e-9)
+    np.testing.assert_allclose(lin.R, [[0.01]])
+    assert lin.label == "depth[0]"
+    np.testing.assert_allclose(m.predict(ctx_for(nav, comp)), [nav.z_EB])
+    check_jacobians(m, s, nav, comp)
+    with pytest.raises(ValueError, match="expected depth"):
+        DepthOfB(stream("compass", {"heading": [0.0]}, sigma=np.full((1, 1), 0.1)))
+
+    class NoEvaluate(ModelBase):
+        kinds = ("depth",)
+        field = "depth"
+        mounted = False
+
+    with pytest.raises(NotImplementedError):
+        NoEvaluate(s).predict(ctx_for(nav, comp))

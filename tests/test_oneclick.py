@@ -489,3 +489,34 @@ def test_drive_0708_oneclick_reproduces_the_case_pipeline(tmp_path):
     names = {c.name for c in run.verdict.criteria}
     assert {"gnss: mean NIS", "gnss: outlier fraction",
             "smoother − filter position: mean z²"} <= names
+    # with the README's IMU time offset −0.125 s the light is RED: 1.7 % outliers in the tight
+    # turns and the smoother − filter attitude z² 2.91 (docs/drive_0708.md, "Time offset")
+    assert not run.verdict.green
+    assert {c.name for c in run.verdict.failed} == {
+        "gnss: outlier fraction", "smoother − filter attitude: mean z²"}
+
+
+@pytest.mark.realdata
+def test_drive_0708_oneclick_from_the_first_imu_sample(tmp_path):
+    """oneclick_drive_0708_align.yaml (estimator drive_0708_align.yaml, init.mode auto, no
+    init_position, navlab's estimated IMU time offset): the same scores as the case's aligned
+    pipeline at that offset to 1 mm, the four issue-#5 thresholds, and a GREEN light."""
+    from navlab.cases import drive_0708 as d
+
+    root = d.data_dir()
+    if not (root / "imu_raw_sensor_frame.csv").is_file():
+        pytest.skip(f"drive_0708 data not found at {root}")
+    path = _drive_config().with_name("oneclick_drive_0708_align.yaml")
+    cfg, text = load_oneclick(path)
+    assert cfg.init_position is None
+    run = run_oneclick(cfg, text, base_dir=path.parent, outdir=tmp_path)
+    mine = d.score(run.result, root)
+    ds = d.prepare(root, time_offset=d.ESTIMATED_IMU_TIME_OFFSET)
+    ccfg, ctext = d.load_config(ds, d.ALIGN_CONFIG_PATH)
+    ref = d.score(d.estimate(ds, ccfg, ctext), root)
+    for which in ("filter", "smoother"):
+        for k in ("rms_all", "rms_outage", "max_outage"):
+            assert mine[which][k] == pytest.approx(ref[which][k], abs=1e-3), (which, k)
+    assert mine["filter"]["max_outage"] <= 16.0 and mine["filter"]["rms_outage"] <= 3.4
+    assert mine["smoother"]["max_outage"] <= 0.65
+    assert run.verdict.green, [(c.name, c.value, c.threshold) for c in run.verdict.failed]

@@ -186,3 +186,37 @@ def test_filter_solution_sigma_matches_truth_errors():
         z = dp[::5] / sol.sigma_p_EB_N[::5]
         rms = np.sqrt((z[10:] ** 2).mean(axis=0))
         assert np.all((rms > 0.3) & (rms < 1.8)), rms
+
+
+def test_solution_from_compact_rows_equals_the_one_from_full_covariances():
+    """``make_result`` uses the compact per-row covariance (σ² and 3×3 pos/vel/att blocks);
+    the solution from the full rebuilt covariances must be the same."""
+    from navlab.estimation.result import solution_from_arrays
+
+    run, sm = _run()
+    res = make_result(run, sm)
+    for sol, nav, P in ((res.filter, run.out_nav, run.out_P), (res.smoother, sm.out_nav,
+                                                                sm.out_P)):
+        est = sol.sensors
+        ref = solution_from_arrays(run.out_t, nav, P, run.layout, est, run.out_omega_IB_B)
+        for key in ("sigma_p_EB_N", "sigma_v_EB_N", "sigma_rpy"):
+            np.testing.assert_allclose(getattr(sol, key), getattr(ref, key), rtol=1e-12,
+                                       atol=0, err_msg=key)
+        for nm in est:
+            np.testing.assert_allclose(sol.sigma_sensors[nm], ref.sigma_sensors[nm],
+                                       rtol=1e-12, atol=0, err_msg=nm)
+    # computed in row blocks: any block size gives the same numbers
+    small = solution_from_arrays(run.out_t, sm.out_nav, sm.out_cov, run.layout, sm.out_est,
+                                 run.out_omega_IB_B, rows=7)
+    for key in ("n_EB_E", "lat", "lon", "v_EB_N", "roll", "pitch", "yaw", "sigma_p_EB_N",
+                "sigma_v_EB_N", "sigma_rpy"):
+        assert np.array_equal(getattr(small, key), getattr(res.smoother, key)), key
+    bad = dict(run.out_cov)
+    del bad["att"]
+    with pytest.raises(KeyError, match="'att'"):
+        solution_from_arrays(run.out_t, run.out_nav, bad, run.layout, run.out_est,
+                             run.out_omega_IB_B)
+    bad = {k: v[:-1] for k, v in run.out_cov.items()}
+    with pytest.raises(ValueError, match="'var' has"):
+        solution_from_arrays(run.out_t, run.out_nav, bad, run.layout, run.out_est,
+                             run.out_omega_IB_B)

@@ -84,3 +84,50 @@ def test_parse_quantity_forms_and_errors():
         parse_quantity(float("nan"), "length")
     with pytest.raises(ValueError, match="exactly the keys"):
         parse_quantity({"value": 1}, "length")
+
+
+def test_parse_in_unit_keeps_bare_numbers_and_converts_strings():
+    from navlab.units import parse_in_unit
+
+    # bare numbers and unit-less strings are already in the target unit: returned unchanged
+    assert parse_in_unit(0.3, "angle_random_walk", "deg/sqrt(h)") == 0.3
+    assert parse_in_unit(7, "acceleration", "ug") == 7.0
+    assert parse_in_unit(" 2.5 ", "time", "s") == 2.5
+    # strings in another unit of the dimension, against the datasheet definitions:
+    # 1 °/s/√Hz = 1 °/√s = 60 °/√h; 40 µg/√Hz = 40e-6·g0 m/s/√s = 40e-6·g0·60 m/s/√h
+    assert parse_in_unit("0.01 °/s/√Hz", "angle_random_walk", "deg/sqrt(h)") == pytest.approx(
+        0.6, rel=1e-15
+    )
+    assert parse_in_unit("40 µg/√Hz", "velocity_random_walk", "m/s/sqrt(h)") == pytest.approx(
+        40e-6 * 9.80665 * 60, rel=1e-15
+    )
+    assert parse_in_unit("1.5 mg", "acceleration", "ug") == pytest.approx(1500.0, rel=1e-15)
+    assert parse_in_unit("2\th", "time", "s") == 7200.0  # any whitespace separates
+
+
+def test_parse_in_unit_errors_name_the_key():
+    from navlab.units import parse_in_unit
+
+    with pytest.raises(
+        ValueError,
+        match=r"^gyro\.bias: unit 'ug' is for acceleration, but this is angular rate "
+        r"\(units: rad/s, deg/s, deg/h, mrad/s\); a bare number is in deg/h$",
+    ):
+        parse_in_unit("3 ug", "angular_rate", "deg/h", "gyro.bias")
+    with pytest.raises(ValueError, match=r"^k: unknown unit 'furlong'; units for length"):
+        parse_in_unit("1 furlong", "length", "m", "k")
+    with pytest.raises(ValueError, match=r"^k: cannot read a number from 'lots'$"):
+        parse_in_unit("lots", "ratio", "ppm", "k")
+    with pytest.raises(ValueError, match=r"^k: cannot read a number from ''$"):
+        parse_in_unit("", "ratio", "ppm", "k")
+    for bad in (True, None, [1.0], {"value": 1, "unit": "m"}):
+        with pytest.raises(ValueError, match=r"^k: expected a number or '<number> <unit>'"):
+            parse_in_unit(bad, "length", "m", "k")
+    for bad in (math.nan, math.inf, "nan", "inf m"):
+        with pytest.raises(ValueError, match=r"^k: .*must be finite"):
+            parse_in_unit(bad, "length", "m", "k")
+    # programming errors: the dimension and the target unit themselves
+    with pytest.raises(ValueError, match="unknown dimension 'speed'"):
+        parse_in_unit(1.0, "speed", "m/s")
+    with pytest.raises(ValueError, match="'deg' is not a unit of length"):
+        parse_in_unit(1.0, "length", "deg")

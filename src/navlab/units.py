@@ -248,6 +248,43 @@ def parse_quantity(value, dim: str, where: str = ""):
         raise ValueError(f"{where}: {exc}" if where else str(exc)) from None
 
 
+def parse_in_unit(value, dim: str, unit: str, where: str = "") -> float:
+    """A scalar datasheet figure → float expressed in ``unit`` (a unit of dimension ``dim``).
+
+    For fields stored in a datasheet unit (the IMU spec: ``°/√h``, ``µg``, ...): a bare number,
+    or a string holding only a number, is taken to be in ``unit`` already and returned unchanged;
+    ``"<number> <unit2>"`` is checked to be of dimension ``dim`` and converted (through SI) to
+    ``unit``. Raises ``ValueError`` starting with ``where`` for booleans, non-numbers, non-finite
+    values, unknown units and units of another dimension.
+    """
+    if dim not in _DIMENSION_UNITS:
+        raise ValueError(f"unknown dimension {dim!r}")
+    if _DIMENSION.get(normalize_unit(unit)) != dim:
+        raise ValueError(f"unit {unit!r} is not a unit of {dim.replace('_', ' ')}")
+    try:
+        if isinstance(value, bool) or not isinstance(value, int | float | str):
+            raise ValueError(f"expected a number or '<number> <unit>', got {value!r}")
+        if isinstance(value, str):
+            parts = value.strip().split(None, 1)
+            try:
+                number = float(parts[0])
+            except (ValueError, IndexError):
+                raise ValueError(f"cannot read a number from {value!r}") from None
+            if len(parts) == 2:
+                try:
+                    si = _convert(number, parts[1], dim)
+                except ValueError as exc:
+                    raise ValueError(f"{exc}; a bare number is in {unit}") from None
+                return float(from_si(si, unit))
+            value = number
+        out = float(value)
+        if not math.isfinite(out):
+            raise ValueError(f"must be finite, got {value!r}")
+        return out
+    except ValueError as exc:
+        raise ValueError(f"{where}: {exc}" if where else str(exc)) from None
+
+
 def _convert(value, unit: str, dim: str):
     u = normalize_unit(unit)
     allowed = ", ".join(_DIMENSION_UNITS[dim])

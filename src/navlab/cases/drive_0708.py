@@ -3,8 +3,9 @@
 Data and geometry: ``/work/shared/data/drive_0708/README.md``; notes: ``docs/drive_0708.md``.
 
 * :func:`prepare` — the dataset: IMU (sensor frame S, mounting ``R_BS = R_SBᵀ`` recorded, time
-  offset −0.125 s applied), GNSS antenna position ``gnss`` (lever arm ``p_BA_B``) with the
-  samples inside the outages removed and kept aside as ``gnss_withheld``, GNSS velocity.
+  offset :data:`IMU_TIME_OFFSET` applied), GNSS antenna position ``gnss`` (lever arm
+  ``p_BA_B``) with the samples inside the outages removed and kept aside as
+  ``gnss_withheld``, GNSS velocity.
 * :func:`load_config` — ``configs/drive_0708.yaml`` with the initial position and velocity
   taken from the GNSS epoch at ``init.t0_s`` (as the README's peers were started), or
   ``configs/drive_0708_align.yaml`` (:data:`ALIGN_CONFIG_PATH`): from the first IMU sample
@@ -31,7 +32,8 @@ from navlab.report.errors import reference_errors
 from navlab.rotations import zyx2R
 
 __all__ = [
-    "ALIGN_CONFIG_PATH", "CONFIG_PATH", "IMU_TIME_OFFSET", "P_BA_B", "R_SB", "T0", "data_dir",
+    "ALIGN_CONFIG_PATH", "CONFIG_PATH", "ESTIMATED_IMU_TIME_OFFSET", "IMU_TIME_OFFSET", "P_BA_B",
+    "R_SB", "T0", "data_dir",
     "estimate", "initial_state", "load_config", "prepare", "read_outages", "read_reference",
     "score", "zupt_stream",
 ]
@@ -40,8 +42,13 @@ __all__ = [
 R_SB = zyx2R(np.deg2rad(185.35), np.deg2rad(-6.79), np.deg2rad(180.0))
 #: lever arm IMU (body origin) → GNSS antenna, in B [m]
 P_BA_B = np.array([0.0, -0.05, 0.0])
-#: true time = IMU tag + offset [s]
+#: true time = IMU tag + offset [s]: the README's value, used by its peers — the default, so that
+#: the scores compare with the peer table
 IMU_TIME_OFFSET = -0.125
+#: navlab's estimate of the offset: the GNSS innovation likelihood of the all-GNSS run peaks at
+#: −0.21 ± 0.02 s (docs/drive_0708.md, "Time offset"), here to the 0.1 s its uncertainty allows;
+#: with the README's value 1.7 % of the fixes are outliers and the one-click verdict is RED
+ESTIMATED_IMU_TIME_OFFSET = -0.20
 #: scoring / initialisation epoch [s of GPS week] (first epoch moving > 3 m/s, steady course)
 T0 = 243315.499
 CONFIG_PATH = Path(__file__).resolve().parents[1] / "configs" / "drive_0708.yaml"
@@ -83,16 +90,19 @@ def in_outages(t: Any, outages: np.ndarray) -> np.ndarray:
     return m
 
 
-def prepare(root: str | Path | None = None, *, remove_outages: bool = True) -> Dataset:
+def prepare(root: str | Path | None = None, *, remove_outages: bool = True,
+            time_offset: float = IMU_TIME_OFFSET) -> Dataset:
     """The drive as a :class:`~navlab.data.Dataset`: streams ``imu``, ``gnss`` (outages
     removed), ``gnss_withheld`` (the removed samples, for scoring only), ``gnss_velocity``
     (outages removed) and ``gnss_status``. Nothing is rotated: the IMU keeps S-frame
     increments with ``R_BS = R_SBᵀ`` recorded, so the estimator forms ``f_IB_B = R_SBᵀ f_IS_S``.
-    ``remove_outages=False``: all GNSS kept (the peers' "with all GNSS" row). Also a ``zupt``
+    ``remove_outages=False``: all GNSS kept (the peers' "with all GNSS" row). ``time_offset``
+    [s]: true IMU time = tag + offset (default the README's; :data:`ESTIMATED_IMU_TIME_OFFSET`
+    is navlab's estimate). Also a ``zupt``
     stream (:func:`zupt_stream`), used only if the configuration enables it."""
     r = _root(root)
     imu = nio.read_text(r / "imu_raw_sensor_frame.csv", "drive_0708_imu")["imu"]
-    imu, _ = npp.shift_time(imu, IMU_TIME_OFFSET)
+    imu, _ = npp.shift_time(imu, time_offset)
     imu, _ = npp.set_mounting(imu, R_BS=R_SB.T)
     pos = nio.read_pos(r / "original" / "gnss_1934_sf.pos")
     outages = read_outages(r)
@@ -110,7 +120,7 @@ def prepare(root: str | Path | None = None, *, remove_outages: bool = True) -> D
     streams["gnss_status"] = pos["gnss_status"]
     streams["zupt"] = zupt_stream(imu, streams["gnss_velocity"])
     return Dataset(streams=streams, meta={"case": "drive_0708", "outages": outages,
-                                          "imu_time_offset_s": IMU_TIME_OFFSET})
+                                          "imu_time_offset_s": time_offset})
 
 
 def zupt_stream(imu: Stream, gnss_velocity: Stream, *, static_s: float = 30.0,

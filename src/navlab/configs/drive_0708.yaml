@@ -10,6 +10,9 @@ imu:
   # VRW; not the bias random walks): chosen as the factor at which the forward filter's GNSS innovations
   # are consistent on the run WITH ALL GNSS (mean NIS after T0+60 s: 158 / 40 / 9.1 / 4.2 /
   # 2.8 for factors 1 / 3 / 10 / 20 / 30; χ²(3) mean 3), i.e. without using the outages.
+  # (Measured with the README's IMU offset −0.125 s. With the estimated −0.20 s the mean NIS is
+  # 1.7 at 30 and 2.5 at 20, but factor 20 fails the one-click verdict (1.2 % outliers,
+  # attitude z² 3.5): 30 kept, not re-tuned; docs/drive_0708.md "Time offset".)
   noise_factor: 30.0
   spec:
     name: icm45686_author_figures

@@ -4,6 +4,9 @@
 # The same chain as the hand-written navlab.cases.drive_0708 (prepare → load_config → estimate):
 # geometry from the data's README, estimator settings from drive_0708.yaml (engineer A's file,
 # referenced, not copied), the 11 outages of outages.csv withheld from the estimator.
+# Its verdict is RED: with the README's IMU time offset 1.7 % of the fixes are outliers (tight
+# turns) and the smoother − filter attitude is inconsistent. navlab's innovation-likelihood
+# estimate of the offset is −0.21 ± 0.02 s; oneclick_drive_0708_align.yaml uses it (GREEN).
 name: drive_0708
 description: rtklibexplorer car drive, ICM45686 IMU + u-blox X20 RTK, GNSS withheld in 11 outages
 inputs:
@@ -14,7 +17,7 @@ inputs:
 preproc:
   streams:
     imu:
-      time_offset_s: -0.125                          # true time = IMU tag − 0.125 s
+      time_offset_s: -0.125    # README: true time = IMU tag − 0.125 s (verdict RED: see below)
       R_SB_zyx_deg: [185.35, -6.79, 180.0]           # README: R_SB = zyx2R(185.35°, −6.79°, 180°)
     gnss: {lever_arm_m: [0.0, -0.05, 0.0]}           # IMU → antenna, in B
     gnss_velocity: {lever_arm_m: [0.0, -0.05, 0.0]}

@@ -41,7 +41,7 @@ from navlab.estimation.initial import FilterInit, imu_arrays, init_from_config, 
 from navlab.estimation.kalman import KalmanFilter
 from navlab.estimation.models.base import NavContext
 from navlab.estimation.smoother import interpolate, rts_smooth
-from navlab.estimation.storage import TransitionSegments
+from navlab.estimation.storage import TransitionSegments, cov_blocks, propagated_cov_blocks
 from navlab.ins import (
     F_ins,
     NavState,
@@ -185,10 +185,13 @@ class FilterRun:
     per block before/after the reset (IMU blocks: the compensation; model blocks: the sum of
     their feedback). Outputs (M): ``out_t``, ``out_k`` (epoch of each sample's last reset),
     ``out_nav`` (filtered navigation arrays), ``out_omega_IB_B`` [rad/s] (compensated),
-    ``out_P`` (M, n, n) filter covariance, ``out_est`` filtered sensor-error estimates per
-    block. The partial transitions from epoch ``out_k`` are not stored per row: ``out_c`` is
-    each row's segment in ``segments`` (−1: the row is at the epoch, Φ = I, Q_d = 0) and
-    :meth:`out_transitions` rebuilds them exactly (``out_Phi``, ``out_Qd``: all rows).
+    ``out_cov`` the compact filter covariance per row (:func:`~navlab.estimation.storage.
+    cov_blocks`: ``var`` (M, n) and the 3×3 blocks ``pos``, ``vel``, ``att``), ``out_est``
+    filtered sensor-error estimates per block. Neither the full covariance nor the partial
+    transitions from epoch ``out_k`` are stored per row: ``out_c`` is each row's segment in
+    ``segments`` (−1: the row is at the epoch, Φ = I, Q_d = 0), :meth:`out_transitions`
+    rebuilds them exactly (``out_Phi``, ``out_Qd``: all rows) and :meth:`out_P_rows` the full
+    covariance ``Φ G_k P⁺_k G_kᵀ Φᵀ + Q_d`` from the epoch store (``out_P``: all rows).
     ``skipped``: per stream, samples not processed and why; ``kf`` the filter (its
     ``records`` are the innovations, ``rejected`` the gated ones).
     """
@@ -204,7 +207,7 @@ class FilterRun:
     out_k: Array
     out_nav: dict[str, Array]
     out_omega_IB_B: Array
-    out_P: Array
+    out_cov: dict[str, Array]
     out_est: dict[str, Array]
     skipped: dict[str, dict[str, int]]
     lever_arms: dict[str, Array]
@@ -260,6 +263,29 @@ class FilterRun:
             keep = (sel >= lo) & (sel < hi)
             Phi[sel[keep] - lo], Qd[sel[keep] - lo] = P_j[keep], Q_j[keep]
         return Phi, Qd
+
+    def out_P_rows(self, lo: int = 0, hi: int | None = None) -> Array:
+        """Filter covariance (m, n, n) of output rows ``lo:hi``, rebuilt: the post-reset
+        covariance ``G_k P⁺_k G_kᵀ`` of each row's epoch (from the storage) propagated by the
+        row's partial transition, as the filter computed it."""
+        hi = self.out_t.size if hi is None else hi
+        n = self.layout.n
+        if hi <= lo:
+            return np.zeros((0, n, n))
+        Phi, Qd = self.out_transitions(lo, hi)
+        k = self.out_k[lo:hi]
+        k0, k1 = int(k.min()), int(k.max()) + 1
+        G = self.storage.G_range(k0, k1)
+        Pr = G @ self.storage.read("P_post", k0, k1) @ np.swapaxes(G, -1, -2)
+        Pr = 0.5 * (Pr + np.swapaxes(Pr, -1, -2))[k - k0]
+        P = Phi @ Pr @ np.swapaxes(Phi, -1, -2) + Qd
+        return 0.5 * (P + np.swapaxes(P, -1, -2))
+
+    @property
+    def out_P(self) -> Array:
+        """Filter covariance of all output rows (M, n, n), rebuilt on each access (memory
+        M·n²·8 bytes; long runs: :meth:`out_P_rows` in :meth:`row_blocks`, or ``out_cov``)."""
+        return self.out_P_rows()
 
     @property
     def out_Phi(self) -> Array:
@@ -438,6 +464,7 @@ def run_filter(imu_stream: Any, aiding_streams: Mapping[str, Any] | Sequence[Any
     fq_checked = [False]
 
     state = {"nav": nav, "comp": comp}
+    nav_sl = {nm: layout.slice(nm) for nm in ("pos", "vel", "att")}
 
     def record_output(nav_rows: dict[str, Array], omega: Array, Phi: Array, Qd: Array,
                       t_rows: Array, chunk: int = -1) -> None:
@@ -447,13 +474,14 @@ def run_filter(imu_stream: Any, aiding_streams: Mapping[str, Any] | Sequence[Any
         Pr = kf.P  # post-reset covariance of the current epoch
         m = t_rows.size
         if chunk < 0:  # at the epoch: Φ = I, Q_d = 0
-            P = np.broadcast_to(0.5 * (Pr + Pr.T), (m, n, n))
-        else:
-            P = Phi @ Pr @ np.swapaxes(Phi, -1, -2) + Qd
-            P = 0.5 * (P + np.swapaxes(P, -1, -2))
+            cov = {k_: np.broadcast_to(v, (m, *v.shape[1:])) for k_, v in
+                   cov_blocks(0.5 * (Pr + Pr.T)[None], nav_sl).items()}
+        else:  # only the σ and 3×3 blocks are kept (FilterRun.out_P_rows rebuilds P)
+            cov = propagated_cov_blocks(Phi, Pr, Qd, nav_sl)
         e = np.concatenate([est[nm] for nm in est_names]) if est_names else np.zeros(0)
-        rec_o.add(t=t_rows, k=np.full(m, kf.epoch), c=np.full(m, chunk), omega=omega, P=P,
-                  est=np.broadcast_to(e, (m, e.size)), **nav_rows)
+        rec_o.add(t=t_rows, k=np.full(m, kf.epoch), c=np.full(m, chunk), omega=omega,
+                  est=np.broadcast_to(e, (m, e.size)), **nav_rows,
+                  **{f"cov.{k_}": v for k_, v in cov.items()})
 
     def propagate_to(T: float, epoch_at_T: bool) -> tuple[Array, Array, list]:
         """Navigation and (Φ, Q_d) from the current time to T; records outputs before T and
@@ -606,7 +634,9 @@ def run_filter(imu_stream: Any, aiding_streams: Mapping[str, Any] | Sequence[Any
         epoch_est_pre={nm: rec_e.cat(f"pre.{nm}", (layout.block(nm).n,)) for nm in est_names},
         epoch_est_post={nm: rec_e.cat(f"post.{nm}", (layout.block(nm).n,)) for nm in est_names},
         out_t=rec_o.cat("t", ()), out_k=rec_o.cat("k", ()).astype(int), out_nav=out_nav,
-        out_omega_IB_B=rec_o.cat("omega", N3), out_P=rec_o.cat("P", (n, n)),
+        out_omega_IB_B=rec_o.cat("omega", N3),
+        out_cov={"var": rec_o.cat("cov.var", (n,)),
+                 **{nm: rec_o.cat(f"cov.{nm}", (3, 3)) for nm in nav_sl}},
         out_est=_split_est(rec_o.cat("est", (sum(est_sizes),)), est_names, est_sizes),
         out_c=rec_o.cat("c", ()).astype(int), segments=chunks,
         skipped={k: v for k, v in skipped.items() if v}, lever_arms=lever, imu_model=imu_model,
@@ -675,23 +705,87 @@ class SmoothedRun:
     """Smoothed navigation and sensor errors.
 
     At the epochs: ``epoch_nav`` (arrays as :class:`FilterRun`), ``epoch_P`` (N, n, n),
-    ``epoch_est`` per sensor block. At the output samples: ``out_nav``, ``out_P`` (M, n, n),
-    ``out_est``. ``result`` is the :class:`~navlab.estimation.smoother.SmootherResult`."""
+    ``epoch_est`` per sensor block. At the output samples: ``out_nav``, ``out_cov`` (compact
+    covariance as ``FilterRun.out_cov``: ``var`` (M, n), 3×3 ``pos``, ``vel``, ``att``),
+    ``out_est``; the full covariance is rebuilt on demand (:meth:`out_P_rows`, ``out_P``).
+    ``result`` is the :class:`~navlab.estimation.smoother.SmootherResult`."""
 
     result: Any
     epoch_nav: dict[str, Array]
     epoch_P: Array
     epoch_est: dict[str, Array]
     out_nav: dict[str, Array]
-    out_P: Array
+    out_cov: dict[str, Array]
     out_est: dict[str, Array]
     timing: dict[str, float] = field(default_factory=dict)
+    run: Any = field(default=None, repr=False, compare=False)
+    """The :class:`FilterRun` smoothed (for :meth:`out_P_rows`)."""
+
+    def out_P_rows(self, lo: int = 0, hi: int | None = None) -> Array:
+        """Smoothed covariance (m, n, n) of output rows ``lo:hi`` (rebuilt, as ``smooth``)."""
+        if self.run is None:
+            raise ValueError("SmoothedRun.out_P_rows: no FilterRun attached (run=None)")
+        hi = self.run.out_t.size if hi is None else hi
+        if hi <= lo:
+            n = self.run.layout.n
+            return np.zeros((0, n, n))
+        return _smoothed_rows(self.run, self.result, lo, hi, cov=True)[1]
+
+    @property
+    def out_P(self) -> Array:
+        """Smoothed covariance of all output rows (M, n, n), rebuilt on each access (memory
+        M·n²·8 bytes; long runs: :meth:`out_P_rows` or ``out_cov``)."""
+        if self.run is None:
+            raise ValueError("SmoothedRun.out_P: no FilterRun attached (run=None)")
+        parts = [self.out_P_rows(lo, hi) for lo, hi in self.run.row_blocks(2048)]
+        n = self.run.layout.n
+        return np.concatenate(parts, axis=0) if parts else np.zeros((0, n, n))
+
+
+def _smoothed_rows(run: FilterRun, res: Any, lo: int, hi: int,
+                   cov: bool) -> tuple[Array, Array | None]:
+    """Smoothed error ``δx_s(t)`` (m, n) of output rows ``lo:hi``, relative to each row's
+    filtered nominal, and with ``cov`` its covariance (m, n, n)."""
+    st = run.storage
+    N = len(st)
+    n = run.layout.n
+    k = run.out_k[lo:hi]
+    c = run.out_c[lo:hi]
+    m = hi - lo
+    dx = np.empty((m, n))
+    P = np.empty((m, n, n)) if cov else None
+    # rows at their epoch (Φ = I, Q_d = 0): the interpolation reduces exactly to the smoothed
+    # post-reset epoch, δx = G_k (δx_s(k) − u_k), P = G_k P_s(k) G_kᵀ
+    at = np.flatnonzero(c < 0)
+    if at.size:
+        kb = k[at]
+        dx[at] = res.dx_reset[kb]
+        if P is not None:
+            G = st.G_range(int(kb.min()), int(kb.max()) + 1)[kb - int(kb.min())]
+            Pa = G @ res.P[kb] @ np.swapaxes(G, -1, -2)
+            P[at] = 0.5 * (Pa + np.swapaxes(Pa, -1, -2))
+    # rows between epochs: their transitions are rebuilt for this block only
+    inner = np.flatnonzero(c >= 0)
+    if inner.size:
+        a, b = int(inner[0]), int(inner[-1]) + 1
+        Phi_tk, Qd_tk = run.out_transitions(lo + a, lo + b)
+        kb = k[a:b]
+        kn = np.minimum(kb + 1, N - 1)
+        k0 = int(kn.min())
+        Phi_n = st.read("Phi", k0, int(kn.max()) + 1)[kn - k0]
+        Phi_k1t = Phi_n @ np.linalg.inv(Phi_tk)
+        d, Pi = interpolate(res, st, kb, Phi_tk, Qd_tk, Phi_k1t=Phi_k1t, cov=cov)
+        dx[a:b] = d
+        if P is not None:
+            P[a:b] = Pi
+    return dx, P
 
 
 def smooth(run: FilterRun, block: int = 2048) -> SmoothedRun:
     """RTS smoothing of ``run``: the smoothed total state at the epochs
     (``nom_k ⊕ δx_s(k)``, pre-reset nominal) and at every output sample
-    (``nom(t) ⊕ δx_s(t)`` with the exact interpolation of ``smoother.interpolate``)."""
+    (``nom(t) ⊕ δx_s(t)`` with the exact interpolation of ``smoother.interpolate``), in blocks
+    of about ``block`` rows; per row only the compact covariance (``out_cov``) is kept."""
     import time
 
     tic = time.perf_counter()
@@ -706,45 +800,28 @@ def smooth(run: FilterRun, block: int = 2048) -> SmoothedRun:
     epoch_nav = correct_arrays(run.epoch_nav, dxe)
     epoch_est = {nm: run.epoch_est_pre[nm] + dxe[nm] for nm in run.epoch_est_pre}
     M = run.out_t.size
-    if M:
-        k = run.out_k
-        N = len(st)
-        n = lay.n
-        dxo, Po = np.empty((M, n)), np.empty((M, n, n))
-        # rows at their epoch (Φ = I, Q_d = 0): the interpolation reduces exactly to the
-        # smoothed post-reset epoch, δx = G_k (δx_s(k) − u_k), P = G_k P_s(k) G_kᵀ
-        at = np.flatnonzero(run.out_c < 0)
-        for a in range(0, at.size, block):
-            rows = at[a:a + block]
-            kb = k[rows]
-            G = st.G_range(int(kb.min()), int(kb.max()) + 1)[kb - int(kb.min())]
-            dxo[rows] = res.dx_reset[kb]
-            P = G @ res.P[kb] @ np.swapaxes(G, -1, -2)
-            Po[rows] = 0.5 * (P + np.swapaxes(P, -1, -2))
-        # rows between epochs in blocks: their transitions are rebuilt, never all held at once
+    n = lay.n
+    nav_sl = {nm: lay.slice(nm) for nm in ("pos", "vel", "att")}
+    out_cov = {"var": np.empty((M, n)), **{nm: np.empty((M, 3, 3)) for nm in nav_sl}}
+    if M:  # row blocks: the n×n covariances and the corrections are per block only
+        out_nav = {k_: np.empty_like(v) for k_, v in run.out_nav.items()}
+        out_est = {nm: np.empty_like(v) for nm, v in run.out_est.items()}
         for lo, hi in run.row_blocks(block):
-            inner = np.flatnonzero(run.out_c[lo:hi] >= 0)
-            if inner.size == 0:
-                continue
-            lo, hi = lo + int(inner[0]), lo + int(inner[-1]) + 1
-            Phi_tk, Qd_tk = run.out_transitions(lo, hi)
-            kb = k[lo:hi]
-            kn = np.minimum(kb + 1, N - 1)
-            k0 = int(kn.min())
-            Phi_n = st.read("Phi", k0, int(kn.max()) + 1)[kn - k0]
-            Phi_k1t = Phi_n @ np.linalg.inv(Phi_tk)
-            dxo[lo:hi], Po[lo:hi] = interpolate(res, st, kb, Phi_tk, Qd_tk, Phi_k1t=Phi_k1t,
-                                                cov=True)
-        dxo_b = blocks_of(dxo)
-        out_nav = correct_arrays(run.out_nav, dxo_b)
-        out_est = {nm: run.epoch_est_post[nm][k] + dxo_b[nm] for nm in run.epoch_est_post}
+            dxb, Pb = _smoothed_rows(run, res, lo, hi, cov=True)
+            for key, v in cov_blocks(Pb, nav_sl).items():
+                out_cov[key][lo:hi] = v
+            dxo_b = blocks_of(dxb)
+            for key, v in correct_arrays({k_: v[lo:hi] for k_, v in run.out_nav.items()},
+                                         dxo_b).items():
+                out_nav[key][lo:hi] = v
+            kb = run.out_k[lo:hi]
+            for nm in out_est:
+                out_est[nm][lo:hi] = run.epoch_est_post[nm][kb] + dxo_b[nm]
     else:
-        n = lay.n
-        Po = np.zeros((0, n, n))
         out_nav = {k_: v[:0] for k_, v in run.out_nav.items()}
         out_est = {nm: v[:0] for nm, v in run.out_est.items()}
-    return SmoothedRun(res, epoch_nav, res.P, epoch_est, out_nav, Po, out_est,
-                       {"smoother_s": time.perf_counter() - tic})
+    return SmoothedRun(res, epoch_nav, res.P, epoch_est, out_nav, out_cov, out_est,
+                       {"smoother_s": time.perf_counter() - tic}, run=run)
 
 
 def nav_state_at(arrays: Mapping[str, Array], i: int, t: float = 0.0) -> NavState:

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import hashlib
 import re
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -111,37 +112,54 @@ class Solution:
         return nv.n_EB_E2p_EB_E(self.n_EB_E, self.z_EB)
 
 
-def solution_from_arrays(t: Array, nav: dict[str, Array], P: Array, layout: Any,
-                         est: dict[str, Array], omega_IB_B: Array) -> Solution:
+def solution_from_arrays(t: Array, nav: dict[str, Array], P: Array | Mapping[str, Array],
+                         layout: Any, est: dict[str, Array], omega_IB_B: Array,
+                         rows: int = 65536) -> Solution:
     """A :class:`Solution` from navigation arrays (``R_EL``, ``z_EB``, ``v_EB_L``, ``R_LB``),
-    the error-state covariance ``P`` (M, n, n) in the layout's conventions, the sensor-error
-    estimates ``est`` (block → (M, nb)) and the compensated rates."""
+    the error-state covariance in the layout's conventions — full ``P`` (M, n, n) or the
+    compact rows of :func:`~navlab.estimation.storage.cov_blocks` (``var`` (M, n) and the 3×3
+    ``pos``, ``vel``, ``att`` blocks; ``FilterRun.out_cov``) —, the sensor-error estimates
+    ``est`` (block → (M, nb)) and the compensated rates. Computed in blocks of ``rows`` rows
+    (bounded temporaries)."""
     from navlab.estimation.ins_filter import pos_jacobian_NED, wander_R_NL
+    from navlab.estimation.storage import cov_blocks
 
     R_EL = np.asarray(nav["R_EL"])
     z = np.asarray(nav["z_EB"])
-    n_E = -R_EL[..., :, 2]
-    lat, lon = nv.n_E2lat_lon(n_E)
-    R_NL = wander_R_NL(R_EL)
-    R_LN = np.swapaxes(R_NL, -1, -2)
-    v_N = np.einsum("kij,kj->ki", R_NL, nav["v_EB_L"])
-    R_NB = R_NL @ nav["R_LB"]
-    yaw, pitch, roll = R2zyx(R_NB)
-    sp, sv, sa = layout.slice("pos"), layout.slice("vel"), layout.slice("att")
-    J = pos_jacobian_NED(R_EL, z)
-    Pp = J @ P[:, sp, sp] @ np.swapaxes(J, -1, -2)
-    Pv = R_NL @ P[:, sv, sv] @ R_LN
-    Ei = np.linalg.inv(euler_jacobian(roll, pitch, yaw))
-    Pa = Ei @ (R_NL @ P[:, sa, sa] @ R_LN) @ np.swapaxes(Ei, -1, -2)
+    M = R_EL.shape[0]
+    if not isinstance(P, Mapping):
+        P = cov_blocks(P, {nm: layout.slice(nm) for nm in ("pos", "vel", "att")})
+    for key in ("var", "pos", "vel", "att"):
+        if key not in P:
+            raise KeyError(f"solution_from_arrays: covariance rows need {key!r}; got "
+                           f"{sorted(P)}")
+        if len(P[key]) != M:
+            raise ValueError(f"solution_from_arrays: covariance {key!r} has {len(P[key])} "
+                             f"rows, the navigation {M}")
 
     def sig(C: Array) -> Array:
         return np.sqrt(np.maximum(np.diagonal(C, axis1=-2, axis2=-1), 0.0))
 
+    n_E, v_N, s_p, s_v, s_a = (np.empty((M, 3)) for _ in range(5))
+    lat, lon, roll, pitch, yaw = (np.empty(M) for _ in range(5))
+    for a in range(0, M, max(int(rows), 1)):
+        r = slice(a, min(a + max(int(rows), 1), M))
+        n_E[r] = -R_EL[r, :, 2]
+        lat[r], lon[r] = nv.n_E2lat_lon(n_E[r])
+        R_NL = wander_R_NL(R_EL[r])
+        R_LN = np.swapaxes(R_NL, -1, -2)
+        v_N[r] = np.einsum("kij,kj->ki", R_NL, nav["v_EB_L"][r])
+        yaw[r], pitch[r], roll[r] = R2zyx(R_NL @ nav["R_LB"][r])
+        J = pos_jacobian_NED(R_EL[r], z[r])
+        s_p[r] = sig(J @ P["pos"][r] @ np.swapaxes(J, -1, -2))
+        s_v[r] = sig(R_NL @ P["vel"][r] @ R_LN)
+        Ei = np.linalg.inv(euler_jacobian(roll[r], pitch[r], yaw[r]))
+        s_a[r] = sig(Ei @ (R_NL @ P["att"][r] @ R_LN) @ np.swapaxes(Ei, -1, -2))
     sensors = {nm: np.asarray(v, dtype=float) for nm, v in est.items()}
-    sig_s = {nm: sig(P[:, layout.slice(nm), layout.slice(nm)]) for nm in est}
+    var = np.asarray(P["var"])
+    sig_s = {nm: np.sqrt(np.maximum(var[:, layout.slice(nm)], 0.0)) for nm in est}
     return Solution(np.asarray(t, dtype=float), n_E, z, lat, lon, -z, v_N, roll, pitch, yaw,
-                    np.asarray(omega_IB_B, dtype=float), sig(Pp), sig(Pv), sig(Pa), sensors,
-                    sig_s)
+                    np.asarray(omega_IB_B, dtype=float), s_p, s_v, s_a, sensors, sig_s)
 
 
 @dataclass
@@ -267,11 +285,11 @@ def make_result(run: Any, smoothed: Any = None, *, config_text: str = "",
                 dataset_hash: str = "") -> Result:
     """A :class:`Result` from a ``FilterRun`` and optionally its ``SmoothedRun``."""
     lay = run.layout
-    filt = solution_from_arrays(run.out_t, run.out_nav, run.out_P, lay, run.out_est,
+    filt = solution_from_arrays(run.out_t, run.out_nav, run.out_cov, lay, run.out_est,
                                 run.out_omega_IB_B)
     smo = None
     if smoothed is not None:
-        smo = solution_from_arrays(run.out_t, smoothed.out_nav, smoothed.out_P, lay,
+        smo = solution_from_arrays(run.out_t, smoothed.out_nav, smoothed.out_cov, lay,
                                    smoothed.out_est, run.out_omega_IB_B)
     inn = {}
     for name in sorted({r.name for r in run.kf.records}):

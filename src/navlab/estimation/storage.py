@@ -31,7 +31,8 @@ from navlab.estimation.discretize import accumulate, accumulate_steps, discretiz
 
 Array = np.ndarray
 
-__all__ = ["EpochStorage", "TransitionSegments", "pack_sym", "unpack_sym"]
+__all__ = ["EpochStorage", "TransitionSegments", "cov_blocks", "pack_sym",
+           "propagated_cov_blocks", "unpack_sym"]
 
 _FORMAT = "navlab.estimation.EpochStorage/1"
 
@@ -417,3 +418,30 @@ class TransitionSegments:
         if not 0 <= j < len(self):
             raise IndexError(f"transition segment {j} out of range 0..{len(self) - 1}")
         return self.rows(j, t_rows, *self.accumulated(j))
+
+
+# --------------------------------------------------------------------------- per-row covariance
+
+
+def cov_blocks(P: Array, blocks: dict[str, slice]) -> dict[str, Array]:
+    """The compact per-row covariance kept for output rows: ``var`` (m, n), the diagonal of
+    ``P`` (m, n, n), and the diagonal blocks ``P[:, s, s]`` of ``blocks`` (name → slice; the
+    navigation blocks pos, vel, att). O(n + Σ nb²) values per row instead of n²."""
+    P = np.asarray(P, dtype=float)
+    out = {"var": np.diagonal(P, axis1=-2, axis2=-1).copy()}
+    for nm, s in blocks.items():
+        out[nm] = P[:, s, s].copy()
+    return out
+
+
+def propagated_cov_blocks(Phi: Array, P0: Array, Qd: Array,
+                          blocks: dict[str, slice]) -> dict[str, Array]:
+    """:func:`cov_blocks` of ``P = Φ P0 Φᵀ + Q_d`` (rows (m, n, n) of ``Phi``, ``Qd``; ``P0``
+    (n, n) symmetric) without forming the n×n products: ``var = Σ_j (Φ P0)_ij Φ_ij + Q_d,ii``
+    and each block ``(Φ P0)[s] Φ[s]ᵀ + Q_d[s, s]`` (symmetrised)."""
+    A = Phi @ P0
+    out = {"var": np.einsum("kij,kij->ki", A, Phi) + np.diagonal(Qd, axis1=-2, axis2=-1)}
+    for nm, s in blocks.items():
+        B = A[:, s, :] @ np.swapaxes(Phi[:, s, :], -1, -2) + Qd[:, s, s]
+        out[nm] = 0.5 * (B + np.swapaxes(B, -1, -2))
+    return out

@@ -235,12 +235,27 @@ class SensorParams:
     def _set(self, f: str, v: Any) -> None:
         object.__setattr__(self, f, v)
 
+    def _scalars(
+        self, *names: str, nonneg: bool = False, positive: bool = False, optional: bool = False
+    ) -> None:
+        """Check each named field with :func:`_scalar` and store it as a float; with
+        ``optional``, a field that is ``None`` is left as it is (otherwise ``None`` fails)."""
+        for f in names:
+            v = getattr(self, f)
+            if not (optional and v is None):
+                self._set(f, _scalar(v, self._q(f), nonneg=nonneg, positive=positive))
+
+    def _vectors(self, *names: str, nonneg: bool = False) -> None:
+        """Check each named field with :func:`_vec` and store it as a (3,) array."""
+        for f in names:
+            self._set(f, _vec(getattr(self, f), self._q(f), nonneg=nonneg))
+
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name or "/" in self.name:
             raise ValueError(
                 f"{self._q('name')} must be non-empty text without '/', got {self.name!r}"
             )
-        self._set("p_BS_B", _vec(self.p_BS_B, self._q("p_BS_B")))
+        self._vectors("p_BS_B")
         self._set("R_BS", np.eye(3) if self.R_BS is None else _rotation(self.R_BS, self._q("R_BS")))
         self._set("outages", _intervals(self.outages, self._q("outages")))
         if self.invalid not in ("drop", "nan"):
@@ -280,12 +295,9 @@ class GnssPositionParams(SensorParams):
     quality: int = 1
 
     def _validate(self) -> None:
-        self._set("sigma_N", _vec(self.sigma_N, self._q("sigma_N"), nonneg=True))
-        self._set("gm_sigma_N", _vec(self.gm_sigma_N, self._q("gm_sigma_N"), nonneg=True))
-        self._set("gm_tau", _scalar(self.gm_tau, self._q("gm_tau"), positive=True))
-        self._set(
-            "report_factor", _scalar(self.report_factor, self._q("report_factor"), nonneg=True)
-        )
+        self._vectors("sigma_N", "gm_sigma_N", nonneg=True)
+        self._scalars("gm_tau", positive=True)
+        self._scalars("report_factor", nonneg=True)
         if not isinstance(self.quality, int | np.integer) or self.quality < 1:
             raise ValueError(f"{self._q('quality')} must be an integer ≥ 1, got {self.quality!r}")
 
@@ -300,10 +312,8 @@ class GnssVelocityParams(SensorParams):
     report_factor: float = 1.0
 
     def _validate(self) -> None:
-        self._set("sigma_N", _vec(self.sigma_N, self._q("sigma_N"), nonneg=True))
-        self._set(
-            "report_factor", _scalar(self.report_factor, self._q("report_factor"), nonneg=True)
-        )
+        self._vectors("sigma_N", nonneg=True)
+        self._scalars("report_factor", nonneg=True)
 
 
 Seabed = float | Callable[[Array], Array] | None
@@ -344,17 +354,11 @@ class DvlParams(SensorParams):
     lock_loss_prob: float | Callable[[Array], Array] = 0.0
 
     def _validate(self) -> None:
-        for f in ("scale_sigma", "bias_sigma", "misalignment_sigma", "sigma"):
-            self._set(f, _vec(getattr(self, f), self._q(f), nonneg=True))
-        for f in ("scale_tau", "bias_tau", "misalignment_tau"):
-            if getattr(self, f) is not None:
-                self._set(f, _scalar(getattr(self, f), self._q(f), positive=True))
-        if self.seabed is not None and not callable(self.seabed):
-            self._set("seabed", _scalar(self.seabed, self._q("seabed")))
-        self._set(
-            "altitude_sigma", _scalar(self.altitude_sigma, self._q("altitude_sigma"), nonneg=True)
-        )
-        self._set("min_range", _scalar(self.min_range, self._q("min_range"), nonneg=True))
+        self._vectors("scale_sigma", "bias_sigma", "misalignment_sigma", "sigma", nonneg=True)
+        self._scalars("scale_tau", "bias_tau", "misalignment_tau", positive=True, optional=True)
+        if not callable(self.seabed):
+            self._scalars("seabed", optional=True)
+        self._scalars("altitude_sigma", "min_range", nonneg=True)
         mr = float(self.max_range)
         if math.isnan(mr) or mr <= self.min_range:
             raise ValueError(
@@ -386,7 +390,7 @@ class DvlWaterParams(DvlParams):
     def _validate(self) -> None:
         super()._validate()
         if not callable(self.current_N):
-            self._set("current_N", _vec(self.current_N, self._q("current_N")))
+            self._vectors("current_N")
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
@@ -402,9 +406,8 @@ class DepthParams(SensorParams):
     scale_sigma: float = 0.0
 
     def _validate(self) -> None:
-        for f in ("sigma", "bias_sigma", "scale_sigma"):
-            self._set(f, _scalar(getattr(self, f), self._q(f), nonneg=True))
-        self._set("bias", _scalar(self.bias, self._q("bias")))
+        self._scalars("sigma", "bias_sigma", "scale_sigma", nonneg=True)
+        self._scalars("bias")
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
@@ -420,10 +423,8 @@ class CompassParams(SensorParams):
     bias_sigma: float = 0.0
 
     def _validate(self) -> None:
-        self._set("sigma", _scalar(self.sigma, self._q("sigma"), nonneg=True))
-        self._set("bias_sigma", _scalar(self.bias_sigma, self._q("bias_sigma"), nonneg=True))
-        self._set("gm_sigma", _scalar(self.gm_sigma, self._q("gm_sigma"), nonneg=True))
-        self._set("gm_tau", _scalar(self.gm_tau, self._q("gm_tau"), positive=True))
+        self._scalars("sigma", "bias_sigma", "gm_sigma", nonneg=True)
+        self._scalars("gm_tau", positive=True)
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
@@ -438,16 +439,9 @@ class ZuptParams(SensorParams):
     rate_threshold: float | None = 1e-3
 
     def _validate(self) -> None:
-        self._set("sigma", _vec(self.sigma, self._q("sigma"), nonneg=True))
-        self._set(
-            "speed_threshold",
-            _scalar(self.speed_threshold, self._q("speed_threshold"), positive=True),
-        )
-        if self.rate_threshold is not None:
-            self._set(
-                "rate_threshold",
-                _scalar(self.rate_threshold, self._q("rate_threshold"), positive=True),
-            )
+        self._vectors("sigma", nonneg=True)
+        self._scalars("speed_threshold", positive=True)
+        self._scalars("rate_threshold", positive=True, optional=True)
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
@@ -463,19 +457,12 @@ class GnssHeadingParams(SensorParams):
     sigma_angle_per_m: float | None = None
 
     def _validate(self) -> None:
-        L = _scalar(self.baseline_length, self._q("baseline_length"), positive=True)
-        self._set("baseline_length", L)
+        self._scalars("baseline_length", positive=True)
         if (self.sigma is None) == (self.sigma_angle_per_m is None):
             raise ValueError(
                 f"{type(self).__name__}: give exactly one of sigma and sigma_angle_per_m"
             )
-        if self.sigma is not None:
-            self._set("sigma", _scalar(self.sigma, self._q("sigma"), nonneg=True))
-        else:
-            self._set(
-                "sigma_angle_per_m",
-                _scalar(self.sigma_angle_per_m, self._q("sigma_angle_per_m"), nonneg=True),
-            )
+        self._scalars("sigma", "sigma_angle_per_m", nonneg=True, optional=True)  # one is None
 
     @property
     def sigma_heading(self) -> float:
@@ -515,11 +502,10 @@ class UsblParams(SensorParams):
                     f"{self._q('ship')} must be (lat, lon) [rad] or a callable, got {self.ship!r}"
                 )
             self._set("ship", (float(a[0]), float(a[1])))
-        self._set("ship_depth", _scalar(self.ship_depth, self._q("ship_depth")))
-        for f in ("sigma0_h", "k_h", "sigma0_v", "k_v", "report_factor"):
-            self._set(f, _scalar(getattr(self, f), self._q(f), nonneg=True))
-        self._set("gm_sigma_N", _vec(self.gm_sigma_N, self._q("gm_sigma_N"), nonneg=True))
-        self._set("gm_tau", _scalar(self.gm_tau, self._q("gm_tau"), positive=True))
+        self._scalars("ship_depth")
+        self._scalars("sigma0_h", "k_h", "sigma0_v", "k_v", "report_factor", nonneg=True)
+        self._vectors("gm_sigma_N", nonneg=True)
+        self._scalars("gm_tau", positive=True)
 
     def ship_n_E(self, t: Array) -> Array:
         """n-vector of the ship (N, 3) at times ``t``."""
@@ -550,17 +536,15 @@ class RangeParams(SensorParams):
     sigma: float = 0.1
 
     def _validate(self) -> None:
-        self._set("p_EO_E", _vec(self.p_EO_E, self._q("p_EO_E")))
+        self._vectors("p_EO_E")
         if not isinstance(self.transponder_id, int | np.integer) or isinstance(
             self.transponder_id, bool
         ):
             raise ValueError(
                 f"{self._q('transponder_id')} must be an integer, got {self.transponder_id!r}"
             )
-        self._set("c_true", _scalar(self.c_true, self._q("c_true"), positive=True))
-        self._set("c_assumed", _scalar(self.c_assumed, self._q("c_assumed"), positive=True))
-        self._set("turnaround", _scalar(self.turnaround, self._q("turnaround"), nonneg=True))
-        self._set("sigma", _scalar(self.sigma, self._q("sigma"), nonneg=True))
+        self._scalars("c_true", "c_assumed", positive=True)
+        self._scalars("turnaround", "sigma", nonneg=True)
 
 
 # ---------------------------------------------------------------------------------------------

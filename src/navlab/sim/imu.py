@@ -13,7 +13,8 @@ Rates (``ImuOutput.omega_IS_S``, ``.f_IS_S``) are the increments divided by ``dt
 noise has σ ``q/√Δt``.
 
 Specifications are written in datasheet units (numbers in each field's default unit, or strings
-such as ``"0.3 deg/sqrt(h)"``/``"40 ug/sqrt(Hz)"``), converted only through ``navlab.units``.
+such as ``"0.3 deg/sqrt(h)"``/``"40 ug/sqrt(Hz)"``), converted only through ``navlab.units``;
+the units of each field are data (:data:`GYRO_UNITS`, :data:`ACCEL_UNITS`).
 """
 
 from __future__ import annotations
@@ -40,6 +41,8 @@ from navlab.sim.errors import (
 Array = NDArray[np.float64]
 
 __all__ = [
+    "ACCEL_UNITS",
+    "GYRO_UNITS",
     "PRESETS",
     "AccelSpec",
     "GyroSpec",
@@ -51,64 +54,26 @@ __all__ = [
     "simulate_imu",
 ]
 
-# field kind -> (default unit, allowed units in canonical spelling)
-_UNITS: dict[str, tuple[str, tuple[str, ...]]] = {
-    "gyro_white": (
-        "deg/sqrt(h)",
-        ("deg/sqrt(h)", "rad/sqrt(s)", "deg/s/sqrt(Hz)", "deg/h/sqrt(Hz)", "rad/s/sqrt(Hz)"),
+# The datasheet unit of each spec field, per triad, in field order:
+#   field: (dimension in navlab.units, unit of the stored number) for the gyro, for the accel.
+# A bare number is in this unit; a string may use any unit of the dimension.
+_TRIAD_UNITS: dict[str, tuple[tuple[str, str], tuple[str, str]]] = {
+    "white": (("angle_random_walk", "deg/sqrt(h)"), ("velocity_random_walk", "m/s/sqrt(h)")),
+    "bias": (("angular_rate", "deg/h"), ("acceleration", "ug")),
+    "bias_instability": (("angular_rate", "deg/h"), ("acceleration", "ug")),
+    "bias_tau": (("time", "s"), ("time", "s")),
+    "bias_random_walk": (
+        ("rate_random_walk", "deg/h/sqrt(h)"),
+        ("acceleration_random_walk", "ug/sqrt(h)"),
     ),
-    "gyro_bias": ("deg/h", ("deg/h", "deg/s", "rad/s", "mrad/s")),
-    "gyro_rrw": (
-        "deg/h/sqrt(h)",
-        ("deg/h/sqrt(h)", "rad/s/sqrt(s)", "deg/s/sqrt(s)", "deg/s^2/sqrt(Hz)"),
-    ),
-    "gyro_quant": ("rad", ("rad", "mrad", "arcsec", "arcmin", "deg")),
-    "accel_white": (
-        "m/s/sqrt(h)",
-        ("m/s/sqrt(h)", "m/s/sqrt(s)", "m/s^2/sqrt(Hz)", "ug/sqrt(Hz)", "mg/sqrt(Hz)"),
-    ),
-    "accel_bias": ("ug", ("ug", "mg", "g", "m/s^2")),
-    "accel_rrw": (
-        "ug/sqrt(h)",
-        (
-            "ug/sqrt(h)",
-            "ug/sqrt(s)",
-            "ug/sqrt(Hz)*sqrt(s)",
-            "m/s^2/sqrt(s)",
-            "m/s/h/sqrt(h)",
-            "m/s^3/sqrt(Hz)",
-        ),
-    ),
-    "accel_quant": ("m/s", ("m/s", "mm/s", "cm/s")),
-    "ratio": ("ppm", ("ppm", "%", "1")),
-    "angle": ("arcsec", ("arcsec", "arcmin", "deg", "rad", "mrad")),
-    "time": ("s", ("s", "ms", "min", "h")),
+    "scale_factor": (("ratio", "ppm"), ("ratio", "ppm")),
+    "misalignment": (("angle", "arcsec"), ("angle", "arcsec")),
+    "quantization": (("angle", "rad"), ("velocity", "m/s")),
 }
-
-
-def _parse_quantity(value: object, kind: str, key: str) -> float:
-    """A number (in the default unit of ``kind``) or ``"<number> <unit>"`` → default unit."""
-    default, allowed = _UNITS[kind]
-    if isinstance(value, bool):
-        raise ValueError(f"{key}: expected a number or '<number> <unit>', got {value!r}")
-    if isinstance(value, int | float):
-        return float(value)
-    if not isinstance(value, str):
-        raise ValueError(f"{key}: expected a number or '<number> <unit>', got {value!r}")
-    parts = value.strip().split(None, 1)
-    try:
-        number = float(parts[0])
-    except (ValueError, IndexError):
-        raise ValueError(f"{key}: cannot read a number from {value!r}") from None
-    if len(parts) == 1:
-        return number
-    unit = units.normalize_unit(parts[1])
-    if unit not in allowed:
-        raise ValueError(
-            f"{key}: unit {parts[1]!r} is not a {kind.replace('_', ' ')} unit; "
-            f"use one of {', '.join(allowed)} (default {default})"
-        )
-    return float(units.from_si(units.to_si(number, unit), default))
+#: Gyro spec units: field -> (dimension in ``navlab.units``, datasheet unit of the stored number).
+GYRO_UNITS: dict[str, tuple[str, str]] = {f: g for f, (g, _) in _TRIAD_UNITS.items()}
+#: Accelerometer spec units: field -> (dimension, datasheet unit of the stored number).
+ACCEL_UNITS: dict[str, tuple[str, str]] = {f: a for f, (_, a) in _TRIAD_UNITS.items()}
 
 
 @dataclass(frozen=True)
@@ -132,19 +97,28 @@ class TriadErrorsSI:
 
 
 class _TriadSpec(BaseModel):
-    """Common fields; the subclasses define the units (``_KINDS``)."""
+    """The fields of a triad; a subclass declares its sensor name and its units as data
+    (``UNITS``: field -> (dimension, datasheet unit of the stored number))."""
 
     model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True)
-    _KINDS: ClassVar[dict[str, str]] = {}
-    _SENSOR: ClassVar[str] = ""
+    SENSOR: ClassVar[str] = ""
+    UNITS: ClassVar[dict[str, tuple[str, str]]] = {}
+
+    white: float = Field(0.0, description="white noise root-PSD (angle/velocity random walk)")
+    bias: float = Field(0.0, description="turn-on bias σ (random constant)")
+    bias_instability: float = Field(0.0, description="Gauss–Markov bias σ")
+    bias_tau: float = Field(3600.0, description="Gauss–Markov correlation time")
+    bias_random_walk: float = Field(0.0, description="bias (rate) random walk root-PSD")
+    scale_factor: float = Field(0.0, description="scale-factor error σ")
+    misalignment: float = Field(0.0, description="σ of each off-diagonal angle")
+    quantization: float = Field(0.0, description="increment quantization step")
 
     @field_validator("*", mode="before")
     @classmethod
     def _convert(cls, value: object, info: ValidationInfo) -> float:
-        key = f"{cls._SENSOR}.{info.field_name}"
-        v = _parse_quantity(value, cls._KINDS[info.field_name], key)
-        if not np.isfinite(v):
-            raise ValueError(f"{key} must be finite, got {value!r}")
+        key = f"{cls.SENSOR}.{info.field_name}"
+        dim, unit = cls.UNITS[info.field_name]
+        v = units.parse_in_unit(value, dim, unit, key)
         if info.field_name == "bias_tau":
             if v <= 0:
                 raise ValueError(f"{key} (Gauss–Markov time constant) must be > 0, got {value!r}")
@@ -154,56 +128,26 @@ class _TriadSpec(BaseModel):
 
     def to_si(self) -> TriadErrorsSI:
         """The parameters in SI (through ``navlab.units``)."""
-        d = {n: units.to_si(getattr(self, n), _UNITS[k][0]) for n, k in self._KINDS.items()}
+        d = {n: units.to_si(getattr(self, n), unit) for n, (_, unit) in self.UNITS.items()}
         return TriadErrorsSI(**d)
 
 
 class GyroSpec(_TriadSpec):
-    """Gyro triad errors (1σ per axis) in datasheet units; strings with units are accepted."""
+    """Gyro triad errors (1σ per axis) in datasheet units (:data:`GYRO_UNITS`: white °/√h,
+    biases °/h, random walk °/h/√h, τ s, scale factor ppm, misalignment arcsec, quantization
+    rad); strings with units are accepted."""
 
-    _SENSOR: ClassVar[str] = "gyro"
-    _KINDS: ClassVar[dict[str, str]] = {
-        "white": "gyro_white",
-        "bias": "gyro_bias",
-        "bias_instability": "gyro_bias",
-        "bias_tau": "time",
-        "bias_random_walk": "gyro_rrw",
-        "scale_factor": "ratio",
-        "misalignment": "angle",
-        "quantization": "gyro_quant",
-    }
-    white: float = Field(0.0, description="angle random walk (white rate noise) [°/√h]")
-    bias: float = Field(0.0, description="turn-on bias σ (random constant) [°/h]")
-    bias_instability: float = Field(0.0, description="Gauss–Markov bias σ [°/h]")
-    bias_tau: float = Field(3600.0, description="Gauss–Markov correlation time [s]")
-    bias_random_walk: float = Field(0.0, description="rate random walk [°/h/√h]")
-    scale_factor: float = Field(0.0, description="scale-factor error σ [ppm]")
-    misalignment: float = Field(0.0, description="σ of each off-diagonal angle [arcsec]")
-    quantization: float = Field(0.0, description="angle increment step [rad]")
+    SENSOR: ClassVar[str] = "gyro"
+    UNITS: ClassVar[dict[str, tuple[str, str]]] = GYRO_UNITS
 
 
 class AccelSpec(_TriadSpec):
-    """Accelerometer triad errors (1σ per axis) in datasheet units; strings with units accepted."""
+    """Accelerometer triad errors (1σ per axis) in datasheet units (:data:`ACCEL_UNITS`: white
+    m/s/√h, biases µg, random walk µg/√h, τ s, scale factor ppm, misalignment arcsec,
+    quantization m/s); strings with units are accepted."""
 
-    _SENSOR: ClassVar[str] = "accel"
-    _KINDS: ClassVar[dict[str, str]] = {
-        "white": "accel_white",
-        "bias": "accel_bias",
-        "bias_instability": "accel_bias",
-        "bias_tau": "time",
-        "bias_random_walk": "accel_rrw",
-        "scale_factor": "ratio",
-        "misalignment": "angle",
-        "quantization": "accel_quant",
-    }
-    white: float = Field(0.0, description="velocity random walk (white noise) [m/s/√h]")
-    bias: float = Field(0.0, description="turn-on bias σ (random constant) [µg]")
-    bias_instability: float = Field(0.0, description="Gauss–Markov bias σ [µg]")
-    bias_tau: float = Field(3600.0, description="Gauss–Markov correlation time [s]")
-    bias_random_walk: float = Field(0.0, description="bias random walk [µg/√h]")
-    scale_factor: float = Field(0.0, description="scale-factor error σ [ppm]")
-    misalignment: float = Field(0.0, description="σ of each off-diagonal angle [arcsec]")
-    quantization: float = Field(0.0, description="velocity increment step [m/s]")
+    SENSOR: ClassVar[str] = "accel"
+    UNITS: ClassVar[dict[str, tuple[str, str]]] = ACCEL_UNITS
 
 
 class ImuSpec(BaseModel):
@@ -220,75 +164,32 @@ class ImuSpec(BaseModel):
         return imu_preset(name)
 
 
-#: Preset specifications; figures and their basis in ``docs/sensor_errors.md``.
-PRESETS: dict[str, dict] = {
-    "perfect": {},
-    "navigation": {  # ≈ 1 nmi/h, RLG/FOG; biases from Gade's thesis (Paper V, Table 1)
-        "gyro": dict(
-            white=0.002,
-            bias=0.005,
-            bias_instability=0.002,
-            bias_tau=3600.0,
-            bias_random_walk=0.0,
-            scale_factor=5.0,
-            misalignment=5.0,
-            quantization=0.0,
-        ),
-        "accel": dict(
-            white=0.0025,
-            bias=30.0,
-            bias_instability=10.0,
-            bias_tau=3600.0,
-            bias_random_walk=0.0,
-            scale_factor=100.0,
-            misalignment=10.0,
-            quantization=0.0,
-        ),
+#: Preset figures in the default units, one row per triad in the field order of the spec
+#: (white, bias, bias_instability, bias_tau, bias_random_walk, scale_factor, misalignment,
+#: quantization); their basis is in ``docs/sensor_errors.md`` (§3.2).
+_PRESET_FIELDS = tuple(_TRIAD_UNITS)
+_PRESET_ROWS: dict[str, dict[str, tuple[float, ...]]] = {
+    # ≈ 1 nmi/h, RLG/FOG; biases from Gade's thesis (Paper V, Table 1)
+    "navigation": {
+        "gyro": (0.002, 0.005, 0.002, 3600.0, 0.0, 5.0, 5.0, 0.0),
+        "accel": (0.0025, 30.0, 10.0, 3600.0, 0.0, 100.0, 10.0, 0.0),
     },
-    "tactical": {  # ≈ 10 nmi/h class, 1 °/h and 1 mg (thesis Table 1, > 10 nmi/h row)
-        "gyro": dict(
-            white=0.1,
-            bias=1.0,
-            bias_instability=0.3,
-            bias_tau=600.0,
-            bias_random_walk=0.0,
-            scale_factor=150.0,
-            misalignment=100.0,
-            quantization=1e-6,
-        ),
-        "accel": dict(
-            white=0.03,
-            bias=1000.0,
-            bias_instability=100.0,
-            bias_tau=600.0,
-            bias_random_walk=0.0,
-            scale_factor=300.0,
-            misalignment=100.0,
-            quantization=1e-5,
-        ),
+    # ≈ 10 nmi/h class, 1 °/h and 1 mg (thesis Table 1, > 10 nmi/h row)
+    "tactical": {
+        "gyro": (0.1, 1.0, 0.3, 600.0, 0.0, 150.0, 100.0, 1e-6),
+        "accel": (0.03, 1000.0, 100.0, 600.0, 0.0, 300.0, 100.0, 1e-5),
     },
-    "consumer": {  # MEMS
-        "gyro": dict(
-            white=0.3,
-            bias=30.0,
-            bias_instability=10.0,
-            bias_tau=300.0,
-            bias_random_walk=1.0,
-            scale_factor=5000.0,
-            misalignment=360.0,
-            quantization=6.6e-7,
-        ),
-        "accel": dict(
-            white=0.05,
-            bias=5000.0,
-            bias_instability=100.0,
-            bias_tau=300.0,
-            bias_random_walk=10.0,
-            scale_factor=1000.0,
-            misalignment=360.0,
-            quantization=6e-6,
-        ),
+    # MEMS
+    "consumer": {
+        "gyro": (0.3, 30.0, 10.0, 300.0, 1.0, 5000.0, 360.0, 6.6e-7),
+        "accel": (0.05, 5000.0, 100.0, 300.0, 10.0, 1000.0, 360.0, 6e-6),
     },
+}
+
+#: Preset specifications (``name -> {"gyro": {field: value}, "accel": {...}}``, default units).
+PRESETS: dict[str, dict] = {"perfect": {}} | {
+    name: {tri: dict(zip(_PRESET_FIELDS, row, strict=True)) for tri, row in rows.items()}
+    for name, rows in _PRESET_ROWS.items()
 }
 
 

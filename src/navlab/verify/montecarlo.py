@@ -107,17 +107,17 @@ def nav_errors(true: dict[str, Array], nav: dict[str, Array]) -> Array:
     return np.concatenate([pos, vel, att], axis=1)
 
 
-def _errors(true: dict[str, Array], nav: dict[str, Array], P: Array,
-            layout: Any) -> tuple[Array, Array]:
-    """NEES (M, 3) of pos/vel/att and N-E-D errors (M, 9) of the solution arrays ``nav``."""
+def _errors(true: dict[str, Array], nav: dict[str, Array],
+            cov: dict[str, Array]) -> tuple[Array, Array]:
+    """NEES (M, 3) of pos/vel/att and N-E-D errors (M, 9) of the solution arrays ``nav``;
+    ``cov``: the rows' 3×3 blocks by name (``FilterRun.out_cov``, ``SmoothedRun.out_cov``)."""
     from navlab.estimation.ins_filter import pos_jacobian_NED, wander_R_NL
 
     e = nav_errors(true, nav)
     M = e.shape[0]
     out = np.empty((M, 3))
     for i, b in enumerate(BLOCKS):
-        s = layout.slice(b)
-        out[:, i] = nees(e[:, 3 * i:3 * i + 3], P[:, s, s])
+        out[:, i] = nees(e[:, 3 * i:3 * i + 3], cov[b])
     J = pos_jacobian_NED(nav["R_EL"], nav["z_EB"])
     R_NL = wander_R_NL(nav["R_EL"])
     ned = np.concatenate([np.einsum("kij,kj->ki", J, e[:, 0:3]),
@@ -150,8 +150,8 @@ def run_once(scenario: Any, config: Any, seed: int, *, perturb_init: bool = True
         run = run_filter(imu, used, models, init, config, imu_model=imu_model)
         sm = smooth(run)
     truth = _truth_arrays(ds.truth, run.out_t)
-    nf, ef = _errors(truth, run.out_nav, run.out_P, run.layout)
-    ns, es = _errors(truth, sm.out_nav, sm.out_P, run.layout)
+    nf, ef = _errors(truth, run.out_nav, run.out_cov)
+    ns, es = _errors(truth, sm.out_nav, sm.out_cov)
     return RunErrors(int(seed), run.out_t.copy(), {"filter": nf, "smoother": ns},
                      {"filter": ef, "smoother": es}, time.perf_counter() - tic)
 

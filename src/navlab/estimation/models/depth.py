@@ -21,24 +21,15 @@ from navlab import nvector as nv
 from navlab.earth import WGS84, Ellipsoid
 from navlab.estimation.blocks import StateBlock
 
-from .base import Linearization, NavContext
-from .position_fix import (
-    check_kind,
-    check_uncertainty,
-    make_block,
-    position_jacobian,
-    read_mounting,
-    read_sample,
-    sensor_position,
-    take_feedback,
-)
+from ._geometry import make_block, position_jacobian, sensor_position, take_feedback
+from .base import ModelBase, NavContext
 
 Array = NDArray[np.float64]
 
 __all__ = ["Depth"]
 
 
-class Depth:
+class Depth(ModelBase):
     """Pressure depth (kind ``depth``, field ``depth`` [m], σ (N,1)).
 
     ``bias_sigma`` [m] / ``scale_sigma`` [1]: initial σ of the bias / scale-factor blocks
@@ -48,17 +39,15 @@ class Depth:
     """
 
     kinds: tuple[str, ...] = ("depth",)
+    field = "depth"
 
     def __init__(self, stream: Any, *, bias_sigma: float | None = None, bias_psd: float = 0.0,
                  bias_tau: float | None = None, scale_sigma: float | None = None,
                  scale_psd: float = 0.0, known_bias: float | None = None,
                  sigma: float | None = None, min_quality: int = 1,
                  ellipsoid: Ellipsoid = WGS84) -> None:
+        super().__init__(stream, sigma=sigma, min_quality=min_quality)
         who = type(self).__name__
-        self.name = check_kind(stream, self.kinds, who)
-        self.R_BS, self.p_BS_B = read_mounting(stream, who)
-        self._sigma = check_uncertainty(stream, 1, sigma, who)
-        self.min_quality = int(min_quality)
         self.ellipsoid = ellipsoid
         if known_bias is None:
             known_bias = (getattr(stream, "params", None) or {}).get("bias", 0.0)
@@ -83,13 +72,13 @@ class Depth:
                                 a=self.ellipsoid.a, f=self.ellipsoid.f)
         return n, float(z)
 
-    def predict(self, ctx: NavContext, stream: Any = None, i: int | None = None) -> Array:
-        """Measured depth (1,) [m]."""
-        _, z = self._n_z(ctx)
-        return np.array([(1.0 + self.scale) * z + self.known_bias + self.bias])
-
-    def jacobian(self, ctx: NavContext) -> dict[str, Array]:
+    def _evaluate(self, ctx: NavContext, jacobian: bool, stream: Any = None,
+                  i: int | None = None) -> tuple[Array, dict[str, Array]]:
+        """Measured depth (1,) [m] and its H."""
         n, z = self._n_z(ctx)
+        h = np.array([(1.0 + self.scale) * z + self.known_bias + self.bias])
+        if not jacobian:
+            return h, {}
         g = -(1.0 + self.scale) * n
         H = {k: (g @ J)[None, :] for k, J in position_jacobian(
             ctx.nav, self.p_BS_B, self.ellipsoid).items()}
@@ -97,14 +86,7 @@ class Depth:
             H[f"{self.name}.bias"] = np.ones((1, 1))
         if f"{self.name}.scale" in self._blocks:
             H[f"{self.name}.scale"] = np.array([[z]])
-        return H
-
-    def linearize(self, ctx: NavContext, stream: Any, i: int) -> Linearization | None:
-        s = read_sample(stream, i, "depth", 1, self._sigma, self.min_quality)
-        if s is None:
-            return None
-        z, R = s
-        return Linearization(z - self.predict(ctx), self.jacobian(ctx), R, f"{self.name}[{i}]")
+        return h, H
 
     def apply_feedback(self, dx: Mapping[str, ArrayLike]) -> None:
         """``b̂ += δb``, ``ŝ += δs`` for the blocks present."""

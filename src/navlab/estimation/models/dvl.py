@@ -26,22 +26,17 @@ from numpy.typing import ArrayLike, NDArray
 from navlab.estimation.blocks import StateBlock
 from navlab.rotations import R2rotvec, rotvec2R, skew
 
-from .base import Linearization, NavContext
-from .position_fix import (
+from ._geometry import (
     OMEGA_IE_E,
     S_OMEGA_IE_E,
-    check_gyro_blocks,
-    check_kind,
-    check_uncertainty,
     make_block,
     n_frame_jacobian,
     nav_R_EN,
     nav_R_NL,
     omega_true_jacobian,
-    read_mounting,
-    read_sample,
     take_feedback,
 )
+from .base import ModelBase, NavContext
 
 Array = NDArray[np.float64]
 
@@ -50,7 +45,7 @@ __all__ = ["DvlBottomTrack", "DvlWaterTrack"]
 _XYZ = ("x", "y", "z")
 
 
-class DvlBottomTrack:
+class DvlBottomTrack(ModelBase):
     """DVL bottom-track velocity ``v_ES_S`` (field ``v_S``, σ (N,3)).
 
     ``scale_sigma``, ``bias_sigma`` [m/s], ``misalignment_sigma`` [rad]: initial σ (3,) of the
@@ -67,6 +62,8 @@ class DvlBottomTrack:
     """
 
     kinds: tuple[str, ...] = ("dvl",)
+    field = "v_S"
+    size = 3
 
     def __init__(self, stream: Any, *, scale_sigma: ArrayLike | None = None,
                  bias_sigma: ArrayLike | None = None,
@@ -77,14 +74,9 @@ class DvlBottomTrack:
                  sigma: ArrayLike | None = None, min_quality: int = 1,
                  scale_tau: float | None = None, bias_tau: float | None = None,
                  misalignment_tau: float | None = None) -> None:
+        super().__init__(stream, sigma=sigma, min_quality=min_quality, require_field=True,
+                         gyro_blocks=gyro_blocks)
         who = type(self).__name__
-        self.name = check_kind(stream, self.kinds, who)
-        self.R_BS, self.p_BS_B = read_mounting(stream, who)
-        if "v_S" not in stream.fields:
-            raise ValueError(f"{who}: stream {self.name!r} has no field 'v_S'")
-        self.gyro_blocks = check_gyro_blocks(gyro_blocks, who)
-        self._sigma = check_uncertainty(stream, 3, sigma, who)
-        self.min_quality = int(min_quality)
         self.scale = _vec3(scale0, f"{who}.scale0")
         self.bias = _vec3(bias0, f"{who}.bias0")
         self.R_mis = rotvec2R(_vec3(misalignment0, f"{who}.misalignment0"))
@@ -147,7 +139,9 @@ class DvlBottomTrack:
                 R_mis = rotvec2R(R2rotvec(R_mis) * np.exp(-dt / self._tau["misalignment"]))
         return scale, bias, R_mis
 
-    def _evaluate(self, ctx: NavContext, jacobian: bool) -> tuple[Array, dict[str, Array]]:
+    def _evaluate(self, ctx: NavContext, jacobian: bool, stream: Any = None,
+                  i: int | None = None) -> tuple[Array, dict[str, Array]]:
+        """Measured velocity (3,) [m/s] in S and its H."""
         u, dU = self._u_B(ctx, jacobian)
         scale, bias, R_mis = self._nominal(ctx.t)
         mu = R_mis @ (self.R_BS.T @ u)
@@ -166,23 +160,11 @@ class DvlBottomTrack:
             H[f"{nm}.misalignment"] = -D @ skew(mu)
         return h, H
 
-    def predict(self, ctx: NavContext, stream: Any = None, i: int | None = None) -> Array:
-        """Measured velocity (3,) [m/s] in S."""
-        return self._evaluate(ctx, False)[0]
-
-    def jacobian(self, ctx: NavContext) -> dict[str, Array]:
-        return self._evaluate(ctx, True)[1]
-
-    def linearize(self, ctx: NavContext, stream: Any, i: int) -> Linearization | None:
-        s = read_sample(stream, i, "v_S", 3, self._sigma, self.min_quality)
-        if s is None:
-            return None
-        z, R = s
-        if self._tau:  # move the Gauss–Markov nominals to this sample's time
+    def _begin_sample(self, ctx: NavContext, stream: Any, i: int) -> None:
+        """Move the Gauss–Markov nominals to this sample's time."""
+        if self._tau:
             self.scale, self.bias, self.R_mis = self._nominal(ctx.t)
             self._t_nominal = float(ctx.t)
-        h, H = self._evaluate(ctx, True)
-        return Linearization(z - h, H, R, f"{self.name}[{i}]")
 
     def estimates(self, t: float) -> dict[str, Array]:
         """The estimates of this model's blocks at ``t`` (the filter's epoch; Gauss–Markov ones

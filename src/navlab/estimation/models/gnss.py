@@ -11,27 +11,18 @@ Error-state conventions of :mod:`navlab.ins.error_model`; derivations in
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from navlab.earth import WGS84, Ellipsoid
-from navlab.estimation.blocks import StateBlock
 
-from .base import Linearization, NavContext
+from ._geometry import sensor_velocity, velocity_jacobian
+from .base import ModelBase, NavContext
 from .heading import HeadingModel
-from .position_fix import (
-    PositionFix,
-    check_gyro_blocks,
-    check_kind,
-    check_uncertainty,
-    read_mounting,
-    read_sample,
-    sensor_velocity,
-    velocity_jacobian,
-)
+from .position_fix import PositionFix
 
 Array = NDArray[np.float64]
 
@@ -47,7 +38,7 @@ class GnssPosition(PositionFix):
     kinds = ("gnss_position",)
 
 
-class GnssVelocity:
+class GnssVelocity(ModelBase):
     """GNSS antenna velocity (kind ``gnss_velocity``, field ``v_EB_E`` = ``v_ES_E`` in E).
 
     ``gyro_blocks``: the IMU blocks whose coupling through the lever-arm term ``ω × l`` goes
@@ -58,37 +49,19 @@ class GnssVelocity:
 
     kinds = ("gnss_velocity",)
     field = "v_EB_E"
+    size = 3
 
     def __init__(self, stream: Any, *, gyro_blocks: Sequence[str] = (),
                  sigma: ArrayLike | None = None, min_quality: int = 1,
                  ellipsoid: Ellipsoid = WGS84) -> None:
-        who = type(self).__name__
-        self.name = check_kind(stream, self.kinds, who)
-        self.R_BS, self.p_BS_B = read_mounting(stream, who)
-        self.gyro_blocks = check_gyro_blocks(gyro_blocks, who)
-        self._sigma = check_uncertainty(stream, 3, sigma, who)
-        self.min_quality = int(min_quality)
+        super().__init__(stream, sigma=sigma, min_quality=min_quality, gyro_blocks=gyro_blocks)
         self.ellipsoid = ellipsoid
 
-    def blocks(self) -> list[StateBlock]:
-        return []
-
-    def predict(self, ctx: NavContext, stream: Any = None, i: int | None = None) -> Array:
-        """``v_ES_E`` (3,) [m/s]."""
-        return sensor_velocity(ctx, self.p_BS_B)
-
-    def jacobian(self, ctx: NavContext) -> dict[str, Array]:
-        return velocity_jacobian(ctx, self.p_BS_B, self.gyro_blocks)
-
-    def linearize(self, ctx: NavContext, stream: Any, i: int) -> Linearization | None:
-        s = read_sample(stream, i, self.field, 3, self._sigma, self.min_quality)
-        if s is None:
-            return None
-        z, R = s
-        return Linearization(z - self.predict(ctx), self.jacobian(ctx), R, f"{self.name}[{i}]")
-
-    def apply_feedback(self, dx: Mapping[str, ArrayLike]) -> None:
-        """No own blocks."""
+    def _evaluate(self, ctx: NavContext, jacobian: bool, stream: Any = None,
+                  i: int | None = None) -> tuple[Array, dict[str, Array]]:
+        """``v_ES_E`` (3,) [m/s] and ``∂v_ES_E/∂δx``."""
+        h = sensor_velocity(ctx, self.p_BS_B)
+        return h, velocity_jacobian(ctx, self.p_BS_B, self.gyro_blocks) if jacobian else {}
 
 
 class GnssHeading(HeadingModel):

@@ -5,7 +5,7 @@ north-east-down frame N at B, ``R_NS = R_NE R_EB R_BS`` (= the yaw of ``R2zyx(R_
 gimbal lock), plus the estimated bias ``b̂`` for a compass. The residual is wrapped to (−π, π].
 
 Jacobian: the true ``R_NS`` is ``exp(S(ε_N)) R_NS`` with ``ε_N = R_NL δψ − Φ δθ`` (the attitude
-error rotates S, the position error rotates N by ``Φ``, :func:`~.position_fix.n_frame_jacobian`)
+error rotates S, the position error rotates N by ``Φ``, :func:`~._geometry.n_frame_jacobian`)
 and ``∂ψ/∂ε_N = [−x₁x₃, −x₂x₃, x₁² + x₂²]/(x₁² + x₂²)``. Derivation in
 ``docs/measurement_models.md``.
 """
@@ -20,28 +20,12 @@ from numpy.typing import ArrayLike, NDArray
 
 from navlab.estimation.blocks import StateBlock
 
-from .base import Linearization, NavContext
-from .position_fix import (
-    check_kind,
-    check_uncertainty,
-    make_block,
-    n_frame_jacobian,
-    nav_R_EN,
-    nav_R_NL,
-    read_mounting,
-    read_sample,
-    take_feedback,
-)
+from ._geometry import make_block, n_frame_jacobian, nav_R_EN, nav_R_NL, take_feedback, wrap_angle
+from .base import ModelBase, NavContext
 
 Array = NDArray[np.float64]
 
 __all__ = ["Compass", "HeadingModel", "wrap_angle", "yaw_and_gradient"]
-
-
-def wrap_angle(x: ArrayLike) -> Array:
-    """Angle wrapped to (−π, π] [rad] (same rule as the simulator)."""
-    x = np.asarray(x, dtype=float)
-    return x - 2.0 * np.pi * np.ceil((x - np.pi) / (2.0 * np.pi))
 
 
 def yaw_and_gradient(R_NS: Array) -> tuple[float, Array]:
@@ -54,7 +38,7 @@ def yaw_and_gradient(R_NS: Array) -> tuple[float, Array]:
     return float(np.arctan2(x[1], x[0])), np.array([-x[0] * x[2], -x[1] * x[2], h2]) / h2
 
 
-class HeadingModel:
+class HeadingModel(ModelBase):
     """Yaw of ``R_NS`` [rad] (+ optional bias block ``"<stream>.bias"``).
 
     ``bias_sigma`` [rad]: initial σ of the bias state (``None``: no bias state); the bias is a
@@ -64,17 +48,13 @@ class HeadingModel:
     """
 
     kinds: tuple[str, ...] = ("compass", "gnss_heading")
+    field = "heading"
     angle_components: tuple[int, ...] = (0,)
-    """Measurement components that are angles (a filter must wrap ``z − h`` of these)."""
 
     def __init__(self, stream: Any, *, bias_sigma: float | None = None, bias_psd: float = 0.0,
                  bias_tau: float | None = None, sigma: float | None = None,
                  min_quality: int = 1) -> None:
-        who = type(self).__name__
-        self.name = check_kind(stream, self.kinds, who)
-        self.R_BS, self.p_BS_B = read_mounting(stream, who)
-        self._sigma = check_uncertainty(stream, 1, sigma, who)
-        self.min_quality = int(min_quality)
+        super().__init__(stream, sigma=sigma, min_quality=min_quality)
         self.bias = 0.0
         self._block = None if bias_sigma is None else make_block(
             f"{self.name}.bias", ("heading",), bias_sigma, bias_psd, bias_tau)
@@ -86,11 +66,13 @@ class HeadingModel:
     def blocks(self) -> list[StateBlock]:
         return [] if self._block is None else [self._block]
 
-    def _evaluate(self, ctx: NavContext, jacobian: bool) -> tuple[float, dict[str, Array]]:
+    def _evaluate(self, ctx: NavContext, jacobian: bool, stream: Any = None,
+                  i: int | None = None) -> tuple[Array, dict[str, Array]]:
+        """Heading (1,) [rad] in (−π, π] and its H."""
         nav = ctx.nav
         R_EN = nav_R_EN(nav)
         yaw, g = yaw_and_gradient(R_EN.T @ nav.R_EB @ self.R_BS)
-        h = float(wrap_angle(yaw + self.bias))
+        h = np.array([float(wrap_angle(yaw + self.bias))])
         if not jacobian:
             return h, {}
         R_NL = nav_R_NL(nav, R_EN)
@@ -100,21 +82,6 @@ class HeadingModel:
         if self._block is not None:
             H[self.bias_block] = np.ones((1, 1))
         return h, H
-
-    def predict(self, ctx: NavContext, stream: Any = None, i: int | None = None) -> Array:
-        """Heading (1,) [rad] in (−π, π]."""
-        return np.array([self._evaluate(ctx, False)[0]])
-
-    def jacobian(self, ctx: NavContext) -> dict[str, Array]:
-        return self._evaluate(ctx, True)[1]
-
-    def linearize(self, ctx: NavContext, stream: Any, i: int) -> Linearization | None:
-        s = read_sample(stream, i, "heading", 1, self._sigma, self.min_quality)
-        if s is None:
-            return None
-        z, R = s
-        h, H = self._evaluate(ctx, True)
-        return Linearization(wrap_angle(z - h), H, R, f"{self.name}[{i}]")
 
     def apply_feedback(self, dx: Mapping[str, ArrayLike]) -> None:
         """``b̂ ← b̂ + δb``."""

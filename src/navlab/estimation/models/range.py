@@ -28,19 +28,15 @@ from navlab.earth import WGS84, Ellipsoid
 from navlab.estimation.blocks import StateBlock, random_constant
 from navlab.sim.aiding import two_way_travel_time
 
-from .base import Linearization, NavContext
-from .position_fix import (
+from ._geometry import (
     check_gyro_blocks,
-    check_kind,
-    check_uncertainty,
     position_jacobian,
-    read_mounting,
-    read_sample,
     sensor_position,
     sensor_velocity,
     take_feedback,
     velocity_jacobian,
 )
+from .base import ModelBase, NavContext
 
 Array = NDArray[np.float64]
 
@@ -68,7 +64,7 @@ def twtt_range(P: Array, V: Array, O: Array, c: float, turnaround: float
     return 0.5 * c * (twtt - turnaround), gP, gV
 
 
-class Range:
+class Range(ModelBase):
     """Range to a transponder (kind ``range``, fields ``range``, ``transponder_id``, optional
     ``p_EO_E``; σ (N,1)).
 
@@ -80,6 +76,7 @@ class Range:
     """
 
     kinds: tuple[str, ...] = ("range",)
+    field = "range"
 
     def __init__(self, stream: Any, *, transponders: Mapping[int, ArrayLike] | None = None,
                  estimate_transponders: bool = False, transponder_sigma: ArrayLike = 10.0,
@@ -87,11 +84,8 @@ class Range:
                  motion: bool = True, gyro_blocks: Sequence[str] = (),
                  sigma: float | None = None, min_quality: int = 1,
                  ellipsoid: Ellipsoid = WGS84) -> None:
+        super().__init__(stream, sigma=sigma, min_quality=min_quality)
         who = type(self).__name__
-        self.name = check_kind(stream, self.kinds, who)
-        self.R_BS, self.p_BS_B = read_mounting(stream, who)
-        self._sigma = check_uncertainty(stream, 1, sigma, who)
-        self.min_quality = int(min_quality)
         self.ellipsoid = ellipsoid
         self.motion = bool(motion)
         self.gyro_blocks = check_gyro_blocks(gyro_blocks, who) if motion else ()
@@ -164,12 +158,14 @@ class Range:
         V = sensor_velocity(ctx, self.p_BS_B) if self.motion else np.zeros(3)
         return twtt_range(P, V, O, self.c, self.turnaround)
 
-    def _evaluate(self, ctx: NavContext, stream: Any, i: int | None, jacobian: bool
-                  ) -> tuple[float, dict[str, Array]]:
+    def _evaluate(self, ctx: NavContext, jacobian: bool, stream: Any = None,
+                  i: int | None = None) -> tuple[Array, dict[str, Array]]:
+        """Range (1,) [m] to the transponder of sample ``i`` (without ``i``: that of the last
+        linearised sample, else the only one) and its H."""
         k, O = self._O(stream, i)
         r, gP, gV = self._geometry(ctx, O)
         if not jacobian:
-            return r, {}
+            return np.array([r]), {}
         H = {b: (gP @ J)[None, :] for b, J in position_jacobian(
             ctx.nav, self.p_BS_B, self.ellipsoid).items()}
         if self.motion:
@@ -177,25 +173,11 @@ class Range:
                 H[b] = H.get(b, np.zeros((1, J.shape[1]))) + (gV @ J)[None, :]
         if self.estimate:
             H[self.block_name(k)] = -gP[None, :]
-        return r, H
+        return np.array([r]), H
 
-    def predict(self, ctx: NavContext, stream: Any = None, i: int | None = None) -> Array:
-        """Range (1,) [m] to the transponder of sample ``i`` (without ``i``: that of the last
-        linearised sample, else the only one)."""
-        return np.array([self._evaluate(ctx, stream, i, False)[0]])
-
-    def jacobian(self, ctx: NavContext, stream: Any = None, i: int | None = None
-                 ) -> dict[str, Array]:
-        return self._evaluate(ctx, stream, i, True)[1]
-
-    def linearize(self, ctx: NavContext, stream: Any, i: int) -> Linearization | None:
-        s = read_sample(stream, i, "range", 1, self._sigma, self.min_quality)
-        if s is None:
-            return None
-        z, R = s
+    def _begin_sample(self, ctx: NavContext, stream: Any, i: int) -> None:
+        """Remember the sample's transponder (for ``predict(ctx)`` without ``i``)."""
         self._last = self._O(stream, i)
-        r, H = self._evaluate(ctx, stream, i, True)
-        return Linearization(z - r, H, R, f"{self.name}[{i}]")
 
     def apply_feedback(self, dx: Mapping[str, ArrayLike]) -> None:
         """``p̂_O += δp_O`` for each estimated transponder in ``dx``."""
