@@ -451,6 +451,12 @@ def test_epoch_storage_spills_to_a_temporary_file_and_reads_back_identically(tmp
     a, b = rts_smooth(mem, block=6), rts_smooth(spill, block=6)
     assert np.array_equal(a.dx, b.dx) and np.array_equal(a.P, b.P)
     spill.close()
+    # the rows are gone with the closed anonymous file: reading them raises, never a silent
+    # shorter answer (session-2 review: read() returned only the last in-memory rows)
+    with pytest.raises(RuntimeError, match="closed"):
+        spill.read("t")
+    with pytest.raises(RuntimeError, match="closed"):
+        spill.G_range(0, N)
 
 
 def test_rows_at_epochs_use_the_exact_reduction_of_the_interpolation():

@@ -216,8 +216,14 @@ class EpochStorage:
             self._flush_full_chunks(all_=True)
             self._file.flush()
 
+    def _check_file_open(self) -> None:
+        if self._file is None:
+            raise RuntimeError("EpochStorage: the epochs asked for are in its file, which is "
+                               "closed (a spilled storage is unreadable after close())")
+
     def close(self) -> None:
-        """Flush and close the file (the in-memory data stays readable for memory mode)."""
+        """Flush and close the file. A storage in memory mode stays readable; the file part of
+        a spilled one (an anonymous temporary file) is gone: reading it then raises."""
         if self._file is not None:
             if not self.readonly:
                 self.flush()
@@ -290,7 +296,8 @@ class EpochStorage:
         stop = self._len if stop is None else min(stop, self._len)
         start = max(0, start)
         parts = []
-        if self._file is not None and start < self._first_mem:
+        if start < self._first_mem and start < stop:
+            self._check_file_open()
             parts.append(self._file[name][start:min(stop, self._first_mem)])
         lo = max(start, self._first_mem)
         if lo < stop:
@@ -322,6 +329,8 @@ class EpochStorage:
         """Reset Jacobians for epochs ``start:stop`` (m, n, n), identity where none."""
         stop = min(stop, self._len)
         out = np.broadcast_to(np.eye(self.n), (max(stop - start, 0), self.n, self.n)).copy()
+        if start < self._first_mem and start < stop:
+            self._check_file_open()
         if self._G_row and self._file is not None and stop > start:
             ep = np.fromiter(self._G_row.keys(), dtype=np.int64, count=len(self._G_row))
             rows = np.fromiter(self._G_row.values(), dtype=np.int64, count=len(self._G_row))

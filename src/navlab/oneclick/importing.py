@@ -71,9 +71,9 @@ def import_inputs(cfg: OneClickConfig, base_dir: str | Path
         policy = inp.time_policy or cfg.preproc.time_policy
         try:
             got, reps = _read(key, inp, base, policy, cfg.preproc.gap_factor)
-        except (DatasetError, ValueError, KeyError, OSError, TypeError) as e:
+        except (DatasetError, ValueError, KeyError, OSError) as e:
             msg = e.args[0] if isinstance(e, KeyError) and e.args else e
-            raise OneClickError(f"inputs.{key} ({inp.file}): {msg}") from None
+            raise OneClickError(f"inputs.{key} ({inp.file}): {msg}") from e
         seen: set[int] = set()
         for (name, s), rep in zip(got.items(), reps, strict=True):
             if name in streams:

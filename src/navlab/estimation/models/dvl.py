@@ -52,13 +52,12 @@ class DvlBottomTrack(ModelBase):
     own blocks (``None``: block not estimated, its estimate stays at the initial value);
     ``*_psd``: random-walk root-PSDs (0: random constant); ``scale_tau``, ``bias_tau``,
     ``misalignment_tau`` [s]: Gauss–Markov correlation times (σ is then the stationary σ; not
-    with a ``*_psd``). The nominal of a Gauss–Markov block decays as ``e^{−Δt/τ}`` from one
-    ``linearize`` of this stream to the next (feedback from epochs of other streams in
-    between is decayed from the previous sample of this stream: a relative error ≤ Δt/τ of
-    that feedback). ``scale0``, ``bias0``, ``misalignment0`` (rotation vector): initial
-    estimates. ``gyro_blocks``: IMU blocks whose coupling through ``ω × l`` goes into H
-    (default none; see :class:`~.gnss.GnssVelocity`). ``sigma`` (3,) [m/s] overrides the
-    stream's σ.
+    with a ``*_psd``). The nominal of a Gauss–Markov block decays as ``e^{−Δt/τ}``; the
+    filter moves it to every epoch's time (:meth:`estimates`, before that epoch's feedback),
+    so feedback from any stream is added at its own time. ``scale0``, ``bias0``,
+    ``misalignment0`` (rotation vector): initial estimates. ``gyro_blocks``: IMU blocks whose
+    coupling through ``ω × l`` goes into H (default none; see :class:`~.gnss.GnssVelocity`).
+    ``sigma`` (3,) [m/s] overrides the stream's σ.
     """
 
     kinds: tuple[str, ...] = ("dvl",)
@@ -167,10 +166,10 @@ class DvlBottomTrack(ModelBase):
             self._t_nominal = float(ctx.t)
 
     def estimates(self, t: float) -> dict[str, Array]:
-        """The estimates of this model's blocks at ``t`` (the filter's epoch; Gauss–Markov ones
-        decayed, and the nominal moved to ``t`` so that the feedback of this epoch is added at
-        its own time): scale [-], bias [m/s], misalignment as the rotation vector of ``R̂_mis``
-        [rad]."""
+        """The estimates of this model's blocks at ``t`` (the filter's epoch): scale [-], bias
+        [m/s], misalignment as the rotation vector of ``R̂_mis`` [rad]. Side effect: the
+        Gauss–Markov nominals are moved (decayed) to ``t``, so that this epoch's feedback is
+        added at its own time; ``t`` must not go backwards."""
         if self._tau:
             self.scale, self.bias, self.R_mis = self._nominal(t)
             self._t_nominal = float(t)
