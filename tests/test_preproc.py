@@ -317,3 +317,20 @@ def test_static_detection_on_drive_0708_against_gnss_speed():
         m |= (gv.t >= a) & (gv.t <= b)
     assert np.median(speed[m]) < 0.05 and np.quantile(speed[m], 0.95) < 0.6
     assert rep.static_fraction < 0.25
+
+
+def test_read_windows_and_membership(tmp_path):
+    """``start,end`` rows read back; a row with end ≤ start is refused with file and row named;
+    membership is half-open with the edge tolerance."""
+    from navlab.preproc import in_windows, read_windows
+
+    ok = tmp_path / "w.csv"
+    ok.write_text("# start,end\n10,20\n30.5,31\n")
+    w = read_windows(ok)
+    np.testing.assert_array_equal(w, [[10, 20], [30.5, 31]])
+    t = np.array([9.9999999, 10.0, 19.9999999, 20.0, 30.75, 31.0])
+    np.testing.assert_array_equal(in_windows(t, w), [True, True, False, False, True, False])
+    bad = tmp_path / "bad.csv"
+    bad.write_text("10,20\n40,35\n")
+    with pytest.raises(ValueError, match=r"bad\.csv: expected rows 'start,end'.*data row 2"):
+        read_windows(bad)

@@ -74,20 +74,12 @@ def _root(root: str | Path | None) -> Path:
 
 def read_outages(root: str | Path | None = None) -> np.ndarray:
     """The simulated outages ``[start, end)`` (K, 2) [s of week] from ``outages.csv``."""
-    path = _root(root) / "outages.csv"
-    a = np.loadtxt(path, delimiter=",", comments="#", ndmin=2)
-    if a.shape[1] != 2 or not np.all(np.isfinite(a)) or np.any(a[:, 1] <= a[:, 0]):
-        raise ValueError(f"{path}: expected rows 'start,end' with end > start")
-    return a
+    return npp.read_windows(_root(root) / "outages.csv")
 
 
 def in_outages(t: Any, outages: np.ndarray) -> np.ndarray:
     """Boolean mask: ``t`` inside any ``[start, end)`` (with a 1 µs tolerance on the edges)."""
-    t = np.asarray(t, dtype=float)
-    m = np.zeros(t.shape, dtype=bool)
-    for a, b in outages:
-        m |= (t >= a - _TOL) & (t < b - _TOL)
-    return m
+    return npp.in_windows(t, outages, _TOL)
 
 
 def prepare(root: str | Path | None = None, *, remove_outages: bool = True,

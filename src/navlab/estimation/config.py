@@ -30,6 +30,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from navlab import units
+from navlab.schema import format_validation_errors
 from navlab.sim.imu import ImuSpec, imu_preset
 
 __all__ = [
@@ -278,19 +279,6 @@ class EstimatorConfig(_Strict):
     outputs: OutputConfig = Field(default_factory=OutputConfig)
 
 
-def _format_errors(exc: ValidationError, source: str) -> str:
-    lines = [f"{source}: {exc.error_count()} problem(s) in the estimator configuration:"]
-    for err in exc.errors():
-        loc = ".".join(str(p) for p in err["loc"]) or "(top level)"
-        msg = err["msg"].removeprefix("Value error, ")
-        if err["type"] == "extra_forbidden":
-            msg = "unknown key (check its spelling against docs/estimator.md)"
-        elif err["type"] == "missing":
-            msg = "required key is missing"
-        lines.append(f"  {loc}: {msg}")
-    return "\n".join(lines)
-
-
 def parse_config(data: Any, source: str = "<config>") -> EstimatorConfig:
     """Validate a configuration mapping (e.g. parsed YAML); raise :class:`ConfigError`."""
     if data is None:
@@ -301,7 +289,8 @@ def parse_config(data: Any, source: str = "<config>") -> EstimatorConfig:
     try:
         return EstimatorConfig.model_validate(data)
     except ValidationError as exc:
-        raise ConfigError(_format_errors(exc, source)) from None
+        msg = format_validation_errors(exc, source, "estimator configuration", "docs/estimator.md")
+        raise ConfigError(msg) from None
 
 
 def read_config_data(path: str | Path, _seen: tuple[Path, ...] = ()) -> dict:

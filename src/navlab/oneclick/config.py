@@ -27,6 +27,7 @@ from pydantic import (
 from navlab.estimation.config import ConfigError, EstimatorConfig, parse_config
 from navlab.io import FORMATS, TextFormat
 from navlab.preproc import POLICIES
+from navlab.schema import format_validation_errors
 
 __all__ = [
     "IMPORTERS",
@@ -320,19 +321,6 @@ class OneClickConfig(_Strict):
         return v
 
 
-def _format_errors(exc: ValidationError, source: str) -> str:
-    lines = [f"{source}: {exc.error_count()} problem(s) in the one-click configuration:"]
-    for err in exc.errors():
-        loc = ".".join(str(p) for p in err["loc"]) or "(top level)"
-        msg = err["msg"].removeprefix("Value error, ")
-        if err["type"] == "extra_forbidden":
-            msg = "unknown key (check its spelling against docs/oneclick.md)"
-        elif err["type"] == "missing":
-            msg = "required key is missing"
-        lines.append(f"  {loc}: {msg}")
-    return "\n".join(lines)
-
-
 def parse_oneclick(data: Any, source: str = "<oneclick>", base_dir: str | Path | None = None
                    ) -> OneClickConfig:
     """Validate a configuration mapping; files are checked to exist under ``base_dir`` when
@@ -343,7 +331,8 @@ def parse_oneclick(data: Any, source: str = "<oneclick>", base_dir: str | Path |
     try:
         return OneClickConfig.model_validate(data, context={"base_dir": base_dir})
     except ValidationError as exc:
-        raise OneClickConfigError(_format_errors(exc, source)) from None
+        msg = format_validation_errors(exc, source, "one-click configuration", "docs/oneclick.md")
+        raise OneClickConfigError(msg) from None
 
 
 def load_oneclick(path: str | Path) -> tuple[OneClickConfig, str]:

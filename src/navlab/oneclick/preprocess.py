@@ -17,36 +17,22 @@ from navlab.oneclick.config import OneClickConfig, OutagesConfig, WildPointConfi
 from navlab.oneclick.notes import Note, OneClickError
 from navlab.rotations import zyx2R
 
+in_windows = npp.in_windows  # re-exported: the one-click outage rule
+
 __all__ = ["POSITION_KINDS", "in_windows", "outage_windows", "preprocess"]
 
 #: stream kinds whose positions are checked for wild points
 POSITION_KINDS = ("gnss_position", "usbl")
 
 
-def in_windows(t: Any, windows: np.ndarray, tol: float = 1e-6) -> np.ndarray:
-    """Boolean mask of ``t`` [s] inside any half-open window ``[start, end)`` of ``windows``
-    (K, 2); a time within ``tol`` [s] of an edge counts as on it (float time stamps)."""
-    t = np.asarray(t, dtype=float)
-    w = np.asarray(windows, dtype=float).reshape(-1, 2) - tol
-    inside = (t[:, None] >= w[None, :, 0]) & (t[:, None] < w[None, :, 1])
-    return inside.any(axis=1) if w.size else np.zeros(t.shape, dtype=bool)
-
-
 def outage_windows(cfg: OutagesConfig, base_dir: str | Path) -> np.ndarray:
     """The windows (K, 2) [s] of ``windows_s`` and of the CSV ``file``."""
     rows = [np.asarray(cfg.windows_s, dtype=float).reshape(-1, 2)]
     if cfg.file is not None:
-        path = Path(base_dir) / cfg.file
         try:
-            a = np.loadtxt(path, delimiter=",", comments="#", ndmin=2)
-        except ValueError as e:
-            raise OneClickError(f"preproc.outages.file ({path}): {e}") from None
-        bad = np.flatnonzero(~(np.isfinite(a).all(axis=1) & (a[:, -1] > a[:, 0]))) \
-            if a.shape[1] == 2 else np.array([0])
-        if bad.size:
-            raise OneClickError(f"preproc.outages.file ({path}): expected rows 'start,end' "
-                                f"with end > start; data row {int(bad[0]) + 1} is not")
-        rows.append(a)
+            rows.append(npp.read_windows(Path(base_dir) / cfg.file))
+        except (ValueError, OSError) as e:
+            raise OneClickError(f"preproc.outages.file: {e}") from None
     return np.concatenate(rows, axis=0)
 
 
@@ -129,7 +115,7 @@ def preprocess(cfg: OneClickConfig, streams: dict[str, Stream], base_dir: str | 
         win = outage_windows(pp.outages, base_dir)
         for name in pp.outages.streams:
             s = _need(out, name, "preproc.outages.streams")
-            m = in_windows(s.t, win)
+            m = npp.in_windows(s.t, win)
             kept = s.rows(~m)
             kept.params = {**s.params, "outages_removed": int(m.sum())}
             out[name] = kept.check()

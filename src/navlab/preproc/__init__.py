@@ -6,7 +6,8 @@ Each step returns a new stream (never deleting data silently) and a :class:`Repo
 - :func:`check_time`/:func:`check_stream_time` — order, duplicates, gaps, jitter; repairs;
 - :func:`shift_time`, :func:`set_mounting`, :func:`apply_mounting` — time offset, R_BS, lever arm;
 - :func:`detect_wild_points` — robust local-polynomial innovation test, flags ``quality = 0``;
-- :func:`detect_static` — static (ZUPT) intervals from IMU data and a ``zupt`` stream.
+- :func:`detect_static` — static (ZUPT) intervals from IMU data and a ``zupt`` stream;
+- :func:`read_windows`, :func:`in_windows` — time windows (outages to withhold).
 """
 
 from navlab.preproc.mounting import MountingReport, apply_mounting, set_mounting, shift_time
@@ -20,6 +21,7 @@ from navlab.preproc.timecheck import (
     time_statistics,
 )
 from navlab.preproc.wildpoints import WildPointReport, detect_wild_points, loo_innovations
+from navlab.preproc.windows import in_windows, read_windows
 
 __all__ = [
     "POLICIES",
@@ -33,8 +35,10 @@ __all__ = [
     "check_time",
     "detect_static",
     "detect_wild_points",
+    "in_windows",
     "loo_innovations",
     "moving_variance",
+    "read_windows",
     "set_mounting",
     "shift_time",
     "time_statistics",

@@ -20,6 +20,7 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, model_validator
 
+from navlab.schema import format_validation_errors
 from navlab.units import parse_quantity
 
 __all__ = [
@@ -365,19 +366,6 @@ class Scenario(_Model):
     truth_rate: Annotated[Q("frequency"), Field(gt=0)] | None = None
 
 
-def _format_errors(exc: ValidationError, source: str) -> str:
-    lines = [f"{source}: {exc.error_count()} problem(s) in the scenario:"]
-    for err in exc.errors():
-        loc = ".".join(str(p) for p in err["loc"]) or "(top level)"
-        msg = err["msg"].removeprefix("Value error, ")
-        if err["type"] == "extra_forbidden":
-            msg = "unknown key (check its spelling against docs/scenarios.md)"
-        elif err["type"] == "missing":
-            msg = "required key is missing"
-        lines.append(f"  {loc}: {msg}")
-    return "\n".join(lines)
-
-
 def parse_scenario(data: Any, source: str = "<scenario>") -> Scenario:
     """Validate a scenario given as a mapping (e.g. parsed YAML); raise :class:`ScenarioError`."""
     if not isinstance(data, dict):
@@ -385,7 +373,8 @@ def parse_scenario(data: Any, source: str = "<scenario>") -> Scenario:
     try:
         return Scenario.model_validate(data)
     except ValidationError as exc:
-        raise ScenarioError(_format_errors(exc, source)) from None
+        msg = format_validation_errors(exc, source, "scenario", "docs/scenarios.md")
+        raise ScenarioError(msg) from None
 
 
 def load_scenario(path: str | Path) -> tuple[Scenario, str]:
