@@ -371,3 +371,44 @@ def test_heading_back_to_recovers_the_start_yaw_through_a_turn():
     assert abs(yaw_true[k] - yaw_true[0]) > np.deg2rad(40.0)  # the turn is in the interval
     assert abs((psi0 - yaw_true[0] + np.pi) % (2 * np.pi) - np.pi) < 1e-6
 
+
+
+@pytest.mark.parametrize("form", ["sigma", "cov"])
+def test_valid_rows_follow_the_models_sample_rules(form):
+    """The whole-stream selection of the auto initialisation equals ``read_sample`` sample by
+    sample (quality, NaN value, NaN σ/covariance), and a negative variance names its sample."""
+    from types import SimpleNamespace
+
+    from navlab.estimation.initial import _valid_rows
+    from navlab.estimation.models._geometry import read_sample
+
+    rng = np.random.default_rng(3)
+    n = 12
+    p = rng.normal(size=(n, 3)) * 100
+    p[2, 1] = np.nan
+    q = np.ones(n, int)
+    q[5] = 0
+    sig = np.abs(rng.normal(size=(n, 3))) + 0.1
+    sig[7, 0] = np.nan
+    kw = ({"sigma": sig} if form == "sigma" else
+          {"cov": sig[:, :, None] * sig[:, None, :] * np.eye(3) + 0.01})
+    def stream(**err):  # duck-typed: navlab.data.Stream itself refuses NaN/negative σ
+        return SimpleNamespace(name="gnss", t=np.arange(n, dtype=float), fields={"p_EB_E": p},
+                               quality=q, sigma=err.get("sigma"), cov=err.get("cov"))
+
+    s = stream(**kw)
+    t, z, R = _valid_rows(s, "p_EB_E")
+    ref = [(i, read_sample(s, i, "p_EB_E", 3)) for i in range(n)]
+    ref = [(i, g) for i, g in ref if g is not None]
+    np.testing.assert_array_equal(t, [float(i) for i, _ in ref])
+    np.testing.assert_array_equal(z, np.array([g[0] for _, g in ref]))
+    np.testing.assert_array_equal(R, np.array([g[1] for _, g in ref]))
+    assert t.size == n - 3
+    bad = (sig.copy() if form == "sigma" else kw["cov"].copy())
+    if form == "sigma":
+        bad[9, 2] = -1.0
+    else:
+        bad[9, 2, 2] = -1.0
+    s2 = stream(**{form: bad})
+    with pytest.raises(ValueError, match="sample 9"):
+        _valid_rows(s2, "p_EB_E")

@@ -188,20 +188,31 @@ def _init_stream(streams: Mapping[str, Any] | None, name: str | None, kind: str 
 
 
 def _valid_rows(stream: Any, field_name: str) -> tuple[Array, Array, Array]:
-    """``t, value (K, 3), cov (K, 3, 3)`` of the usable samples (quality, NaN) of a 3-vector
-    stream, as the measurement models read them."""
-    from navlab.estimation.models.position_fix import read_sample
-
-    ts, zs, Rs = [], [], []
-    for i in range(len(stream.t)):
-        got = read_sample(stream, i, field_name, 3)
-        if got is not None:
-            ts.append(float(stream.t[i]))
-            zs.append(got[0])
-            Rs.append(got[1])
-    if not ts:
-        return np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3, 3))
-    return np.array(ts), np.array(zs), np.array(Rs)
+    """``t, value (K, 3), cov (K, 3, 3)`` of the usable samples of a 3-vector stream, by the
+    rules of ``models._geometry.read_sample`` (quality ≥ 1, finite value and σ/covariance; a
+    negative variance is an error naming the sample), for the whole stream at once."""
+    t = np.asarray(stream.t, dtype=float)
+    n = t.size
+    z = np.asarray(stream.fields[field_name], dtype=float).reshape(n, 3)
+    ok = np.isfinite(z).all(axis=1)
+    q = getattr(stream, "quality", None)
+    if q is not None:
+        ok &= np.asarray(q).reshape(n) >= 1
+    if getattr(stream, "cov", None) is not None:
+        R = np.asarray(stream.cov, dtype=float).reshape(n, 3, 3)
+        ok &= np.isfinite(R).all(axis=(1, 2))
+        neg = ok & (np.diagonal(R, axis1=1, axis2=2) < 0).any(axis=1)
+        what = "negative variance in cov"
+    else:
+        sig = np.asarray(stream.sigma, dtype=float).reshape(n, 3)
+        ok &= np.isfinite(sig).all(axis=1)
+        neg = ok & (sig < 0).any(axis=1)
+        R = sig[:, :, None] * sig[:, None, :] * np.eye(3)
+        what = "negative sigma"
+    if neg.any():
+        i = int(np.argmax(neg))
+        raise ValueError(f"stream {stream.name!r}: sample {i}: {what}")
+    return t[ok], z[ok], R[ok]
 
 
 def _auto_init(cfg: InitConfig, t: Array, dt: Array, dth: Array, dv: Array,
