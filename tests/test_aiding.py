@@ -19,7 +19,18 @@ from scipy.spatial.transform import Rotation
 
 from navlab import nvector as nv
 from navlab.rotations import rot_x, rot_y, rot_z, rotvec2R, zyx2R
-from navlab.sim import aiding as A
+from navlab.sensors.base import rng_factory, wrap_angle
+from navlab.sensors.compass import CompassParams, simulate_compass
+from navlab.sensors.depth import DepthParams, simulate_depth
+from navlab.sensors.dvl import DvlParams, simulate_dvl
+from navlab.sensors.dvl_water import DvlWaterParams, simulate_dvl_water
+from navlab.sensors.gnss_heading import GnssHeadingParams, simulate_gnss_heading
+from navlab.sensors.gnss_position import GnssPositionParams, simulate_gnss_position
+from navlab.sensors.gnss_velocity import GnssVelocityParams, simulate_gnss_velocity
+from navlab.sensors.range import RangeParams, simulate_range
+from navlab.sensors.usbl import UsblParams, simulate_usbl
+from navlab.sensors.zupt import ZuptParams, simulate_zupt
+from navlab.sim.run import simulate_sensors
 from navlab.sim.seeding import sensor_rng
 from navlab.sim.timing import MeasurementTimes
 
@@ -88,8 +99,8 @@ def test_gnss_position_lever_arm_against_pymap3d_and_cov():
     tr = static_truth(np.arange(3.0), depth=-120.0, yaw=yaw, pitch=pitch, roll=roll)
     l_B = np.array([1.5, -0.7, -2.0])
     sig = np.array([1.0, 2.0, 3.0])
-    out = A.simulate_gnss_position(
-        tr, A.GnssPositionParams(p_BS_B=l_B, sigma_N=0.0), 0
+    out = simulate_gnss_position(
+        tr, GnssPositionParams(p_BS_B=l_B, sigma_N=0.0), 0
     )
     l_N = zyx2R(yaw, pitch, roll) @ l_B
     ref = pymap3d.ned2ecef(*l_N, LAT, LON, 120.0, deg=False)
@@ -98,8 +109,8 @@ def test_gnss_position_lever_arm_against_pymap3d_and_cov():
     np.testing.assert_array_equal(out.quality, 1)
     # reported covariance: variances along north/east/down (independent unit vectors) and
     # the inflation factor
-    out2 = A.simulate_gnss_position(
-        tr, A.GnssPositionParams(p_BS_B=l_B, sigma_N=sig, report_factor=1.5, quality=4), 0
+    out2 = simulate_gnss_position(
+        tr, GnssPositionParams(p_BS_B=l_B, sigma_N=sig, report_factor=1.5, quality=4), 0
     )
     c = out2.cov[0]
     lat_s, lon_s, _ = pymap3d.ecef2geodetic(*ref, deg=False)  # N is taken at the antenna
@@ -117,7 +128,7 @@ def test_gnss_position_white_noise_statistics_and_substream():
     n = 20000
     tr = static_truth(np.arange(n) * 0.1)
     sig = np.array([0.5, 1.0, 2.0])
-    out = A.simulate_gnss_position(tr, A.GnssPositionParams(sigma_N=sig), 11)
+    out = simulate_gnss_position(tr, GnssPositionParams(sigma_N=sig), 11)
     e_N = np.einsum("ij,ni->nj", ned_of(tr.n_EB_E[0]), out.fields["p_EB_E"] - tr.p_EB_E)
     for j in range(3):
         assert abs(e_N[:, j].mean()) < sig[j] * z_bound(n)
@@ -133,8 +144,8 @@ def test_gnss_position_white_noise_statistics_and_substream():
 def test_gnss_position_gauss_markov_part():
     n, dt, tau, s = 20000, 1.0, 50.0, 3.0
     tr = static_truth(np.arange(n) * dt)
-    out = A.simulate_gnss_position(
-        tr, A.GnssPositionParams(sigma_N=0.0, gm_sigma_N=(s, s, 0.0), gm_tau=tau), 2
+    out = simulate_gnss_position(
+        tr, GnssPositionParams(sigma_N=0.0, gm_sigma_N=(s, s, 0.0), gm_tau=tau), 2
     )
     g = out.true_errors["gauss_markov_N"]
     assert np.all(g[:, 2] == 0)
@@ -151,7 +162,7 @@ def test_gnss_velocity_lever_arm_finite_difference():
     h = 1e-3
     l_B = np.array([2.0, 1.0, -3.0])
     tr = helix_truth(t)
-    out = A.simulate_gnss_velocity(tr, A.GnssVelocityParams(p_BS_B=l_B, sigma_N=0.0), 0)
+    out = simulate_gnss_velocity(tr, GnssVelocityParams(p_BS_B=l_B, sigma_N=0.0), 0)
     fd = (sensor_position(helix_truth(t + h), l_B) - sensor_position(helix_truth(t - h), l_B)) / (
         2 * h
     )
@@ -160,7 +171,7 @@ def test_gnss_velocity_lever_arm_finite_difference():
     w = 0.3
     ts = static_truth(np.zeros(1))
     ts.omega_EB_B = np.array([[0.0, 0.0, w]])
-    v = A.simulate_gnss_velocity(ts, A.GnssVelocityParams(p_BS_B=(1.0, 0.0, 0.0),
+    v = simulate_gnss_velocity(ts, GnssVelocityParams(p_BS_B=(1.0, 0.0, 0.0),
                                                            sigma_N=0.0), 0).fields["v_EB_E"]
     np.testing.assert_allclose(ts.R_EB[0].T @ v[0], [0.0, w, 0.0], atol=1e-12)
 
@@ -174,7 +185,7 @@ def test_dvl_rotated_mount_closed_form():
     n = 5
     tr = static_truth(np.arange(n) * 1.0, depth=50.0)
     tr.v_EB_E = np.tile(tr.R_EB[0] @ [2.0, 0.0, 0.0], (n, 1))
-    out = A.simulate_dvl(tr, A.DvlParams(R_BS=rot_z(math.pi / 2), sigma=0.0), 0)
+    out = simulate_dvl(tr, DvlParams(R_BS=rot_z(math.pi / 2), sigma=0.0), 0)
     np.testing.assert_allclose(out.fields["v_S"], np.tile([0.0, -2.0, 0.0], (n, 1)), atol=1e-12)
     assert out.kind == "dvl" and out.sigma.shape == (n, 3) and "altitude" not in out.fields
 
@@ -185,7 +196,7 @@ def test_dvl_lever_arm_and_mount_finite_difference():
     l_B = np.array([0.5, -0.3, 1.2])
     R_BS = zyx2R(0.7, -0.2, 0.4)
     tr = helix_truth(t, rate=0.3)
-    out = A.simulate_dvl(tr, A.DvlParams(p_BS_B=l_B, R_BS=R_BS, sigma=0.0), 0)
+    out = simulate_dvl(tr, DvlParams(p_BS_B=l_B, R_BS=R_BS, sigma=0.0), 0)
     v_E = (sensor_position(helix_truth(t + h, rate=0.3), l_B)
            - sensor_position(helix_truth(t - h, rate=0.3), l_B)) / (2 * h)
     R_SE = R_BS.T @ np.swapaxes(tr.R_EB, -1, -2)
@@ -197,8 +208,8 @@ def test_dvl_error_model_and_constants_statistics():
     tr = static_truth(np.arange(4.0), depth=30.0, yaw=1.0)
     v_B = np.array([1.5, 0.2, -0.1])
     tr.v_EB_E = np.tile(tr.R_EB[0] @ v_B, (4, 1))
-    prm = A.DvlParams(scale_sigma=0.01, bias_sigma=0.02, misalignment_sigma=0.03, sigma=0.0)
-    out = A.simulate_dvl(tr, prm, 4)
+    prm = DvlParams(scale_sigma=0.01, bias_sigma=0.02, misalignment_sigma=0.03, sigma=0.0)
+    out = simulate_dvl(tr, prm, 4)
     te = out.true_errors
     ref = (np.eye(3) + np.diag(te["scale_factor"])) @ rotvec2R(te["misalignment"]) @ v_B
     np.testing.assert_allclose(out.fields["v_S"], np.tile(ref + te["bias"], (4, 1)), atol=1e-12)
@@ -206,7 +217,7 @@ def test_dvl_error_model_and_constants_statistics():
     K = 400
     draws = {k: [] for k in ("scale_factor", "bias", "misalignment")}
     for seed in range(K):
-        te = A.simulate_dvl(tr, prm, seed).true_errors
+        te = simulate_dvl(tr, prm, seed).true_errors
         for k in draws:
             draws[k].append(te[k])
     for k, s in (("scale_factor", 0.01), ("bias", 0.02), ("misalignment", 0.03)):
@@ -218,13 +229,13 @@ def test_dvl_white_noise_statistics_independent_of_other_processes():
     n = 20000
     tr = static_truth(np.arange(n) * 0.2, depth=40.0)
     sig = np.array([0.003, 0.004, 0.01])
-    out = A.simulate_dvl(tr, A.DvlParams(sigma=sig), 8)
+    out = simulate_dvl(tr, DvlParams(sigma=sig), 8)
     e = out.fields["v_S"]
     for j in range(3):
         assert chi2_ok(np.mean(e[:, j] ** 2), sig[j] ** 2, n)
     np.testing.assert_allclose(out.sigma, np.tile(sig, (n, 1)))
     # adding the constant error processes leaves the white noise unchanged
-    out2 = A.simulate_dvl(tr, A.DvlParams(sigma=sig, bias_sigma=0.1, scale_sigma=0.01), 8)
+    out2 = simulate_dvl(tr, DvlParams(sigma=sig, bias_sigma=0.1, scale_sigma=0.01), 8)
     np.testing.assert_array_equal(out2.true_errors["white"], out.true_errors["white"])
 
 
@@ -236,8 +247,8 @@ def test_dvl_altitude_and_range_dropouts():
     R_EB = np.broadcast_to(nv.n_E2R_EN(n_E), (t.size, 3, 3)).copy()
     tr = make_truth(t, p, R_EB, np.tile(-n_E, (t.size, 1)), np.zeros((t.size, 3)))
     l_B = np.array([0.0, 0.0, 0.5])  # DVL 0.5 m below B
-    prm = A.DvlParams(p_BS_B=l_B, seabed=150.0, min_range=0.7, max_range=100.2, sigma=0.0)
-    out = A.simulate_dvl(tr, prm, 0)
+    prm = DvlParams(p_BS_B=l_B, seabed=150.0, min_range=0.7, max_range=100.2, sigma=0.0)
+    out = simulate_dvl(tr, prm, 0)
     alt = 150.0 - (depth + 0.5)
     keep = (alt >= 0.7) & (alt <= 100.2)  # no sample on a limit
     np.testing.assert_array_equal(out.t, t[keep])
@@ -245,13 +256,13 @@ def test_dvl_altitude_and_range_dropouts():
     np.testing.assert_allclose(out.fields["v_S"], np.tile([0.0, 0.0, 1.0], (keep.sum(), 1)),
                                atol=1e-9)
     # invalid="nan" keeps the rows, NaN values, quality 0
-    out_nan = A.simulate_dvl(tr, A.DvlParams(p_BS_B=l_B, seabed=150.0, min_range=0.7,
+    out_nan = simulate_dvl(tr, DvlParams(p_BS_B=l_B, seabed=150.0, min_range=0.7,
                                              max_range=100.2, sigma=0.0, invalid="nan"), 0)
     assert out_nan.t.size == t.size
     assert np.all(np.isnan(out_nan.fields["v_S"][~keep])) and np.all(out_nan.quality[~keep] == 0)
     np.testing.assert_array_equal(out_nan.fields["v_S"][keep], out.fields["v_S"])
     # a callable seabed (sloping with depth is not needed: a function of position)
-    out_c = A.simulate_dvl(tr, A.DvlParams(p_BS_B=l_B, seabed=lambda n_E: np.full(len(n_E), 150.0),
+    out_c = simulate_dvl(tr, DvlParams(p_BS_B=l_B, seabed=lambda n_E: np.full(len(n_E), 150.0),
                                            min_range=0.7, max_range=100.2, sigma=0.0), 0)
     np.testing.assert_array_equal(out_c.fields["altitude"], out.fields["altitude"])
 
@@ -259,11 +270,11 @@ def test_dvl_altitude_and_range_dropouts():
 def test_dvl_bottom_lock_loss_probability():
     n, p = 20000, 0.3
     tr = static_truth(np.arange(n) * 0.2, depth=10.0)
-    out = A.simulate_dvl(tr, A.DvlParams(lock_loss_prob=p), 3)
+    out = simulate_dvl(tr, DvlParams(lock_loss_prob=p), 3)
     kept = out.t.size
     assert abs(kept - n * (1 - p)) < stats.norm.ppf(1 - P / 2) * math.sqrt(n * p * (1 - p))
     # the white noise of the kept samples is the same realisation as without lock loss
-    full = A.simulate_dvl(tr, A.DvlParams(), 3)
+    full = simulate_dvl(tr, DvlParams(), 3)
     sel = np.isin(full.t, out.t)
     np.testing.assert_array_equal(full.fields["v_S"][sel], out.fields["v_S"])
 
@@ -281,7 +292,7 @@ def test_dvl_altitude_dependent_lock_loss():
     def p_loss(alt):
         return np.clip((alt - 100.0) / 200.0, 0.0, 1.0)  # 0.5 at 200 m, 0 at 100 m
 
-    out = A.simulate_dvl(tr, A.DvlParams(seabed=200.0, lock_loss_prob=p_loss), 6)
+    out = simulate_dvl(tr, DvlParams(seabed=200.0, lock_loss_prob=p_loss), 6)
     alt = 200.0 - depth
     expected = np.sum(1 - p_loss(alt))
     var = np.sum(p_loss(alt) * (1 - p_loss(alt)))
@@ -291,14 +302,14 @@ def test_dvl_altitude_dependent_lock_loss():
     kept_lo = np.isin(t[~hi], out.t).mean()
     assert kept_hi < kept_lo - 0.1
     with pytest.raises(ValueError, match="needs a seabed"):
-        A.DvlParams(lock_loss_prob=p_loss)
+        DvlParams(lock_loss_prob=p_loss)
 
 
 def test_dvl_water_track_current():
     n = 3
     tr = static_truth(np.arange(n) * 1.0, depth=20.0, yaw=math.pi / 2)  # heading east
     cur = np.array([0.5, 0.2, 0.0])  # v_EW_N
-    out = A.simulate_dvl_water(tr, A.DvlWaterParams(current_N=cur, sigma=0.0), 0)
+    out = simulate_dvl_water(tr, DvlWaterParams(current_N=cur, sigma=0.0), 0)
     # v_WS_N = −cur; in B (heading east): x_B = east, y_B = south
     np.testing.assert_allclose(out.fields["v_S"], np.tile([-0.2, 0.5, 0.0], (n, 1)), atol=1e-12)
     assert out.kind == "dvl_water"
@@ -307,11 +318,11 @@ def test_dvl_water_track_current():
     def field(t, n_E, z):
         return np.stack([0.01 * z, 0.001 * t, 0.0 * t], axis=-1)
 
-    out2 = A.simulate_dvl_water(tr, A.DvlWaterParams(current_N=field, sigma=0.0), 0)
+    out2 = simulate_dvl_water(tr, DvlWaterParams(current_N=field, sigma=0.0), 0)
     exp = np.stack([-0.001 * tr.t, 0.01 * 20.0 * np.ones(n), np.zeros(n)], axis=-1)
     np.testing.assert_allclose(out2.fields["v_S"], exp, atol=1e-9)
     with pytest.raises(ValueError, match="simulate_dvl_water"):
-        A.simulate_dvl(tr, A.DvlWaterParams(), 0)
+        simulate_dvl(tr, DvlWaterParams(), 0)
 
 
 # ------------------------------------------------------------------------------------------
@@ -322,7 +333,7 @@ def test_depth_lever_arm_and_roll_against_pymap3d():
     roll, pitch = 0.5, -0.2
     tr = static_truth(np.arange(2.0), depth=100.0, yaw=0.3, pitch=pitch, roll=roll)
     l_B = np.array([0.4, 0.3, 1.0])
-    out = A.simulate_depth(tr, A.DepthParams(p_BS_B=l_B, sigma=0.0), 0)
+    out = simulate_depth(tr, DepthParams(p_BS_B=l_B, sigma=0.0), 0)
     l_N = zyx2R(0.3, pitch, roll) @ l_B
     _, _, h = pymap3d.ned2geodetic(*l_N, LAT, LON, -100.0, deg=False)
     np.testing.assert_allclose(out.fields["depth"], -h, atol=1e-6)
@@ -330,17 +341,17 @@ def test_depth_lever_arm_and_roll_against_pymap3d():
     assert out.fields["depth"][0] == pytest.approx(100.0 + l_N[2], abs=1e-5)
     # pure roll with a vertical lever arm: cos(roll)
     tr2 = static_truth(np.arange(1.0), depth=100.0, roll=roll)
-    d = A.simulate_depth(tr2, A.DepthParams(p_BS_B=(0, 0, 1.0), sigma=0.0), 0).fields["depth"]
+    d = simulate_depth(tr2, DepthParams(p_BS_B=(0, 0, 1.0), sigma=0.0), 0).fields["depth"]
     assert d[0] == pytest.approx(100.0 + math.cos(roll), abs=1e-6)
 
 
 def test_depth_errors():
     n = 20000
     tr = static_truth(np.arange(n) * 0.1, depth=200.0)
-    out = A.simulate_depth(tr, A.DepthParams(sigma=0.05, bias=0.3), 9)
+    out = simulate_depth(tr, DepthParams(sigma=0.05, bias=0.3), 9)
     e = out.fields["depth"] - 200.0 - 0.3
     assert chi2_ok(np.mean(e**2), 0.05**2, n)
-    out2 = A.simulate_depth(tr, A.DepthParams(sigma=0.0, scale_sigma=0.01, bias_sigma=0.1), 9)
+    out2 = simulate_depth(tr, DepthParams(sigma=0.0, scale_sigma=0.01, bias_sigma=0.1), 9)
     s, b = float(out2.true_errors["scale_factor"]), float(out2.true_errors["bias"])
     np.testing.assert_allclose(out2.fields["depth"], (1 + s) * 200.0 + b, atol=1e-9)
     assert s != 0 and b != 0
@@ -348,12 +359,12 @@ def test_depth_errors():
 
 def test_compass_mounting_yaw_and_wrap():
     tr = static_truth(np.arange(2.0), yaw=math.radians(170.0))
-    out = A.simulate_compass(tr, A.CompassParams(R_BS=rot_z(math.radians(20.0)), sigma=0.0), 0)
+    out = simulate_compass(tr, CompassParams(R_BS=rot_z(math.radians(20.0)), sigma=0.0), 0)
     np.testing.assert_allclose(out.fields["heading"], math.radians(-170.0), atol=1e-12)
     # a general attitude and mounting against SciPy's Euler decomposition
     ypr, R_BS = (2.5, 0.3, -0.6), zyx2R(-0.4, 0.2, 0.1)
     tr2 = static_truth(np.arange(1.0), yaw=ypr[0], pitch=ypr[1], roll=ypr[2])
-    h = A.simulate_compass(tr2, A.CompassParams(R_BS=R_BS, sigma=0.0), 0).fields["heading"]
+    h = simulate_compass(tr2, CompassParams(R_BS=R_BS, sigma=0.0), 0).fields["heading"]
     R_NS = Rotation.from_euler("ZYX", ypr) * Rotation.from_matrix(R_BS)
     assert h[0] == pytest.approx(R_NS.as_euler("ZYX")[0], abs=1e-12)
 
@@ -361,29 +372,29 @@ def test_compass_mounting_yaw_and_wrap():
 def test_compass_noise_statistics_and_wrapping_range():
     n = 20000
     tr = static_truth(np.arange(n) * 0.1, yaw=math.pi - 1e-3)
-    out = A.simulate_compass(tr, A.CompassParams(sigma=0.02), 5)
-    e = A.wrap_angle(out.fields["heading"] - (math.pi - 1e-3))
+    out = simulate_compass(tr, CompassParams(sigma=0.02), 5)
+    e = wrap_angle(out.fields["heading"] - (math.pi - 1e-3))
     assert chi2_ok(np.mean(e**2), 0.02**2, n)
     h = out.fields["heading"]
     assert np.all((h > -math.pi) & (h <= math.pi)) and np.any(h < 0)  # wrapped across ±π
     # adding a Gauss–Markov process leaves the white part unchanged
-    out2 = A.simulate_compass(tr, A.CompassParams(sigma=0.02, gm_sigma=0.05, gm_tau=30.0), 5)
+    out2 = simulate_compass(tr, CompassParams(sigma=0.02, gm_sigma=0.05, gm_tau=30.0), 5)
     np.testing.assert_array_equal(out2.true_errors["white"], out.true_errors["white"])
     np.testing.assert_allclose(
-        A.wrap_angle(out2.fields["heading"] - out.fields["heading"]),
+        wrap_angle(out2.fields["heading"] - out.fields["heading"]),
         out2.true_errors["gauss_markov"], atol=1e-12,
     )
     # and a random-constant bias (its own sub-stream) shifts every sample by the same amount
-    out3 = A.simulate_compass(tr, A.CompassParams(sigma=0.02, bias_sigma=0.05), 5)
+    out3 = simulate_compass(tr, CompassParams(sigma=0.02, bias_sigma=0.05), 5)
     b = float(out3.true_errors["bias"])
-    np.testing.assert_allclose(A.wrap_angle(out3.fields["heading"] - out.fields["heading"]), b,
+    np.testing.assert_allclose(wrap_angle(out3.fields["heading"] - out.fields["heading"]), b,
                                atol=1e-12)
     assert b == pytest.approx(0.05 * sensor_rng(5, "compass", "bias").standard_normal(), rel=1e-12)
 
 
 def test_wrap_angle():
     x = np.array([-3 * math.pi, -math.pi, 0.0, math.pi, 3 * math.pi + 0.1, -0.5])
-    np.testing.assert_allclose(A.wrap_angle(x), [math.pi, math.pi, 0.0, math.pi, -math.pi + 0.1,
+    np.testing.assert_allclose(wrap_angle(x), [math.pi, math.pi, 0.0, math.pi, -math.pi + 0.1,
                                                  -0.5], atol=1e-12)
 
 
@@ -391,16 +402,16 @@ def test_gnss_heading_closed_form_and_sigma_per_metre():
     psi, phi = math.radians(30.0), math.radians(25.0)
     tr = static_truth(np.arange(1.0), yaw=psi, pitch=0.0, roll=phi)
     # baseline along body y: heading ψ + 90° for any roll |φ| < 90°
-    out = A.simulate_gnss_heading(tr, A.GnssHeadingParams(R_BS=rot_z(math.pi / 2), sigma=0.0), 0)
+    out = simulate_gnss_heading(tr, GnssHeadingParams(R_BS=rot_z(math.pi / 2), sigma=0.0), 0)
     assert out.fields["heading"][0] == pytest.approx(psi + math.pi / 2, abs=1e-12)
     # baseline pitched up in the body (rotation about y) keeps the heading ψ
     tr2 = static_truth(np.arange(1.0), yaw=psi, pitch=0.2)
-    h = A.simulate_gnss_heading(tr2, A.GnssHeadingParams(R_BS=rot_y(0.4), sigma=0.0), 0)
+    h = simulate_gnss_heading(tr2, GnssHeadingParams(R_BS=rot_y(0.4), sigma=0.0), 0)
     assert h.fields["heading"][0] == pytest.approx(psi, abs=1e-12)
-    prm = A.GnssHeadingParams(sigma_angle_per_m=0.01, baseline_length=2.5)
+    prm = GnssHeadingParams(sigma_angle_per_m=0.01, baseline_length=2.5)
     assert prm.sigma_heading == pytest.approx(0.004)
     n = 20000
-    o = A.simulate_gnss_heading(static_truth(np.arange(n) * 1.0, yaw=psi), prm, 1)
+    o = simulate_gnss_heading(static_truth(np.arange(n) * 1.0, yaw=psi), prm, 1)
     assert chi2_ok(np.mean((o.fields["heading"] - psi) ** 2), 0.004**2, n)
     np.testing.assert_allclose(o.sigma, 0.004)
     np.testing.assert_array_equal(o.fields["baseline_length"], 2.5)
@@ -412,12 +423,12 @@ def test_zupt_only_at_standstill():
     v = np.where(t[:, None] < 10.0, 0.0, 1.0) * tr.R_EB[0][:, 0]
     tr.v_EB_E = v
     tr.omega_EB_B = np.where((t > 4.0) & (t < 6.0), 0.1, 0.0)[:, None] * np.array([0, 0, 1.0])
-    out = A.simulate_zupt(tr, A.ZuptParams(sigma=0.02), 0)
+    out = simulate_zupt(tr, ZuptParams(sigma=0.02), 0)
     still = (t < 10.0) & ~((t > 4.0) & (t < 6.0))
     np.testing.assert_array_equal(out.t, t[still])
     np.testing.assert_array_equal(out.fields["v_EB_E"], 0.0)
     np.testing.assert_allclose(out.sigma, 0.02)
-    out2 = A.simulate_zupt(tr, A.ZuptParams(rate_threshold=None), 0)
+    out2 = simulate_zupt(tr, ZuptParams(rate_threshold=None), 0)
     np.testing.assert_array_equal(out2.t, t[t < 10.0])
 
 
@@ -427,9 +438,9 @@ def test_zupt_only_at_standstill():
 
 def test_usbl_slant_range_sigma_and_cov():
     tr = static_truth(np.arange(1.0), depth=1000.0)
-    prm = A.UsblParams(ship=(LAT, LON), sigma0_h=0.5, k_h=0.002, sigma0_v=0.3, k_v=0.004,
+    prm = UsblParams(ship=(LAT, LON), sigma0_h=0.5, k_h=0.002, sigma0_v=0.3, k_v=0.004,
                        report_factor=1.0)
-    out = A.simulate_usbl(tr, prm, 0)
+    out = simulate_usbl(tr, prm, 0)
     assert out.true_errors["slant_range"][0] == pytest.approx(1000.0, abs=1e-6)
     s_h, s_v = math.hypot(0.5, 2.0), math.hypot(0.3, 4.0)
     R_EN = ned_of(tr.n_EB_E[0])
@@ -449,9 +460,9 @@ def test_usbl_normalised_errors_and_moving_ship():
     def ship(tt):  # ship drifting east, ~1 m/s
         return nv.lat_lon2n_E(LAT, LON + 1.0 / 6.4e6 / math.cos(LAT) * tt)
 
-    prm = A.UsblParams(ship=ship, ship_depth=5.0, sigma0_h=0.5, k_h=0.01, sigma0_v=0.2,
+    prm = UsblParams(ship=ship, ship_depth=5.0, sigma0_h=0.5, k_h=0.01, sigma0_v=0.2,
                        k_v=0.005)
-    out = A.simulate_usbl(tr, prm, 21)
+    out = simulate_usbl(tr, prm, 21)
     r = nv.delta(ship(t), n_E, 5.0, depth).distance  # independent slant range
     np.testing.assert_allclose(out.true_errors["slant_range"], r, rtol=1e-9)
     s = np.stack([np.hypot(0.5, 0.01 * r)] * 2 + [np.hypot(0.2, 0.005 * r)], axis=-1)
@@ -465,14 +476,14 @@ def test_range_static_twtt():
     l_B = np.array([1.0, 0.5, 0.8])
     p_O = nv.n_EB_E2p_EB_E(nv.lat_lon2n_E(LAT + 2e-5, LON - 1e-5), 400.0)
     geo = np.linalg.norm(p_O - sensor_position(tr, l_B), axis=-1)
-    out = A.simulate_range(tr, A.RangeParams(p_BS_B=l_B, p_EO_E=p_O, sigma=0.0,
+    out = simulate_range(tr, RangeParams(p_BS_B=l_B, p_EO_E=p_O, sigma=0.0,
                                              transponder_id=7, turnaround=0.02), 0)
     np.testing.assert_allclose(out.fields["range"], geo, rtol=1e-12)
     np.testing.assert_allclose(out.true_errors["twtt"], 2 * geo / 1500.0 + 0.02, rtol=1e-12)
     np.testing.assert_array_equal(out.fields["transponder_id"], 7)
     np.testing.assert_allclose(out.fields["p_EO_E"], np.tile(p_O, (3, 1)))
     # wrong assumed sound speed scales the range
-    out2 = A.simulate_range(tr, A.RangeParams(p_BS_B=l_B, p_EO_E=p_O, sigma=0.0, c_true=1480.0,
+    out2 = simulate_range(tr, RangeParams(p_BS_B=l_B, p_EO_E=p_O, sigma=0.0, c_true=1480.0,
                                               c_assumed=1500.0), 0)
     np.testing.assert_allclose(out2.fields["range"], geo * 1500.0 / 1480.0, rtol=1e-12)
 
@@ -483,7 +494,7 @@ def test_range_moving_vehicle_against_root_finding():
     tr = helix_truth(t, v_E=v_E, rate=0.0)
     p_O = tr.p_EB_E[0] + np.array([900.0, 1200.0, -300.0])
     c, tat = 1490.0, 0.1
-    out = A.simulate_range(tr, A.RangeParams(p_EO_E=p_O, sigma=0.0, c_true=c, c_assumed=c,
+    out = simulate_range(tr, RangeParams(p_EO_E=p_O, sigma=0.0, c_true=c, c_assumed=c,
                                              turnaround=tat), 0)
     for i in range(t.size):
         p0 = tr.p_EB_E[i]
@@ -504,7 +515,7 @@ def test_range_noise_statistics():
     n = 20000
     tr = static_truth(np.arange(n) * 1.0, depth=50.0)
     p_O = nv.n_EB_E2p_EB_E(nv.lat_lon2n_E(LAT + 1e-4, LON), 300.0)
-    out = A.simulate_range(tr, A.RangeParams(p_EO_E=p_O, sigma=0.2), 2)
+    out = simulate_range(tr, RangeParams(p_EO_E=p_O, sigma=0.2), 2)
     e = out.true_errors["range"]
     assert chi2_ok(np.mean(e**2), 0.04, n)
 
@@ -516,31 +527,31 @@ def test_range_noise_statistics():
 def test_gnss_outages_drop_or_nan():
     t = np.arange(0.0, 100.0, 1.0)
     tr = static_truth(t)
-    a = A.simulate_gnss_position(tr, A.GnssPositionParams(outages=[(10.0, 20.0), (50.0, 51.0)]),
+    a = simulate_gnss_position(tr, GnssPositionParams(outages=[(10.0, 20.0), (50.0, 51.0)]),
                                  1)
     keep = ~(((t >= 10) & (t < 20)) | (t == 50))
     np.testing.assert_array_equal(a.t, t[keep])
     np.testing.assert_array_equal(a.t_true, t[keep])
-    b = A.simulate_gnss_position(tr, A.GnssPositionParams(), 1)
+    b = simulate_gnss_position(tr, GnssPositionParams(), 1)
     np.testing.assert_array_equal(a.fields["p_EB_E"], b.fields["p_EB_E"][keep])
     assert a.cov.shape[0] == keep.sum() and a.true_errors["white_N"].shape[0] == keep.sum()
-    c = A.simulate_gnss_position(tr, A.GnssPositionParams(outages=[(10.0, 20.0)], invalid="nan"),
+    c = simulate_gnss_position(tr, GnssPositionParams(outages=[(10.0, 20.0)], invalid="nan"),
                                  1)
     assert c.t.size == t.size and np.all(np.isnan(c.fields["p_EB_E"][10:20]))
     np.testing.assert_array_equal(c.quality, np.where((t >= 10) & (t < 20), 0, 1))
 
 
 SIMS = [
-    (A.simulate_gnss_position, A.GnssPositionParams(gm_sigma_N=1.0)),
-    (A.simulate_gnss_velocity, A.GnssVelocityParams()),
-    (A.simulate_dvl, A.DvlParams(bias_sigma=0.01, seabed=100.0, altitude_sigma=0.1,
+    (simulate_gnss_position, GnssPositionParams(gm_sigma_N=1.0)),
+    (simulate_gnss_velocity, GnssVelocityParams()),
+    (simulate_dvl, DvlParams(bias_sigma=0.01, seabed=100.0, altitude_sigma=0.1,
                                  lock_loss_prob=0.1)),
-    (A.simulate_dvl_water, A.DvlWaterParams(scale_sigma=0.01)),
-    (A.simulate_depth, A.DepthParams(bias_sigma=0.1)),
-    (A.simulate_compass, A.CompassParams(gm_sigma=0.01, bias_sigma=0.02)),
-    (A.simulate_gnss_heading, A.GnssHeadingParams(sigma=0.01)),
-    (A.simulate_usbl, A.UsblParams(ship=(LAT, LON), gm_sigma_N=0.5)),
-    (A.simulate_range, A.RangeParams(p_EO_E=(0.0, 0.0, 0.0))),
+    (simulate_dvl_water, DvlWaterParams(scale_sigma=0.01)),
+    (simulate_depth, DepthParams(bias_sigma=0.1)),
+    (simulate_compass, CompassParams(gm_sigma=0.01, bias_sigma=0.02)),
+    (simulate_gnss_heading, GnssHeadingParams(sigma=0.01)),
+    (simulate_usbl, UsblParams(ship=(LAT, LON), gm_sigma_N=0.5)),
+    (simulate_range, RangeParams(p_EO_E=(0.0, 0.0, 0.0))),
 ]
 
 
@@ -553,27 +564,30 @@ def test_same_seed_same_numbers_other_seed_other_numbers(sim, prm):
     np.testing.assert_array_equal(a.t, b.t)
     assert not np.array_equal(a.fields[key], c.fields[key])
     # the factory form is equivalent to the master seed
-    d = sim(tr, prm, A.rng_factory(3, prm.name))
+    d = sim(tr, prm, rng_factory(3, prm.name))
     np.testing.assert_array_equal(a.fields[key], d.fields[key])
 
 
 def test_sensor_name_selects_streams_and_gm_does_not_change_white():
     tr = static_truth(np.arange(100) * 1.0)
-    g1 = A.simulate_gnss_position(tr, A.GnssPositionParams(name="gnss1"), 5)
-    g2 = A.simulate_gnss_position(tr, A.GnssPositionParams(name="gnss2"), 5)
+    g1 = simulate_gnss_position(tr, GnssPositionParams(name="gnss1"), 5)
+    g2 = simulate_gnss_position(tr, GnssPositionParams(name="gnss2"), 5)
     assert not np.array_equal(g1.true_errors["white_N"], g2.true_errors["white_N"])
-    g1b = A.simulate_gnss_position(tr, A.GnssPositionParams(name="gnss1", gm_sigma_N=2.0), 5)
+    g1b = simulate_gnss_position(tr, GnssPositionParams(name="gnss1", gm_sigma_N=2.0), 5)
     np.testing.assert_array_equal(g1b.true_errors["white_N"], g1.true_errors["white_N"])
 
 
 def test_simulate_driver_with_measurement_times():
     class Traj:  # duck-typed trajectory: the helix
+        t0, t_end = 0.0, 10.0
+
         def truth(self, t):
             return helix_truth(t)
 
     mt = MeasurementTimes(rate_hz=2.0, latency=0.1, jitter_sigma=1e-3, dropouts=[(3.0, 5.0)])
-    out = A.simulate(A.GnssVelocityParams(sigma_N=0.0), Traj(), mt, 9, 0.0, 10.0)
-    ref = mt.times(0.0, 10.0, sensor_rng(9, "gnss_velocity", "timing"))
+    params = GnssVelocityParams(sigma_N=0.0)
+    out = simulate_sensors({"gnss_velocity": (params, mt)}, Traj(), 9)["gnss_velocity"]
+    ref = mt.times(0.0, 10.0, sensor_rng(9, "gnss_velocity", "times"))
     np.testing.assert_array_equal(out.t_true, ref.t_true)
     np.testing.assert_array_equal(out.t, ref.t_stamp)
     np.testing.assert_allclose(out.fields["v_EB_E"], np.tile([3.0, -2.0, 1.0], (len(out), 1)),
@@ -592,7 +606,7 @@ def test_with_trajectory_simulator():
         pytest.skip(f"trajectory simulator not usable yet: {e}")
     l_B = np.array([1.0, 0.5, 0.2])
     R_BS = rot_x(0.1) @ rot_z(0.5)
-    out = A.simulate_dvl(truth, A.DvlParams(p_BS_B=l_B, R_BS=R_BS, sigma=0.0), 0)
+    out = simulate_dvl(truth, DvlParams(p_BS_B=l_B, R_BS=R_BS, sigma=0.0), 0)
     ref = R_BS.T @ (truth.v_EB_B + np.cross(truth.omega_EB_B, l_B)).T
     np.testing.assert_allclose(out.fields["v_S"], ref.T, atol=1e-9)
 
@@ -601,9 +615,9 @@ def test_outputs_convert_to_validated_dataset_streams():
     pytest.importorskip("navlab.data.stream")
     tr = static_truth(np.arange(20) * 1.0, depth=30.0)
     extra = [
-        (A.simulate_zupt, A.ZuptParams(rate_threshold=None)),
-        (A.simulate_dvl, A.DvlParams(seabed=100.0, lock_loss_prob=0.3, invalid="nan")),
-        (A.simulate_gnss_position, A.GnssPositionParams(outages=[(3.0, 5.0)], invalid="nan")),
+        (simulate_zupt, ZuptParams(rate_threshold=None)),
+        (simulate_dvl, DvlParams(seabed=100.0, lock_loss_prob=0.3, invalid="nan")),
+        (simulate_gnss_position, GnssPositionParams(outages=[(3.0, 5.0)], invalid="nan")),
     ]
     for sim, prm in SIMS + extra:
         out = sim(tr, prm, 1, tr.t + 0.01)
@@ -620,29 +634,29 @@ def test_outputs_convert_to_validated_dataset_streams():
 @pytest.mark.parametrize(
     ("cls", "kwargs", "match"),
     [
-        (A.GnssPositionParams, {"sigma_N": (1.0, -1.0, 1.0)}, r"GnssPositionParams\.sigma_N"),
-        (A.GnssPositionParams, {"gm_tau": 0.0}, r"GnssPositionParams\.gm_tau"),
-        (A.GnssPositionParams, {"outages": [(5.0, 1.0)]}, r"GnssPositionParams\.outages\[0\]"),
-        (A.GnssPositionParams, {"p_BS_B": (1.0, 2.0)}, r"GnssPositionParams\.p_BS_B"),
-        (A.GnssPositionParams, {"quality": 0}, r"GnssPositionParams\.quality"),
-        (A.GnssVelocityParams, {"report_factor": -1.0}, r"GnssVelocityParams\.report_factor"),
-        (A.DvlParams, {"R_BS": np.diag([1.0, 1.0, -1.0])}, r"DvlParams\.R_BS"),
-        (A.DvlParams, {"bias_sigma": -0.1}, r"DvlParams\.bias_sigma"),
-        (A.DvlParams, {"lock_loss_prob": 1.5}, r"DvlParams\.lock_loss_prob"),
-        (A.DvlParams, {"min_range": 5.0, "max_range": 2.0}, r"DvlParams\.max_range"),
-        (A.DvlParams, {"invalid": "skip"}, r"DvlParams\.invalid"),
-        (A.DvlWaterParams, {"current_N": (1.0, float("nan"), 0.0)}, r"DvlWaterParams\.current_N"),
-        (A.DepthParams, {"sigma": -0.01}, r"DepthParams\.sigma"),
-        (A.CompassParams, {"gm_tau": -5.0}, r"CompassParams\.gm_tau"),
-        (A.ZuptParams, {"speed_threshold": 0.0}, r"ZuptParams\.speed_threshold"),
-        (A.GnssHeadingParams, {}, "exactly one of sigma and sigma_angle_per_m"),
-        (A.GnssHeadingParams, {"sigma": 0.1, "baseline_length": 0.0},
+        (GnssPositionParams, {"sigma_N": (1.0, -1.0, 1.0)}, r"GnssPositionParams\.sigma_N"),
+        (GnssPositionParams, {"gm_tau": 0.0}, r"GnssPositionParams\.gm_tau"),
+        (GnssPositionParams, {"outages": [(5.0, 1.0)]}, r"GnssPositionParams\.outages\[0\]"),
+        (GnssPositionParams, {"p_BS_B": (1.0, 2.0)}, r"GnssPositionParams\.p_BS_B"),
+        (GnssPositionParams, {"quality": 0}, r"GnssPositionParams\.quality"),
+        (GnssVelocityParams, {"report_factor": -1.0}, r"GnssVelocityParams\.report_factor"),
+        (DvlParams, {"R_BS": np.diag([1.0, 1.0, -1.0])}, r"DvlParams\.R_BS"),
+        (DvlParams, {"bias_sigma": -0.1}, r"DvlParams\.bias_sigma"),
+        (DvlParams, {"lock_loss_prob": 1.5}, r"DvlParams\.lock_loss_prob"),
+        (DvlParams, {"min_range": 5.0, "max_range": 2.0}, r"DvlParams\.max_range"),
+        (DvlParams, {"invalid": "skip"}, r"DvlParams\.invalid"),
+        (DvlWaterParams, {"current_N": (1.0, float("nan"), 0.0)}, r"DvlWaterParams\.current_N"),
+        (DepthParams, {"sigma": -0.01}, r"DepthParams\.sigma"),
+        (CompassParams, {"gm_tau": -5.0}, r"CompassParams\.gm_tau"),
+        (ZuptParams, {"speed_threshold": 0.0}, r"ZuptParams\.speed_threshold"),
+        (GnssHeadingParams, {}, "exactly one of sigma and sigma_angle_per_m"),
+        (GnssHeadingParams, {"sigma": 0.1, "baseline_length": 0.0},
          r"GnssHeadingParams\.baseline_length"),
-        (A.UsblParams, {"k_h": -0.001}, r"UsblParams\.k_h"),
-        (A.UsblParams, {"ship": (1.0, 2.0, 3.0)}, r"UsblParams\.ship"),
-        (A.RangeParams, {"c_true": 0.0}, r"RangeParams\.c_true"),
-        (A.RangeParams, {"transponder_id": 1.5}, r"RangeParams\.transponder_id"),
-        (A.RangeParams, {"name": ""}, r"RangeParams\.name"),
+        (UsblParams, {"k_h": -0.001}, r"UsblParams\.k_h"),
+        (UsblParams, {"ship": (1.0, 2.0, 3.0)}, r"UsblParams\.ship"),
+        (RangeParams, {"c_true": 0.0}, r"RangeParams\.c_true"),
+        (RangeParams, {"transponder_id": 1.5}, r"RangeParams\.transponder_id"),
+        (RangeParams, {"name": ""}, r"RangeParams\.name"),
     ],
 )
 def test_bad_parameters_name_the_parameter(cls, kwargs, match):
@@ -654,21 +668,21 @@ def test_bad_truth_and_calls():
     tr = static_truth(np.arange(5.0))
     del tr.omega_EB_B
     with pytest.raises(ValueError, match="omega_EB_B"):
-        A.simulate_gnss_velocity(tr, A.GnssVelocityParams(), 0)
+        simulate_gnss_velocity(tr, GnssVelocityParams(), 0)
     tr = static_truth(np.arange(5.0))
     tr.R_EB = tr.R_EB[:4]
     with pytest.raises(ValueError, match=r"truth\.R_EB has shape"):
-        A.simulate_compass(tr, A.CompassParams(), 0)
+        simulate_compass(tr, CompassParams(), 0)
     tr = static_truth(np.array([0.0, 1.0, 1.0]))
     with pytest.raises(ValueError, match="strictly increasing"):
-        A.simulate_depth(tr, A.DepthParams(), 0)
+        simulate_depth(tr, DepthParams(), 0)
     tr = static_truth(np.arange(5.0))
     with pytest.raises(ValueError, match="t_stamp has shape"):
-        A.simulate_depth(tr, A.DepthParams(), 0, t_stamp=np.arange(4.0))
+        simulate_depth(tr, DepthParams(), 0, t_stamp=np.arange(4.0))
     with pytest.raises(ValueError, match="params must be a DepthParams"):
-        A.simulate_depth(tr, A.CompassParams(), 0)
+        simulate_depth(tr, CompassParams(), 0)
     with pytest.raises(ValueError, match="rng must be"):
-        A.simulate_depth(tr, A.DepthParams(), "seed")
+        simulate_depth(tr, DepthParams(), "seed")
 
 
 def test_empty_and_single_sample():
@@ -679,9 +693,9 @@ def test_empty_and_single_sample():
         assert len(out0) == 0
 
 
-@pytest.mark.parametrize("cls, field", [(A.ZuptParams, "speed_threshold"),
-                                        (A.DepthParams, "sigma"), (A.DvlParams, "sigma"),
-                                        (A.CompassParams, "gm_tau")])
+@pytest.mark.parametrize("cls, field", [(ZuptParams, "speed_threshold"),
+                                        (DepthParams, "sigma"), (DvlParams, "sigma"),
+                                        (CompassParams, "gm_tau")])
 def test_params_refuse_none_for_required_numbers(cls, field):
     """``None`` is not a number: a required parameter given as ``None`` is refused with the
     field named (only the documented optional ones may be ``None``)."""

@@ -190,9 +190,9 @@ def test_identical_detects_single_bit_and_dtype_changes():
     assert not nd.identical(a, d)
 
 
-@pytest.mark.parametrize("kind", sorted(set(nd.KINDS) - {"generic"}))
+@pytest.mark.parametrize("kind", sorted(set(nd.kinds()) - {"generic"}))
 def test_every_known_kind_builds_from_its_required_fields(tmp_path, kind):
-    spec = nd.KINDS[kind]
+    spec = nd.kinds()[kind]
     n = 5
     t = np.arange(n, dtype=float)
     fields = {}

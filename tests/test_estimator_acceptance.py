@@ -215,7 +215,7 @@ def _gyrocompass_run(seed: int) -> tuple[float, float, float]:
     """(final yaw error, final yaw σ, floor b/(ω_ie cos φ)) [rad] of one seeded 1-hour run;
     b is the total gyro bias σ (turn-on and instability) of the navigation-grade preset."""
     from navlab.earth import OMEGA_IE
-    from navlab.sim.imu import imu_preset
+    from navlab.sensors.imu import imu_preset
 
     scn = parse_scenario({
         "name": "gyrocompass", "seed": seed,

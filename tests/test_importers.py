@@ -139,7 +139,7 @@ def test_rate_rules_against_the_exact_integral_of_a_turn():
     ∫ω over (t_{k−1}, t_k]: the trapezoid's error is ≤ A Ω² dt³/12 (Ω = 2πf); the rectangular
     rule is off by ≈ ω̇ dt²/2 (first order) and equals instead the exact integral over the
     interval shifted by +dt/2 to second order, i.e. it delays the whole IMU by dt/2."""
-    from navlab.io.text import rates2increments
+    from navlab.sensors.imu import rates2increments
 
     dt, A, Om = 0.01, np.deg2rad(50.0), 2 * np.pi * 1.0
     t = np.arange(301) * dt + 0.123

@@ -1,4 +1,4 @@
-"""Tests of navlab.sim.imu: specification, presets, unit conversions and the simulator.
+"""Tests of navlab.sensors.imu: specification, presets, unit conversions and the simulator.
 
 Statistical tolerances follow tests/test_errors.py (χ² bounds at P = 1e-6 for variances of n iid
 values, Z = 5 standard errors for Allan deviations with the conservative cluster count).
@@ -15,8 +15,8 @@ from pydantic import ValidationError
 from scipy import stats
 
 from navlab import units
+from navlab.sensors.imu import AccelSpec, GyroSpec, ImuSpec, imu_preset, simulate_imu
 from navlab.sim import errors as E
-from navlab.sim.imu import AccelSpec, GyroSpec, ImuSpec, imu_preset, simulate_imu
 from navlab.sim.seeding import sensor_rng
 
 Z = 5.0

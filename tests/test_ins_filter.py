@@ -21,7 +21,6 @@ from navlab.estimation.blocks import random_constant
 from navlab.estimation.config import (
     ConfigError,
     FilterConfig,
-    ImuErrorModel,
     InitConfig,
     parse_config,
 )
@@ -36,8 +35,10 @@ from navlab.estimation.ins_filter import (
 )
 from navlab.estimation.models.base import Linearization
 from navlab.ins import Compensation, NavState, apply_correction, nav_error
-from navlab.sim import aiding
-from navlab.sim.imu import ImuSpec, simulate_imu
+from navlab.sensors.depth import DepthParams, simulate_depth
+from navlab.sensors.dvl import DvlParams, simulate_dvl
+from navlab.sensors.gnss_position import GnssPositionParams, simulate_gnss_position
+from navlab.sensors.imu import ImuErrorModel, ImuSpec, simulate_imu
 from navlab.sim.patterns import car, lawnmower, level_start
 from navlab.sim.seeding import sensor_rng
 from navlab.sim.trajectory import Trajectory
@@ -187,8 +188,8 @@ def _init(truth, seed: int, sp=(3.0, 3.0, 3.0), sv=(0.2, 0.2, 0.2), sa_deg=(0.5,
 def _gnss(truth, seed, every=100, sigma=(1.0, 1.0, 2.0), offset=0, name="gnss", report=1.0,
           lever=(0.0, 0.0, 0.0)):
     idx = np.arange(offset, truth.t.size, every)
-    p = aiding.GnssPositionParams(name=name, sigma_N=sigma, report_factor=report, p_BS_B=lever)
-    return aiding.simulate_gnss_position(_Sub(truth, idx), p, seed).to_stream()
+    p = GnssPositionParams(name=name, sigma_N=sigma, report_factor=report, p_BS_B=lever)
+    return simulate_gnss_position(_Sub(truth, idx), p, seed).to_stream()
 
 
 def _errors(truth, run_t, navs, P):
@@ -235,13 +236,13 @@ def _auv_case(seed: int, smoother: bool = True):
     imu = _imu("auv", seed)
     idx = np.arange(0, truth.t.size, 100)
     # the double models one common scale factor: draw one and apply it to all axes
-    dvl_o = aiding.simulate_dvl(_Sub(truth, idx), aiding.DvlParams(name="dvl",
+    dvl_o = simulate_dvl(_Sub(truth, idx), DvlParams(name="dvl",
                                 sigma=(0.01, 0.01, 0.01)), seed)
     s_true = 0.003 * np.random.default_rng([seed, 11]).normal()
     dvl_o.fields["v_S"] = dvl_o.fields["v_S"] + s_true * (dvl_o.fields["v_S"]
                                                          - dvl_o.true_errors["v_S"])
     dvl = dvl_o.to_stream()
-    dep = aiding.simulate_depth(_Sub(truth, idx), aiding.DepthParams(name="depth", sigma=0.05),
+    dep = simulate_depth(_Sub(truth, idx), DepthParams(name="depth", sigma=0.05),
                                 seed).to_stream()
     init = _init(truth, seed, sp=(2.0, 2.0, 0.5), sv=(0.05, 0.05, 0.05), sa_deg=(0.1, 0.1, 0.5))
     mdvl = DvlDouble(dvl, scale_block="dvl.scale", scale_sigma=0.003)
@@ -301,8 +302,8 @@ def test_error_free_exact_start_stays_on_truth_with_off_grid_measurements():
     t_meas = np.arange(0.5037, traj.duration - 1.0, 1.0)  # 3.7 ms after IMU samples
     truth_m = traj.truth(t_meas)
     _, truth, _ = _world("car")
-    p = aiding.GnssPositionParams(name="gnss", sigma_N=(0.0, 0.0, 0.0))
-    g = aiding.simulate_gnss_position(truth_m, p, 1).to_stream()
+    p = GnssPositionParams(name="gnss", sigma_N=(0.0, 0.0, 0.0))
+    g = simulate_gnss_position(truth_m, p, 1).to_stream()
     g.cov = np.broadcast_to(np.eye(3) * 0.01**2, (t_meas.size, 3, 3)).copy()
     init = FilterInit(NavState.from_truth(truth, 0), np.full(3, 0.01), np.full(3, 1e-3),
                       np.full(3, 1e-5))
@@ -388,7 +389,7 @@ def test_scale_factor_states_estimated():
     """IMU scale-factor errors (3000 ppm gyro, 3000 ppm accel) simulated and estimated
     (``scale_factors``): the smoothed scale states end within 3.5σ of the truth, the filter
     stays consistent, and the turns make the gyro z scale observable (σ halved)."""
-    from navlab.sim.imu import ImuSpec
+    from navlab.sensors.imu import ImuSpec
 
     spec = ImuSpec(name="sf", gyro=dict(white=0.1, bias=1.0, scale_factor=3000.0),
                    accel=dict(white=0.03, bias=1000.0, scale_factor=3000.0))
@@ -420,7 +421,7 @@ def test_misalignment_states_estimated():
     P(any outside | consistent) ≈ 0.6 %), some become observable (σ reduced by ≥ 30 % by the car’s
     manoeuvres) and the filter stays consistent; without the states it is not."""
     from navlab.ins.strapdown import misalignment_angles
-    from navlab.sim.imu import ImuSpec
+    from navlab.sensors.imu import ImuSpec
 
     spec = ImuSpec(name="mis", gyro=dict(white=0.1, bias=1.0, misalignment=1000.0),
                    accel=dict(white=0.03, bias=1000.0, misalignment=1000.0))

@@ -5,7 +5,7 @@ Jacobians are checked against central finite differences of each model's non-lin
 with the truth built by ``apply_correction(nav, comp, ε e_j)`` (the error-state convention the
 filter uses) and, for the model's own blocks, by ``apply_feedback(ε e_j)`` on a copy. Every
 block is differenced, including those a model does *not* list in H (their derivative must be
-zero). The reference for the predictions is the sensor simulators (``navlab.sim.aiding``) run
+zero). The reference for the predictions is the sensor simulators (``navlab.sensors``) run
 with zero noise on a trajectory from ``navlab.sim.trajectory``.
 """
 
@@ -31,7 +31,16 @@ from navlab.estimation.models.zupt import Zupt
 from navlab.ins.error_model import BLOCK_SIZES, apply_correction, nav_error
 from navlab.ins.strapdown import Compensation, NavState
 from navlab.rotations import rotvec2R, zyx2R
-from navlab.sim import aiding as A
+from navlab.sensors.compass import CompassParams, simulate_compass
+from navlab.sensors.depth import DepthParams, simulate_depth
+from navlab.sensors.dvl import DvlParams, simulate_dvl
+from navlab.sensors.dvl_water import DvlWaterParams, simulate_dvl_water
+from navlab.sensors.gnss_heading import GnssHeadingParams, simulate_gnss_heading
+from navlab.sensors.gnss_position import GnssPositionParams, simulate_gnss_position
+from navlab.sensors.gnss_velocity import GnssVelocityParams, simulate_gnss_velocity
+from navlab.sensors.range import RangeParams, simulate_range
+from navlab.sensors.usbl import UsblParams, simulate_usbl
+from navlab.sensors.zupt import ZuptParams, simulate_zupt
 from navlab.sim.trajectory import InitialState, Segment, Trajectory
 
 RNG = np.random.default_rng(20261214)
@@ -281,21 +290,21 @@ def test_predictions_equal_noise_free_simulators(truth):
     R_BS = zyx2R(-2.9, 0.2, 0.15)
     common = dict(p_BS_B=l_B, R_BS=R_BS)
     # GNSS position / USBL
-    out = _sim(A.simulate_gnss_position, tr, A.GnssPositionParams(sigma_N=0.0, **common))
+    out = _sim(simulate_gnss_position, tr, GnssPositionParams(sigma_N=0.0, **common))
     np.testing.assert_allclose(_predict_all(GnssPosition(out, sigma=1.0), tr, out),
                                out.fields["p_EB_E"], atol=1e-6, rtol=0)
-    out = _sim(A.simulate_usbl, tr, A.UsblParams(sigma0_h=0, k_h=0, sigma0_v=0, k_v=0,
+    out = _sim(simulate_usbl, tr, UsblParams(sigma0_h=0, k_h=0, sigma0_v=0, k_v=0,
                                                   ship=(1.1, 0.18), **common))
     np.testing.assert_allclose(_predict_all(PositionFix(out, sigma=1.0), tr, out),
                                out.fields["p_EB_E"], atol=1e-6, rtol=0)
     # GNSS velocity
-    out = _sim(A.simulate_gnss_velocity, tr, A.GnssVelocityParams(sigma_N=0.0, **common))
+    out = _sim(simulate_gnss_velocity, tr, GnssVelocityParams(sigma_N=0.0, **common))
     np.testing.assert_allclose(_predict_all(GnssVelocity(out, sigma=0.1), tr, out),
                                out.fields["v_EB_E"], atol=1e-9, rtol=0)
     # DVL bottom track with scale, bias, misalignment set to the simulator's constants
-    prm = A.DvlParams(scale_sigma=0.01, bias_sigma=0.02, misalignment_sigma=0.03, sigma=0.0,
+    prm = DvlParams(scale_sigma=0.01, bias_sigma=0.02, misalignment_sigma=0.03, sigma=0.0,
                       **common)
-    out = _sim(A.simulate_dvl, tr, prm)
+    out = _sim(simulate_dvl, tr, prm)
     te = out.true_errors
     m = DvlBottomTrack(out, scale_sigma=0.01, bias_sigma=0.01, misalignment_sigma=0.01,
                        sigma=0.01)
@@ -305,29 +314,29 @@ def test_predictions_equal_noise_free_simulators(truth):
     assert np.abs(_predict_all(DvlBottomTrack(out), tr, out) - out.fields["v_S"]).max() > 1e-3
     # DVL water track with a constant current
     cur = np.array([0.4, -0.25, 0.02])
-    out = _sim(A.simulate_dvl_water, tr, A.DvlWaterParams(sigma=0.0, current_N=cur, **common))
+    out = _sim(simulate_dvl_water, tr, DvlWaterParams(sigma=0.0, current_N=cur, **common))
     m = DvlWaterTrack(out, current0=cur)
     np.testing.assert_allclose(_predict_all(m, tr, out), out.fields["v_S"], atol=1e-10, rtol=0)
     # depth with scale, known and random bias
-    out = _sim(A.simulate_depth, tr, A.DepthParams(sigma=0.0, bias=0.8, bias_sigma=0.3,
+    out = _sim(simulate_depth, tr, DepthParams(sigma=0.0, bias=0.8, bias_sigma=0.3,
                                                    scale_sigma=0.01, **common))
     m = Depth(out, bias_sigma=1.0, scale_sigma=0.01)
     te = out.true_errors
     m.apply_feedback({"depth.bias": [te["bias"] - 0.8], "depth.scale": [te["scale_factor"]]})
     np.testing.assert_allclose(_predict_all(m, tr, out)[:, 0], out.fields["depth"], atol=1e-8)
     # compass (bias) and GNSS heading
-    out = _sim(A.simulate_compass, tr, A.CompassParams(sigma=0.0, bias_sigma=0.1, **common))
+    out = _sim(simulate_compass, tr, CompassParams(sigma=0.0, bias_sigma=0.1, **common))
     m = Compass(out, bias_sigma=0.1)
     m.apply_feedback({"compass.bias": [out.true_errors["bias"]]})
     d = wrap_angle(_predict_all(m, tr, out)[:, 0] - out.fields["heading"])
     np.testing.assert_allclose(d, 0.0, atol=1e-12)
-    out = _sim(A.simulate_gnss_heading, tr, A.GnssHeadingParams(sigma=0.0, **common))
+    out = _sim(simulate_gnss_heading, tr, GnssHeadingParams(sigma=0.0, **common))
     d = wrap_angle(_predict_all(GnssHeading(out, sigma=0.01), tr, out)[:, 0]
                    - out.fields["heading"])
     np.testing.assert_allclose(d, 0.0, atol=1e-12)
     # range: two-way travel time with motion, lever arm, turnaround
     p_O = tr.p_EB_E[0] + np.array([300.0, -700.0, 200.0])
-    out = _sim(A.simulate_range, tr, A.RangeParams(p_EO_E=p_O, sigma=0.0, turnaround=0.25,
+    out = _sim(simulate_range, tr, RangeParams(p_EO_E=p_O, sigma=0.0, turnaround=0.25,
                                                    c_true=1490.0, c_assumed=1490.0, **common))
     pr = _predict_all(Range(out), tr, out)[:, 0]
     np.testing.assert_allclose(pr, out.fields["range"], atol=1e-7, rtol=0)
@@ -338,7 +347,7 @@ def test_predictions_equal_noise_free_simulators(truth):
 
 
 def test_zupt_prediction_is_the_velocity(truth):
-    out = A.simulate_zupt(truth, A.ZuptParams(speed_threshold=1e9, rate_threshold=None))
+    out = simulate_zupt(truth, ZuptParams(speed_threshold=1e9, rate_threshold=None))
     np.testing.assert_allclose(_predict_all(Zupt(out), truth, out), truth.v_EB_E, atol=1e-12)
 
 
@@ -346,9 +355,9 @@ def test_residuals_are_first_order_in_the_true_error(truth):
     """Independent of apply_correction: a perturbed estimate, the residual against the
     noise-free measurement of the truth, and H·nav_error(truth, est) agree to first order."""
     tr = truth
-    out = _sim(A.simulate_gnss_position, tr, A.GnssPositionParams(sigma_N=0.0, p_BS_B=LEVER))
-    out_v = _sim(A.simulate_dvl, tr, A.DvlParams(sigma=0.0, p_BS_B=LEVER, R_BS=R_MOUNT))
-    out_h = _sim(A.simulate_compass, tr, A.CompassParams(sigma=0.0, R_BS=R_MOUNT))
+    out = _sim(simulate_gnss_position, tr, GnssPositionParams(sigma_N=0.0, p_BS_B=LEVER))
+    out_v = _sim(simulate_dvl, tr, DvlParams(sigma=0.0, p_BS_B=LEVER, R_BS=R_MOUNT))
+    out_h = _sim(simulate_compass, tr, CompassParams(sigma=0.0, R_BS=R_MOUNT))
     models = [(GnssPosition(out, sigma=1.0), out), (DvlBottomTrack(out_v), out_v),
               (Compass(out_h), out_h)]
     i = 4
@@ -413,7 +422,7 @@ def test_invalid_samples_are_skipped():
     # the "nan" invalid policy of a simulator: rows with quality 0 / NaN are skipped
     tr = SimpleNamespace(t=np.arange(6.0), p_EB_E=np.tile(nav.p_EB_E(), (6, 1)),
                          R_EB=np.tile(nav.R_EB, (6, 1, 1)))
-    out = A.simulate_gnss_position(tr, A.GnssPositionParams(outages=[(2.0, 4.0)],
+    out = simulate_gnss_position(tr, GnssPositionParams(outages=[(2.0, 4.0)],
                                                             invalid="nan"), 1)
     m = GnssPosition(out)
     assert [m.linearize(ctx, out, i) is None for i in range(6)] == [False, False, True, True,
@@ -468,9 +477,9 @@ def test_dvl_calibration_by_gauss_newton_is_statistically_consistent():
             Segment(40.0, omega_LB_B=(0.02, -0.01, -0.08), dv_EB_B_dt=(-0.06, -0.04, -0.02))]
     tr = Trajectory(init, segs, max_step=0.05).truth(np.arange(0.0, 80.0, 0.5))
     sig = 0.003
-    prm = A.DvlParams(scale_sigma=0.01, bias_sigma=0.01, misalignment_sigma=0.02, sigma=sig,
+    prm = DvlParams(scale_sigma=0.01, bias_sigma=0.01, misalignment_sigma=0.02, sigma=sig,
                       p_BS_B=(1.0, 0.3, 0.8), R_BS=zyx2R(0.785, 0.0, 0.0))
-    out = A.simulate_dvl(tr, prm, 11)
+    out = simulate_dvl(tr, prm, 11)
     te = out.true_errors
     m = DvlBottomTrack(out, scale_sigma=0.01, bias_sigma=0.01, misalignment_sigma=0.02)
     names = ["dvl.scale", "dvl.bias", "dvl.misalignment"]

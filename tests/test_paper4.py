@@ -15,7 +15,7 @@ from scipy import stats
 
 from navlab.estimation.models.dvl import DvlBottomTrack
 from navlab.rotations import rotvec2R
-from navlab.sim.aiding import DvlParams, simulate_dvl
+from navlab.sensors.dvl import DvlParams, simulate_dvl
 
 _spec = importlib.util.spec_from_file_location(
     "paper4_figure5", Path(__file__).resolve().parents[1] / "benchmarks" / "paper4_figure5.py"

@@ -93,7 +93,11 @@ def with_change(path: str, value):
             "military",
             r"imu\.preset: Input should be 'navigation', 'tactical', 'consumer' or 'perfect'",
         ),
-        ("sensors.dvl.kind", "doppler", r"sensors\.dvl\.kind: Input should be"),
+        (
+            "sensors.dvl.kind",
+            "doppler",
+            r"sensors\.dvl\.kind: .*unknown aiding-sensor kind 'doppler'; kinds: compass, depth",
+        ),
         (
             "sensors.dvl.times",
             {"rate": "1 Hz", "times": ["1 s"]},

@@ -20,7 +20,7 @@ from navlab.data.container import (
 from navlab.data.dataset import Dataset, Provenance
 from navlab.data.errors import DatasetError, FormatError, FormatVersionError
 from navlab.data.files import identical, open_dataset, read_dataset, write_dataset
-from navlab.data.kinds import KINDS, FieldSpec, KindSpec, default_unit_frame, register_kind
+from navlab.data.kinds import FieldSpec, KindSpec, default_unit_frame, kinds, register_kind
 from navlab.data.series import Series, Truth
 from navlab.data.stream import Stream, repair_time
 from navlab.data.summary import info_text, summary
@@ -28,7 +28,6 @@ from navlab.data.summary import info_text, summary
 __all__ = [
     "FORMAT_NAME",
     "FORMAT_VERSION",
-    "KINDS",
     "Dataset",
     "DatasetError",
     "FieldSpec",
@@ -45,6 +44,7 @@ __all__ = [
     "default_unit_frame",
     "identical",
     "info_text",
+    "kinds",
     "open_dataset",
     "open_groups",
     "read_dataset",

@@ -1,10 +1,12 @@
-"""Registry of stream kinds (required/optional fields) and default units/frames from names.
+"""Stream kinds (required/optional fields) and default units/frames from names.
 
-Each known sensor kind lists the value fields a stream of that kind must have, the optional
-ones it may have, and which fields the per-sample σ/covariance refers to (the *measurement
-fields*, concatenated in order). A field's unit and frame default from its name (Gade's
-notation: ``p_EB_E`` is metres decomposed in E); a unit given for a field with a known SI unit
-must be that unit, because navlab stores SI only (convert at import with :mod:`navlab.units`).
+A stream kind lists the value fields a stream of that kind must have, the optional ones it may
+have, and which fields the per-sample σ/covariance refers to (the *measurement fields*,
+concatenated in order). The kinds are those of the sensor registry (:mod:`navlab.sensors`, one
+module per sensor kind) plus ``generic``, which accepts any field. A field's unit and frame
+default from its name (Gade's notation: ``p_EB_E`` is metres decomposed in E); a unit given for
+a field with a known SI unit must be that unit, because navlab stores SI only (convert at import
+with :mod:`navlab.units`).
 """
 
 from __future__ import annotations
@@ -15,11 +17,12 @@ from dataclasses import dataclass, field
 from navlab.units import normalize_unit
 
 __all__ = [
-    "KINDS",
+    "GENERIC",
     "FieldSpec",
     "KindSpec",
     "default_unit_frame",
     "get_kind",
+    "kinds",
     "register_kind",
 ]
 
@@ -130,109 +133,41 @@ class KindSpec:
         return tuple(f.name for f in self.required)
 
 
-def _f(name: str, shape: tuple[int, ...] = (), **kw) -> FieldSpec:
-    return FieldSpec(name, shape, **kw)
-
-
-_V3 = (3,)
-KINDS: dict[str, KindSpec] = {}
+#: the kind that accepts any field (σ refers to the stream's explicit ``sigma_fields``)
+GENERIC = KindSpec("generic", "any fields; σ refers to the stream's explicit sigma_fields",
+                   open=True)
 
 
 def register_kind(spec: KindSpec, *, replace: bool = False) -> KindSpec:
-    """Add a stream kind to the registry (``replace=True`` to redefine an existing one)."""
-    if spec.name in KINDS and not replace:
-        raise ValueError(f"stream kind {spec.name!r} is already registered")
-    KINDS[spec.name] = spec
+    """Add a stream kind without simulator or model (``replace=True`` to redefine one): a
+    :class:`navlab.sensors.SensorKind` with ``spec``'s fields. Register a whole sensor kind
+    with :func:`navlab.sensors.register`."""
+    from navlab import sensors
+
+    if spec.name == GENERIC.name or spec.open:
+        raise ValueError("the open kind is 'generic'; a registered kind lists its fields")
+    sensors.register(sensors.SensorKind(spec.name, spec.description, spec.required,
+                                        spec.optional, spec.measurement), replace=replace)
     return spec
 
 
 def get_kind(name: str) -> KindSpec:
-    """The registered :class:`KindSpec` called ``name``; ``KeyError`` listing the known kinds."""
+    """The :class:`KindSpec` called ``name``; ``KeyError`` listing the known kinds."""
+    from navlab import sensors
+
+    if name == GENERIC.name:
+        return GENERIC
     try:
-        return KINDS[name]
+        return sensors.get(name).stream
     except KeyError:
         raise KeyError(
-            f"unknown stream kind {name!r}; known kinds: {', '.join(sorted(KINDS))} "
-            "(use 'generic' or navlab.data.register_kind)"
+            f"unknown stream kind {name!r}; known kinds: {', '.join(sorted(kinds()))} "
+            "(use 'generic' or navlab.sensors.register)"
         ) from None
 
 
-for _spec in (
-    KindSpec(
-        "imu",
-        "strapdown IMU increments over (t-dt, t]: dtheta = ∫ω_IS_S dt, dv = ∫f_IS_S dt",
-        required=(_f("dt", positive=True), _f("dtheta", _V3), _f("dv", _V3)),
-        optional=(_f("temperature"),),
-        measurement=("dtheta", "dv"),
-    ),
-    KindSpec(
-        "gnss_position",
-        "GNSS antenna position p_EB_E in ECEF (antenna at lever arm p_BS_B)",
-        required=(_f("p_EB_E", _V3, nan_ok=True),),
-        optional=(_f("n_sats", dtype="i"), _f("hdop"), _f("pdop")),
-        measurement=("p_EB_E",),
-    ),
-    KindSpec(
-        "gnss_velocity",
-        "GNSS antenna velocity v_EB_E relative to E, decomposed in E",
-        required=(_f("v_EB_E", _V3, nan_ok=True),),
-        optional=(_f("n_sats", dtype="i"),),
-        measurement=("v_EB_E",),
-    ),
-    KindSpec(
-        "gnss_heading",
-        "heading (yaw of R_NS) from a GNSS antenna baseline along the S x-axis",
-        required=(_f("heading", nan_ok=True),),
-        optional=(_f("baseline_length"),),
-        measurement=("heading",),
-    ),
-    KindSpec(
-        "dvl",
-        "Doppler velocity log: velocity of the sensor relative to the bottom, in S (v_ES_S)",
-        required=(_f("v_S", _V3, nan_ok=True),),
-        optional=(_f("altitude", nan_ok=True),),
-        measurement=("v_S",),
-    ),
-    KindSpec(
-        "dvl_water",
-        "Doppler velocity log, water track: velocity of the sensor relative to the water, in S"
-        " (v_WS_S)",
-        required=(_f("v_S", _V3, nan_ok=True),),
-        optional=(_f("altitude", nan_ok=True),),
-        measurement=("v_S",),
-    ),
-    KindSpec(
-        "depth",
-        "pressure depth of the sensor below the ellipsoid/sea surface, positive down",
-        required=(_f("depth", nan_ok=True),),
-        optional=(_f("pressure", nan_ok=True), _f("temperature")),
-        measurement=("depth",),
-    ),
-    KindSpec(
-        "compass",
-        "magnetic/gyro compass heading: yaw of R_NS (after declination correction)",
-        required=(_f("heading", nan_ok=True),),
-        measurement=("heading",),
-    ),
-    KindSpec(
-        "zupt",
-        "zero-velocity update: v_EB_E (normally all zero) at standstill epochs",
-        required=(_f("v_EB_E", _V3),),
-        measurement=("v_EB_E",),
-    ),
-    KindSpec(
-        "usbl",
-        "USBL/LBL position fix of the vehicle transponder, p_EB_E in ECEF",
-        required=(_f("p_EB_E", _V3, nan_ok=True),),
-        measurement=("p_EB_E",),
-    ),
-    KindSpec(
-        "range",
-        "acoustic range from the transducer to transponder `transponder_id` (p_EO_E if known)",
-        required=(_f("range", nan_ok=True), _f("transponder_id", dtype="i")),
-        optional=(_f("p_EO_E", _V3),),
-        measurement=("range",),
-    ),
-    KindSpec("generic", "any fields; σ refers to the stream's explicit sigma_fields", open=True),
-):
-    register_kind(_spec)
+def kinds() -> dict[str, KindSpec]:
+    """Every stream kind: name → :class:`KindSpec` (the sensor kinds and ``generic``)."""
+    from navlab import sensors
+
+    return {n: k.stream for n, k in sensors.kinds().items()} | {GENERIC.name: GENERIC}

@@ -2,7 +2,7 @@
 initialisation, filter settings, outputs.
 
 Numbers are in the unit named by the key (``_deg``, ``_m``, ``_s`` …); the IMU error model uses
-the simulator's :class:`navlab.sim.imu.ImuSpec` (a preset name or a spec in datasheet units), so
+the simulator's :class:`navlab.sensors.imu.ImuSpec` (a preset name or a spec in datasheet units), so
 the filter's noise PSDs and bias models come from the same figures that generated the data.
 Unknown keys are refused; every error names its key path (:class:`ConfigError`).
 
@@ -20,8 +20,6 @@ Example::
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
@@ -29,15 +27,13 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-from navlab import units
 from navlab.schema import format_validation_errors
-from navlab.sim.imu import ImuSpec, imu_preset
+from navlab.sensors.imu import ImuErrorModel, ImuSpec, imu_preset
 
 __all__ = [
     "ConfigError",
     "EstimatorConfig",
     "FilterConfig",
-    "ImuErrorModel",
     "ImuModelConfig",
     "InitConfig",
     "OutputConfig",
@@ -63,78 +59,6 @@ def _vec3(value: Any) -> tuple[float, float, float]:
     if not np.all(np.isfinite(a)) or np.any(a < 0):
         raise ValueError(f"expected finite values >= 0, got {value!r}")
     return (float(a[0]), float(a[1]), float(a[2]))
-
-
-@dataclass(frozen=True)
-class ImuErrorModel:
-    """The filter's IMU error model in SI, per axis.
-
-    ``gyro_arw`` [rad/√s], ``acc_vrw`` [m/s/√s] white-noise root-PSDs; ``*_bias_sigma`` initial
-    σ of the bias states [rad/s], [m/s²]; ``*_bias_model`` ``random_constant``,
-    ``random_walk`` (driving root-PSD ``*_bias_q``) or ``gauss_markov`` (``*_bias_tau`` [s],
-    driving root-PSD ``*_bias_q = √(2σ²/τ)``); ``*_scale_sigma`` [-] initial σ of the
-    scale-factor states (estimated when ``scale_factors``); ``*_mis_sigma`` [rad] initial σ
-    of each of the six misalignment angles per triad (estimated when ``misalignment``).
-    """
-
-    gyro_arw: float
-    acc_vrw: float
-    gyro_bias_sigma: float
-    acc_bias_sigma: float
-    gyro_bias_model: str = "random_constant"
-    acc_bias_model: str = "random_constant"
-    gyro_bias_q: float = 0.0
-    acc_bias_q: float = 0.0
-    gyro_bias_tau: float | None = None
-    acc_bias_tau: float | None = None
-    scale_factors: bool = False
-    gyro_scale_sigma: float = 0.0
-    acc_scale_sigma: float = 0.0
-    misalignment: bool = False
-    gyro_mis_sigma: float = 0.0
-    acc_mis_sigma: float = 0.0
-
-    @classmethod
-    def from_spec(cls, spec: ImuSpec, bias_model: str = "auto", scale_factors: bool = False,
-                  noise_factor: float = 1.0, misalignment: bool = False) -> ImuErrorModel:
-        """Filter model from a datasheet spec.
-
-        The true bias of :func:`navlab.sim.imu.simulate_imu` is turn-on (random constant σ_c)
-        + Gauss–Markov (σ_m, τ) + random walk (q_r). ``auto`` models it as a random walk with
-        ``q² = 2σ_m²/τ + q_r²`` and initial σ² = σ_c² + σ_m² (exact over t ≪ τ, conservative
-        beyond), or a random constant when there is no instability or random walk.
-        ``gauss_markov`` uses the GM part only (τ, σ² = σ_c² + σ_m² initially);
-        ``random_constant`` ignores the driving noise. ``noise_factor`` scales the white noises.
-        """
-        g, a = spec.gyro.to_si(), spec.accel.to_si()
-        out: dict[str, Any] = {"gyro_arw": g.white * noise_factor,
-                               "acc_vrw": a.white * noise_factor,
-                               "scale_factors": scale_factors,
-                               "gyro_scale_sigma": g.scale_factor,
-                               "acc_scale_sigma": a.scale_factor,
-                               "misalignment": misalignment,
-                               "gyro_mis_sigma": g.misalignment,
-                               "acc_mis_sigma": a.misalignment}
-        for key, tr in (("gyro", g), ("acc", a)):
-            out[f"{key}_bias_sigma"] = math.hypot(tr.bias, tr.bias_instability)
-            gm_q2 = units.gauss_markov_psd(tr.bias_instability, tr.bias_tau) \
-                if tr.bias_instability > 0 else 0.0
-            model = bias_model
-            if model == "auto":
-                model = "random_walk" if gm_q2 > 0 or tr.bias_random_walk > 0 else \
-                    "random_constant"
-            if model == "random_walk":
-                out[f"{key}_bias_q"] = math.sqrt(gm_q2 + tr.bias_random_walk**2)
-            elif model == "gauss_markov":
-                if tr.bias_instability <= 0:
-                    raise ValueError(f"bias_model gauss_markov: the {key} spec has no "
-                                     "bias_instability")
-                out[f"{key}_bias_q"] = math.sqrt(gm_q2)
-                out[f"{key}_bias_tau"] = tr.bias_tau
-            elif model != "random_constant":
-                raise ValueError(f"unknown bias_model {bias_model!r}")
-            out[f"{key}_bias_model"] = model
-        return cls(**out)
 
 
 class ImuModelConfig(_Strict):

@@ -17,8 +17,9 @@ from numpy.typing import NDArray
 from navlab import nvector as nv
 from navlab.earth import WGS84
 from navlab.estimation.blocks import ErrorState
-from navlab.estimation.config import ImuErrorModel, InitConfig
+from navlab.estimation.config import InitConfig
 from navlab.ins import Compensation, NavState, coarse_alignment
+from navlab.sensors.imu import ImuErrorModel
 
 Array = NDArray[np.float64]
 

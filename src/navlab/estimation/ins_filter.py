@@ -34,7 +34,7 @@ from threadpoolctl import threadpool_limits
 
 from navlab import nvector as nv
 from navlab.estimation.blocks import ErrorState, StateBlock, random_constant
-from navlab.estimation.config import EstimatorConfig, FilterConfig, ImuErrorModel
+from navlab.estimation.config import EstimatorConfig, FilterConfig
 from navlab.estimation.discretize import accumulate, discretize
 from navlab.estimation.gating import GateMonitor
 from navlab.estimation.initial import FilterInit, imu_arrays, init_from_config, pos_jacobian_NED
@@ -54,6 +54,7 @@ from navlab.ins import (
 from navlab.ins.error_model import InsFQ
 from navlab.ins.strapdown import MISALIGNMENT_INDEX, misalignment_angles
 from navlab.rotations import rot_z, rotvec2R
+from navlab.sensors.imu import ImuErrorModel
 
 Array = NDArray[np.float64]
 

@@ -17,27 +17,26 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from navlab.io.columns import SOURCE_FIELDS, FieldMap, TextFormat, TimeMap, load_format
+from navlab.io.columns import FieldMap, TextFormat, TimeMap, load_format, source_fields
 from navlab.io.errors import ParseError
 from navlab.io.formats import FORMATS, get_format
 from navlab.io.nmea import read_nmea
 from navlab.io.result import ImportResult
 from navlab.io.rtklib import read_pos
-from navlab.io.text import rates2increments, read_text
+from navlab.io.text import ImportSource, read_text
 from navlab.io.timetag import TimeTag, read_counter_imu, read_timetag
 
 __all__ = [
     "FORMATS",
-    "SOURCE_FIELDS",
     "FieldMap",
     "ImportResult",
+    "ImportSource",
     "ParseError",
     "TextFormat",
     "TimeMap",
     "TimeTag",
     "get_format",
     "load_format",
-    "rates2increments",
     "read_counter_imu",
     "read_kf_gins_gnss",
     "read_kf_gins_imu",
@@ -45,6 +44,7 @@ __all__ = [
     "read_pos",
     "read_text",
     "read_timetag",
+    "source_fields",
 ]
 
 

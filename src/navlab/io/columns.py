@@ -7,26 +7,10 @@ a column can also be given by its header name when ``names_row`` is set. Vector 
 three columns in navlab axis order x, y, z — that order *is* the axis mapping — and ``signs``
 flips axes, e.g. ``columns: [5, 4, 6], signs: [1, 1, -1]`` for a y-x-(−z) logger.
 
-Source fields per kind (units default to SI; give the file's unit, conversion is done by
-:mod:`navlab.units`):
-
-=================  ==============================================================================
-kind               source fields
-=================  ==============================================================================
-imu                rates ``omega_IS_S`` (3) + ``f_IS_S`` (3), or increments ``dtheta`` (3) +
-                   ``dv`` (3); optional ``dt``, ``temperature`` (degC)
-gnss_position      ``lat`` ``lon`` ``height`` (geodetic, ellipsoidal height) or ``p_EB_E`` (3);
-                   σ ``sigma_p_EB_N`` (3, north/east/down) or ``sigma_p_EB_E`` (3); optional
-                   velocity ``v_EB_N``/``v_EB_E`` (3) with ``sigma_v_EB_N``/``sigma_v_EB_E``
-                   (adds a ``gnss_velocity`` stream ``<name>_velocity``); ``n_sats``, ``hdop``,
-                   ``pdop``, ``quality``
-gnss_velocity      ``v_EB_E`` (3), or ``v_EB_N`` (3) with ``lat``/``lon``; σ as above
-dvl, dvl_water     ``v_S`` (3), ``sigma_v_S`` (3), ``altitude``, ``quality``
-depth              ``depth`` (positive down), ``sigma_depth``, ``pressure``, ``temperature``,
-                   ``quality``
-compass,           ``heading``, ``sigma_heading``, ``quality``; gnss_heading also
-gnss_heading       ``baseline_length``
-=================  ==============================================================================
+Source fields per kind are the kind's ``import_fields`` (:mod:`navlab.sensors`, one module per
+sensor kind; units default to SI; give the file's unit, conversion is done by
+:mod:`navlab.units`); ``docs/importers.md`` lists them. A kind without import fields cannot be
+read from text.
 """
 
 from __future__ import annotations
@@ -40,38 +24,25 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 from navlab.data.kinds import default_unit_frame
 from navlab.units import dimension
 
-__all__ = ["SOURCE_FIELDS", "FieldMap", "TextFormat", "TimeMap", "load_format"]
+__all__ = ["FieldMap", "TextFormat", "TimeMap", "load_format", "source_fields"]
 
-Kind = Literal["imu", "gnss_position", "gnss_velocity", "dvl", "dvl_water", "depth", "compass",
-               "gnss_heading"]
-
-_Q = {"quality": 1}
-#: kind → {source field: number of columns}
-SOURCE_FIELDS: dict[str, dict[str, int]] = {
-    "imu": {"omega_IS_S": 3, "f_IS_S": 3, "dtheta": 3, "dv": 3, "dt": 1, "temperature": 1},
-    "gnss_position": {"lat": 1, "lon": 1, "height": 1, "p_EB_E": 3, "sigma_p_EB_N": 3,
-                      "sigma_p_EB_E": 3, "v_EB_N": 3, "v_EB_E": 3, "sigma_v_EB_N": 3,
-                      "sigma_v_EB_E": 3, "n_sats": 1, "hdop": 1, "pdop": 1, **_Q},
-    "gnss_velocity": {"lat": 1, "lon": 1, "v_EB_N": 3, "v_EB_E": 3, "sigma_v_EB_N": 3,
-                      "sigma_v_EB_E": 3, "n_sats": 1, **_Q},
-    "dvl": {"v_S": 3, "sigma_v_S": 3, "altitude": 1, **_Q},
-    "dvl_water": {"v_S": 3, "sigma_v_S": 3, "altitude": 1, **_Q},
-    "depth": {"depth": 1, "sigma_depth": 1, "pressure": 1, "temperature": 1, **_Q},
-    "compass": {"heading": 1, "sigma_heading": 1, **_Q},
-    "gnss_heading": {"heading": 1, "sigma_heading": 1, "baseline_length": 1, **_Q},
-}
-#: kind → alternatives, one of which must be complete
-REQUIRED: dict[str, list[tuple[str, ...]]] = {
-    "imu": [("omega_IS_S", "f_IS_S"), ("dtheta", "dv")],
-    "gnss_position": [("lat", "lon", "height"), ("p_EB_E",)],
-    "gnss_velocity": [("v_EB_E",), ("v_EB_N", "lat", "lon")],
-    "dvl": [("v_S",)],
-    "dvl_water": [("v_S",)],
-    "depth": [("depth",)],
-    "compass": [("heading",)],
-    "gnss_heading": [("heading",)],
-}
 _UNITLESS = {"quality", "n_sats", "hdop", "pdop"}
+
+
+def source_fields(kind: str) -> dict[str, int]:
+    """The text importer's source fields of ``kind``: name → number of columns (``ValueError``
+    for a kind that has none)."""
+    from navlab import sensors
+
+    try:
+        fields = dict(sensors.get(kind).import_fields)
+    except KeyError as e:
+        raise ValueError(str(e.args[0])) from None
+    if not fields:
+        readable = sorted(k for k, s in sensors.kinds().items() if s.import_fields)
+        raise ValueError(f"kind {kind!r} has no text-importer source fields; kinds that have: "
+                         f"{', '.join(readable)}")
+    return fields
 
 
 def si_unit(name: str) -> str:
@@ -142,12 +113,12 @@ class TextFormat(BaseModel):
     lines are skipped at the top (``names_row``, 0-based within them, gives column names);
     blank lines and lines starting with ``comment`` are skipped anywhere. ``nan_fields`` lists
     source fields where a NaN (a missing value) is accepted; anywhere else it is an error.
-    ``imu_rule`` converts IMU rates to increments (see :func:`navlab.io.text.rates2increments`).
+    ``imu_rule`` converts IMU rates to increments (see :func:`navlab.sensors.imu.rates2increments`).
     """
 
     model_config = ConfigDict(extra="forbid")
     name: str = "stream"
-    kind: Kind
+    kind: str
     description: str = ""
     delimiter: str | None = ","
     comment: str | None = "#"
@@ -166,9 +137,17 @@ class TextFormat(BaseModel):
     def _ws(cls, v: str | None) -> str | None:
         return None if v in (None, "", "whitespace", "ws") else v
 
+    @field_validator("kind")
+    @classmethod
+    def _kind(cls, v: str) -> str:
+        source_fields(v)
+        return v
+
     @model_validator(mode="after")
     def _fields(self) -> TextFormat:
-        allowed = SOURCE_FIELDS[self.kind]
+        from navlab import sensors
+
+        allowed = source_fields(self.kind)
         for name, fm in self.fields.items():
             if name not in allowed:
                 raise ValueError(f"fields.{name}: not a source field of kind {self.kind!r} "
@@ -186,19 +165,17 @@ class TextFormat(BaseModel):
         for name in self.nan_fields:
             if name not in self.fields:
                 raise ValueError(f"nan_fields: {name!r} is not in fields")
-        alts = REQUIRED[self.kind]
-        if not any(all(f in self.fields for f in alt) for alt in alts):
+        alts = sensors.get(self.kind).import_required
+        if alts and not any(all(f in self.fields for f in alt) for alt in alts):
             opts = " or ".join("+".join(a) for a in alts)
             raise ValueError(f"kind {self.kind!r} needs the fields {opts}; got "
                              f"{', '.join(self.fields) or 'none'}")
-        if self.kind == "imu":
-            rates = {"omega_IS_S", "f_IS_S"} & set(self.fields)
-            incs = {"dtheta", "dv"} & set(self.fields)
-            if rates and incs:
-                raise ValueError("give IMU rates (omega_IS_S, f_IS_S) or increments "
-                                 "(dtheta, dv), not both")
-        if "lat" in self.fields and self.kind == "gnss_position" and "p_EB_E" in self.fields:
-            raise ValueError("give lat/lon/height or p_EB_E, not both")
+        # the alternatives exclude each other: fields of one alternative only, from two
+        own = [set(a) - set().union(*(set(b) for b in alts if b is not a)) for a in alts]
+        given = [a for a, o in zip(alts, own, strict=True) if o & set(self.fields)]
+        if len(given) > 1:
+            raise ValueError(f"kind {self.kind!r}: give {' or '.join('+'.join(a) for a in given)}"
+                             ", not both")
         return self
 
 

@@ -1,54 +1,32 @@
 """Generic delimited-text importer driven by a :class:`~navlab.io.columns.TextFormat`.
 
-Produces :class:`navlab.data.Stream` objects in SI with the kinds of :mod:`navlab.data.kinds`.
-
-IMU rates → increments (``TextFormat.imu_rule``), with ``dt_k = t_k − t_{k−1}``:
-
-- ``"rectangular"``: ``dθ_k = ω_k·dt_k``, ``dv_k = f_k·dt_k`` — the sample at ``t_k`` stands for
-  the mean rate over ``(t_{k−1}, t_k]`` (what an IMU with an internal averaging filter outputs);
-- ``"trapezoid"``: ``dθ_k = (ω_{k−1} + ω_k)/2·dt_k`` — the samples are instantaneous rates.
-
-Either way the first row only opens the first interval: the stream starts at row 2 and the
-first row's time is kept in ``params['t_start']`` (nothing else is lost: its rate is used by
-the trapezoid and reported in ``params['first_sample']``). With a ``dt`` column the increments are
-``rate_k·dt_k`` for every row (rectangular only).
-
-IMU increments without a ``dt`` column: ``dt_k = t_k − t_{k−1}`` and ``dt_0 = t_1 − t_0``
-(recorded as ``params['dt0_assumed'] = True``).
+Produces :class:`navlab.data.Stream` objects in SI with the kinds of :mod:`navlab.sensors`: the
+file's source fields (SI, :class:`ImportSource`) go to the kind's ``import_stream`` conversion
+(e.g. IMU rates → increments, :mod:`navlab.sensors.imu`; geodetic GNSS → ECEF,
+:mod:`navlab.sensors.gnss_position`), or, for a kind without one, to the generic conversion:
+the kind's fields as given, σ from ``sigma_<measurement field>`` columns, ``quality``.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from navlab import sensors
 from navlab.data import Stream
 from navlab.io.columns import TextFormat, load_format, si_unit
 from navlab.io.errors import ParseError
-from navlab.io.geodetic import R_EN_from_lat_lon, cov_N2E, lat_lon_height2p_EB_E, vec_N2E
 from navlab.io.result import ImportResult
 from navlab.io.table import Table, read_table
 from navlab.preproc.timecheck import check_time
 from navlab.units import to_si
 
-__all__ = ["WEEK_SECONDS", "rates2increments", "read_text"]
+__all__ = ["WEEK_SECONDS", "ImportSource", "default_import", "read_text"]
 
 WEEK_SECONDS = 604800.0
-
-
-def rates2increments(t: np.ndarray, omega: np.ndarray, f: np.ndarray, rule: str
-                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Rates (N,3) at times t (N,) → ``(t[1:], dt, dtheta, dv)`` by ``rule`` (see module doc)."""
-    dt = np.diff(t)
-    if rule == "rectangular":
-        w, a = omega[1:], f[1:]
-    elif rule == "trapezoid":
-        w, a = 0.5 * (omega[1:] + omega[:-1]), 0.5 * (f[1:] + f[:-1])
-    else:
-        raise ValueError(f"unknown rate rule {rule!r} (rectangular or trapezoid)")
-    return t[1:], dt, w * dt[:, None], a * dt[:, None]
 
 
 class _Cols:
@@ -176,41 +154,10 @@ def read_text(
         mount["R_BS"] = np.asarray(fmt.R_BS, dtype=float)
     if fmt.p_BS_B is not None:
         mount["p_BS_B"] = np.asarray(fmt.p_BS_B, dtype=float)
-    F = fmt.fields
-
-    def has(k: str) -> bool:
-        return k in F
-
-    def get(k: str) -> np.ndarray:
-        return cols.get(k, keep, nan_ok=k in fmt.nan_fields)
-
-    def quality() -> np.ndarray | None:
-        return cols.get_int("quality", keep) if has("quality") else None
-
-    streams: dict[str, Stream] = {}
-    kind = fmt.kind
+    src = ImportSource(name, fmt.kind, t, p, mount, fmt, cols, keep)
+    kind = sensors.get(fmt.kind)
     try:
-        if kind == "imu":
-            streams[name] = _imu(t, get, has, fmt, p, mount, name, tb.lines[keep])
-        elif kind in ("gnss_position", "gnss_velocity"):
-            streams.update(_gnss(t, get, has, cols, keep, p, mount, name, kind, quality()))
-        elif kind in ("dvl", "dvl_water"):
-            fields = {"v_S": get("v_S")}
-            if has("altitude"):
-                fields["altitude"] = get("altitude")
-            streams[name] = Stream(name, kind, t, fields,
-                                   sigma=get("sigma_v_S") if has("sigma_v_S") else None,
-                                   quality=quality(), params=p, **mount)
-        elif kind == "depth":
-            fields = {k: get(k) for k in ("depth", "pressure", "temperature") if has(k)}
-            sig = get("sigma_depth")[:, None] if has("sigma_depth") else None
-            streams[name] = Stream(name, kind, t, fields, sigma=sig, quality=quality(),
-                                   params=p, **mount)
-        else:  # compass, gnss_heading
-            fields = {k: get(k) for k in ("heading", "baseline_length") if has(k)}
-            sig = get("sigma_heading")[:, None] if has("sigma_heading") else None
-            streams[name] = Stream(name, kind, t, fields, sigma=sig, quality=quality(),
-                                   params=p, **mount)
+        streams = (kind.import_stream or default_import)(src)
     except ParseError:
         raise
     except ValueError as e:  # DatasetError from Stream validation: add the file
@@ -220,87 +167,65 @@ def read_text(
     return ImportResult(path, streams, rep, tb.lines[keep])
 
 
-def _imu(t, get, has, fmt: TextFormat, p, mount, name, lines) -> Stream:
-    drop_first = False
-    if has("omega_IS_S"):
-        w, f = get("omega_IS_S"), get("f_IS_S")
-        p["imu_input"] = "rates"
-        if has("dt"):
-            if fmt.imu_rule != "rectangular":
-                raise ParseError("a dt column is only supported with imu_rule 'rectangular'",
-                                 file=p["source"])
-            dt = get("dt")
-            dtheta, dv = w * dt[:, None], f * dt[:, None]
-            p["rate_rule"] = "rectangular (rate·dt column)"
-        else:
-            if t.size < 2:
-                raise ParseError("at least two IMU rows are needed to form increments",
-                                 file=p["source"])
-            p["t_start"] = float(t[0])
-            p["rate_rule"] = fmt.imu_rule
-            p["first_sample"] = {"line": int(lines[0]), "omega_IS_S": w[0], "f_IS_S": f[0]}
-            t, dt, dtheta, dv = rates2increments(t, w, f, fmt.imu_rule)
-            drop_first = True
-    else:
-        dtheta, dv = get("dtheta"), get("dv")
-        p["imu_input"] = "increments"
-        if has("dt"):
-            dt = get("dt")
-        else:
-            if t.size < 2:
-                raise ParseError("at least two IMU rows are needed to know dt", file=p["source"])
-            dt = np.diff(t, prepend=2 * t[0] - t[1])
-            p["dt0_assumed"] = True
-    fields = {"dt": dt, "dtheta": dtheta, "dv": dv}
-    if has("temperature"):
-        temp = get("temperature")
-        fields["temperature"] = temp[1:] if drop_first else temp
-    return Stream(name, "imu", t, fields, params=p, **mount)
+@dataclass
+class ImportSource:
+    """The rows of one text file as source fields, what a kind's ``import_stream`` reads.
+
+    ``name``, ``kind``: of the stream to make; ``t`` (N,) [s] the kept rows' times; ``params``
+    the stream parameters so far (``source``, ``format``, time repairs, …); ``mount``:
+    ``R_BS``/``p_BS_B`` from the format, if given; ``fmt`` the :class:`TextFormat`.
+    """
+
+    name: str
+    kind: str
+    t: np.ndarray
+    params: dict[str, Any]
+    mount: dict[str, Any]
+    fmt: TextFormat
+    _cols: _Cols
+    _keep: np.ndarray
+
+    @property
+    def lines(self) -> np.ndarray:
+        """File line numbers of the rows."""
+        return self._cols.table.lines[self._keep]
+
+    def has(self, field: str) -> bool:
+        """Whether the format maps the source field ``field``."""
+        return field in self.fmt.fields
+
+    def get(self, field: str) -> np.ndarray:
+        """Source field ``field`` in SI, (N,) or (N, k); NaN only if listed in ``nan_fields``."""
+        return self._cols.get(field, self._keep, nan_ok=field in self.fmt.nan_fields)
+
+    def get_int(self, field: str) -> np.ndarray:
+        """An integer source field (N,) (a fraction is an error naming line and column)."""
+        return self._cols.get_int(field, self._keep)
+
+    def quality(self) -> np.ndarray | None:
+        """The ``quality`` column, if mapped."""
+        return self.get_int("quality") if self.has("quality") else None
+
+    def stream(self, fields: dict[str, np.ndarray], *, name: str | None = None,
+               kind: str | None = None, t: np.ndarray | None = None, sigma: Any = None,
+               cov: Any = None, quality: Any = ..., params: dict[str, Any] | None = None
+               ) -> Stream:
+        """A stream of these rows (``name``/``kind``/``t`` default to the source's, quality to
+        the ``quality`` column, params to a copy of the source's)."""
+        return Stream(name or self.name, kind or self.kind, self.t if t is None else t, fields,
+                      sigma=sigma, cov=cov,
+                      quality=self.quality() if quality is ... else quality,
+                      params=dict(self.params) if params is None else params, **self.mount)
 
 
-def _gnss(t, get, has, cols: _Cols, keep, p, mount, name, kind, quality):
-    out: dict[str, Stream] = {}
-    geo = has("lat") and has("lon")
-    R_EN = R_EN_from_lat_lon(get("lat"), get("lon")) if geo else None
-    extras = {k: (cols.get_int(k, keep) if k == "n_sats" else get(k))
-              for k in ("n_sats", "hdop", "pdop") if has(k)}
-    if kind == "gnss_position":
-        p_EB_E = (lat_lon_height2p_EB_E(get("lat"), get("lon"), get("height")) if geo
-                  else get("p_EB_E"))
-        sigma = cov = None
-        if has("sigma_p_EB_N"):
-            if R_EN is None:
-                R_EN = _R_EN_from_p(p_EB_E)
-            s = get("sigma_p_EB_N")
-            cov = cov_N2E(R_EN, np.einsum("ni,ij->nij", s**2, np.eye(3)))
-        elif has("sigma_p_EB_E"):
-            sigma = get("sigma_p_EB_E")
-        out[name] = Stream(name, "gnss_position", t, {"p_EB_E": p_EB_E, **extras},
-                           sigma=sigma, cov=cov, quality=quality, params=dict(p), **mount)
-        vname = f"{name}_velocity"
-    else:
-        vname = name
-        extras = {k: v for k, v in extras.items() if k == "n_sats"}
-    if has("v_EB_N") or has("v_EB_E"):
-        if has("v_EB_N"):
-            if R_EN is None:
-                R_EN = _R_EN_from_p(out[name].fields["p_EB_E"])
-            v = vec_N2E(R_EN, get("v_EB_N"))
-        else:
-            v = get("v_EB_E")
-        sigma = cov = None
-        if has("sigma_v_EB_N"):
-            s = get("sigma_v_EB_N")
-            cov = cov_N2E(R_EN, np.einsum("ni,ij->nij", s**2, np.eye(3)))
-        elif has("sigma_v_EB_E"):
-            sigma = get("sigma_v_EB_E")
-        vx = {"n_sats": extras["n_sats"]} if "n_sats" in extras else {}
-        out[vname] = Stream(vname, "gnss_velocity", t, {"v_EB_E": v, **vx}, sigma=sigma,
-                            cov=cov, quality=quality, params=dict(p), **mount)
-    return out
-
-
-def _R_EN_from_p(p_EB_E: np.ndarray) -> np.ndarray:
-    from navlab.nvector import n_E2R_EN, p_EB_E2n_EB_E
-
-    return n_E2R_EN(p_EB_E2n_EB_E(p_EB_E)[0])
+def default_import(src: ImportSource) -> dict[str, Stream]:
+    """The conversion of a kind without its own: the kind's value fields as mapped; σ from the
+    ``sigma_<field>`` columns of its measurement fields (all of them, concatenated), if mapped;
+    the ``quality`` column."""
+    spec = sensors.get(src.kind).stream
+    fields = {k: src.get(k) for k in spec.specs if src.has(k)}
+    sig_names = [f"sigma_{m}" for m in spec.measurement]
+    sigma = None
+    if spec.measurement and all(src.has(k) for k in sig_names):
+        sigma = np.column_stack([src.get(k) for k in sig_names])
+    return {src.name: src.stream(fields, sigma=sigma, params=src.params)}

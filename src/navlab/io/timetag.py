@@ -30,8 +30,9 @@ from navlab.io.errors import ParseError
 from navlab.io.gpstime import datetime2week_sow
 from navlab.io.result import ImportResult
 from navlab.io.table import read_table
-from navlab.io.text import _Cols, _imu
+from navlab.io.text import ImportSource, _Cols
 from navlab.preproc.timecheck import check_time
+from navlab.sensors.imu import import_imu
 
 __all__ = ["TimeTag", "read_counter_imu", "read_timetag"]
 
@@ -130,12 +131,5 @@ def read_counter_imu(path: str | Path, tag: str | Path | None = None, *, name: s
                                                if drop_ends else [])}
     if rep.actions:
         p["time_repair"] = list(rep.actions)
-
-    def get(k: str) -> np.ndarray:
-        return cols.get(k, sel)
-
-    def has(k: str) -> bool:
-        return k in fmt.fields
-
-    s = _imu(t, get, has, fmt, p, {}, name, tb.lines[sel])
-    return ImportResult(path, {name: s}, rep, tb.lines[sel])
+    streams = import_imu(ImportSource(name, "imu", t, p, {}, fmt, cols, sel))
+    return ImportResult(path, streams, rep, tb.lines[sel])

@@ -19,10 +19,7 @@ from navlab.rotations import zyx2R
 
 in_windows = npp.in_windows  # re-exported: the one-click outage rule
 
-__all__ = ["POSITION_KINDS", "in_windows", "outage_windows", "preprocess"]
-
-#: stream kinds whose positions are checked for wild points
-POSITION_KINDS = ("gnss_position", "usbl")
+__all__ = ["in_windows", "outage_windows", "preprocess"]
 
 
 def outage_windows(cfg: OutagesConfig, base_dir: str | Path) -> np.ndarray:
@@ -34,6 +31,14 @@ def outage_windows(cfg: OutagesConfig, base_dir: str | Path) -> np.ndarray:
         except (ValueError, OSError) as e:
             raise OneClickError(f"preproc.outages.file: {e}") from None
     return np.concatenate(rows, axis=0)
+
+
+def _position_fix(kind: str) -> bool:
+    """Whether streams of ``kind`` are position fixes (checked for wild points)."""
+    from navlab import sensors
+
+    known = sensors.kinds().get(kind)
+    return known is not None and known.position_fix
 
 
 def _need(streams: dict[str, Stream], name: str, key: str) -> Stream:
@@ -79,7 +84,7 @@ def preprocess(cfg: OneClickConfig, streams: dict[str, Stream], base_dir: str | 
     for name in list(out):
         s = out[name]
         w = _wild_settings(cfg, name)
-        if s.kind not in POSITION_KINDS or not w.enabled:
+        if not _position_fix(s.kind) or not w.enabled:
             continue
         try:
             s, rep = npp.detect_wild_points(s, half_window=w.half_window, degree=w.degree,

@@ -12,16 +12,25 @@ from __future__ import annotations
 
 import datetime as _dt
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from navlab import __version__
+from navlab import sensors as registry
 from navlab.rotations import zyx2R
-from navlab.sim import aiding, patterns
-from navlab.sim.imu import AccelSpec, GyroSpec, ImuSpec, imu_preset, simulate_imu
+from navlab.sensors.base import SensorOutput, SensorParams
+from navlab.sensors.imu import (
+    AccelSpec,
+    GyroSpec,
+    ImuSpec,
+    imu_error_series,
+    imu_preset,
+    simulate_imu,
+)
+from navlab.sim import patterns
 from navlab.sim.scenario import (
     ImuScenarioSpec,
     PatternStep,
@@ -33,11 +42,17 @@ from navlab.sim.scenario import (
 from navlab.sim.seeding import sensor_rng
 from navlab.sim.timing import MeasurementTimes
 from navlab.sim.trajectory import InitialState, Segment, Trajectory
-from navlab.units import parse_quantity
 
 Progress = Callable[[str, float], None]
 
-__all__ = ["SimulationResult", "build_imu_spec", "build_sensor", "build_trajectory", "simulate"]
+__all__ = [
+    "SimulationResult",
+    "build_imu_spec",
+    "build_sensor",
+    "build_trajectory",
+    "simulate",
+    "simulate_sensors",
+]
 
 #: truth fields written to the dataset (enough to score position, velocity and attitude)
 TRUTH_FIELDS = (
@@ -107,102 +122,6 @@ def build_imu_spec(spec: ImuScenarioSpec) -> ImuSpec:
 # --------------------------------------------------------------------------------------------
 # aiding sensors
 
-_PARAMS = {
-    "gnss_position": aiding.GnssPositionParams,
-    "gnss_velocity": aiding.GnssVelocityParams,
-    "gnss_heading": aiding.GnssHeadingParams,
-    "dvl": aiding.DvlParams,
-    "dvl_water": aiding.DvlWaterParams,
-    "depth": aiding.DepthParams,
-    "compass": aiding.CompassParams,
-    "zupt": aiding.ZuptParams,
-    "usbl": aiding.UsblParams,
-    "range": aiding.RangeParams,
-}
-_SIMULATE = {
-    "gnss_position": aiding.simulate_gnss_position,
-    "gnss_velocity": aiding.simulate_gnss_velocity,
-    "gnss_heading": aiding.simulate_gnss_heading,
-    "dvl": aiding.simulate_dvl,
-    "dvl_water": aiding.simulate_dvl_water,
-    "depth": aiding.simulate_depth,
-    "compass": aiding.simulate_compass,
-    "zupt": aiding.simulate_zupt,
-    "usbl": aiding.simulate_usbl,
-    "range": aiding.simulate_range,
-}
-# error-parameter name -> dimension, per sensor kind (values with units are converted by name)
-_ERROR_DIMS: dict[str, dict[str, str]] = {
-    "gnss_position": {
-        "sigma_N": "length",
-        "gm_sigma_N": "length",
-        "gm_tau": "time",
-        "report_factor": "ratio",
-    },
-    "gnss_velocity": {"sigma_N": "velocity", "report_factor": "ratio"},
-    "gnss_heading": {"baseline_length": "length", "sigma": "angle"},
-    "dvl": {
-        "scale_sigma": "ratio",
-        "bias_sigma": "velocity",
-        "misalignment_sigma": "angle",
-        "sigma": "velocity",
-        "seabed": "length",
-        "altitude_sigma": "length",
-        "min_range": "length",
-        "max_range": "length",
-        "lock_loss_prob": "ratio",
-        "scale_tau": "time",
-        "bias_tau": "time",
-        "misalignment_tau": "time",
-    },
-    "depth": {"sigma": "length", "bias_sigma": "length", "bias": "length", "scale_sigma": "ratio"},
-    "compass": {"sigma": "angle", "gm_sigma": "angle", "gm_tau": "time", "bias_sigma": "angle"},
-    "zupt": {"sigma": "velocity", "speed_threshold": "velocity", "rate_threshold": "angular_rate"},
-    "usbl": {
-        "ship_depth": "length",
-        "k_h": "ratio",
-        "k_v": "ratio",
-        "gm_tau": "time",
-        "report_factor": "ratio",
-        "sigma0_h": "length",
-        "sigma0_v": "length",
-        "gm_sigma_h": "length",
-        "gm_sigma_v": "length",
-    },
-    "range": {
-        "c_true": "velocity",
-        "c_assumed": "velocity",
-        "turnaround": "time",
-        "sigma": "length",
-    },
-}
-_ERROR_DIMS["dvl_water"] = _ERROR_DIMS["dvl"] | {"current_N": "velocity"}
-
-
-def _convert_errors(kind: str, name: str, errors: dict[str, Any]) -> dict[str, Any]:
-    dims = _ERROR_DIMS.get(kind, {})
-    out: dict[str, Any] = {}
-    for key, value in errors.items():
-        where = f"sensors.{name}.errors.{key}"
-        if key in dims and not isinstance(value, bool):
-            out[key] = parse_quantity(value, dims[key], where=where)
-        elif key == "ship" and isinstance(value, list | tuple) and len(value) == 2:
-            out[key] = tuple(parse_quantity(v, "angle", where=where) for v in value)
-        elif key == "p_EO_E":
-            out[key] = parse_quantity(value, "length", where=where)
-        elif key == "transponder":  # (lat, lon, depth) with units
-            lat, lon, depth = (
-                parse_quantity(v, d, where=where)
-                for v, d in zip(value, ("angle", "angle", "length"), strict=True)
-            )
-            from navlab import nvector as nv
-
-            out["p_EO_E"] = nv.n_EB_E2p_EB_E(nv.lat_lon2n_E(lat, lon), depth)
-        else:
-            out[key] = value
-    return out
-
-
 def build_times(spec: TimesSpec) -> MeasurementTimes:
     """The simulator's :class:`MeasurementTimes` of a scenario ``times`` section."""
     return MeasurementTimes(
@@ -215,21 +134,59 @@ def build_times(spec: TimesSpec) -> MeasurementTimes:
     )
 
 
-def build_sensor(name: str, spec: SensorSpec):
-    """``(params, times)`` of one scenario sensor; errors name ``sensors.<name>...``."""
-    cls = _PARAMS[spec.kind]
-    kwargs = _convert_errors(spec.kind, name, spec.errors)
+def build_sensor(name: str, spec: SensorSpec) -> tuple[SensorParams, MeasurementTimes]:
+    """``(params, times)`` of one scenario sensor: the parameter class of its kind
+    (:mod:`navlab.sensors`), values with units converted by each field's dimension; errors name
+    ``sensors.<name>...``."""
+    cls = registry.get(spec.kind).params
+    kwargs = cls.scenario_kwargs(spec.errors, f"sensors.{name}.errors")
     R_BS = zyx2R(spec.mounting_rpy[2], spec.mounting_rpy[1], spec.mounting_rpy[0])
     try:
         params = cls(
             name=name, p_BS_B=spec.lever_arm, R_BS=R_BS, outages=tuple(spec.outages), **kwargs
         )
     except TypeError as exc:
-        known = ", ".join(sorted(_ERROR_DIMS.get(spec.kind, {})))
+        known = ", ".join(sorted(cls.error_keys()))
         raise ValueError(f"sensors.{name}.errors: {exc} (known for {spec.kind}: {known})") from None
     except ValueError as exc:
         raise ValueError(f"sensors.{name}.errors: {exc}") from None
     return params, build_times(spec.times)
+
+
+def simulate_sensors(
+    sensors: Mapping[str, tuple[SensorParams, MeasurementTimes]],
+    trajectory: Any,
+    seed: int,
+    *,
+    progress: Callable[[str], None] | None = None,
+) -> dict[str, SensorOutput]:
+    """Simulate aiding sensors ``name -> (params, times)`` over the trajectory's time span.
+
+    Each sensor's times come from ``times.times(t0, t1, sensor_rng(seed, name, "times"))``, the
+    truth is evaluated once at all their true times (``trajectory.truth``), and each sensor is
+    simulated by its kind's simulator (:func:`navlab.sensors.for_params`) with the master seed.
+    ``progress(name)`` is called after each sensor. This is navlab's one sensor dispatcher.
+    """
+    t0, t1 = trajectory.t0, trajectory.t_end
+    times = {
+        name: mt.times(t0, t1, sensor_rng(seed, name, "times")) for name, (_, mt) in sensors.items()
+    }
+    outputs: dict[str, SensorOutput] = {}
+    if not times:
+        return outputs
+    t_all = np.concatenate([st.t_true for st in times.values()])
+    t_unique, inverse = np.unique(t_all, return_inverse=True)
+    truth_all = trajectory.truth(t_unique) if t_unique.size else None
+    start = 0
+    for name, (params, _) in sensors.items():
+        st = times[name]
+        idx = inverse[start : start + st.t_true.size]
+        start += st.t_true.size
+        simulate_kind = registry.for_params(params).simulate
+        outputs[name] = simulate_kind(_TruthRows(truth_all, idx), params, seed, st.t_stamp)
+        if progress is not None:
+            progress(name)
+    return outputs
 
 
 # --------------------------------------------------------------------------------------------
@@ -310,45 +267,22 @@ def simulate(
     report("imu", 0.6)
 
     # aiding sensors: one truth evaluation at all their true times
-    t0, t1 = traj.t0, traj.t_end
-    times = {
-        name: mt.times(t0, t1, sensor_rng(seed, name, "times")) for name, (_, mt) in sensors.items()
-    }
+    done: list[str] = []
+
+    def sensor_done(name: str) -> None:
+        done.append(name)
+        report(f"sensor {name}", 0.6 + 0.3 * len(done) / len(sensors))
+
     sensor_errors: dict[str, Series] = {}
-    if times:
-        t_all = np.concatenate([st.t_true for st in times.values()])
-        t_unique, inverse = np.unique(t_all, return_inverse=True)
-        truth_all = traj.truth(t_unique) if t_unique.size else None
-        start = 0
-        for k, (name, (params, _)) in enumerate(sensors.items()):
-            st = times[name]
-            idx = inverse[start : start + st.t_true.size]
-            start += st.t_true.size
-            tr = _TruthRows(truth_all, idx)
-            out = _SIMULATE[params_kind(params)](tr, params, seed, st.t_stamp)
-            streams[name] = out.to_stream()
-            sensor_errors[name] = _error_series(out)
-            report(f"sensor {name}", 0.6 + 0.3 * (k + 1) / len(sensors))
+    for name, out in simulate_sensors(sensors, traj, seed, progress=sensor_done).items():
+        streams[name] = out.to_stream()
+        sensor_errors[name] = _error_series(out)
 
     # truth: navigation at a subset of the IMU times, and the IMU's true errors there
     stride = _truth_stride(scenario.imu.rate, scenario.truth_rate)
     sel = slice(0, None, stride)
     arrays = {f: np.asarray(getattr(truth_imu, f))[sel] for f in TRUTH_FIELDS}
-    imu_t = imu.truth
-    rows = slice(stride - 1, None, stride)  # IMU samples end at t_imu[1:]
-    sensor_errors["imu"] = Series(
-        imu.t[rows],
-        {"gyro_bias": imu_t.gyro_bias[rows], "acc_bias": imu_t.accel_bias[rows]},
-        attrs={
-            "gyro_scale": imu_t.gyro_scale_factor,
-            "acc_scale": imu_t.accel_scale_factor,
-            "gyro_matrix": imu_t.gyro_matrix,
-            "acc_matrix": imu_t.accel_matrix,
-        },
-        units={"gyro_bias": "rad/s", "acc_bias": "m/s^2"},
-        frames={"gyro_bias": "S", "acc_bias": "S"},
-        name="errors.imu",
-    )
+    sensor_errors["imu"] = imu_error_series(imu, slice(stride - 1, None, stride))
     truth = Truth(truth_imu.t[sel], arrays, name="truth")
     truth.sensor_errors = sensor_errors
     ds = Dataset(
@@ -393,14 +327,6 @@ def _error_series(out):
     return Series(
         out.t, per_sample, units=units, attrs=constants, name=f"errors.{out.name}", allow_nan=True
     )
-
-
-def params_kind(params) -> str:
-    """The stream kind simulated for a parameter object."""
-    for kind, cls in _PARAMS.items():
-        if type(params) is cls:
-            return kind
-    raise TypeError(f"no simulator for {type(params).__name__}")
 
 
 class _TruthRows:

@@ -18,7 +18,15 @@ from typing import Annotated, Any, Literal
 
 import numpy as np
 import yaml
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, model_validator
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 from navlab.schema import format_validation_errors
 from navlab.units import parse_quantity
@@ -335,23 +343,28 @@ class SensorSpec(_Model):
     parameter conversion, which names the key on error).
     """
 
-    kind: Literal[
-        "gnss_position",
-        "gnss_velocity",
-        "gnss_heading",
-        "dvl",
-        "dvl_water",
-        "depth",
-        "compass",
-        "zupt",
-        "usbl",
-        "range",
-    ]
+    kind: str
     times: TimesSpec
     lever_arm: Q3("length") = (0.0, 0.0, 0.0)
     mounting_rpy: Q3("angle") = (0.0, 0.0, 0.0)
     outages: Intervals = Field(default_factory=list)
     errors: dict[str, Any] = Field(default_factory=dict)
+
+    @field_validator("kind")
+    @classmethod
+    def _kind(cls, kind: str) -> str:
+        """An aiding-sensor kind of the registry (:mod:`navlab.sensors`)."""
+        from navlab import sensors
+        from navlab.sensors.base import SensorParams
+
+        simulated = sorted(k for k, s in sensors.kinds().items()
+                           if isinstance(s.params, type) and issubclass(s.params, SensorParams)
+                           and s.simulate is not None)
+        if kind not in simulated:
+            hint = " (the IMU is the 'imu' section)" if kind == "imu" else ""
+            raise ValueError(f"unknown aiding-sensor kind {kind!r}{hint}; kinds: "
+                             f"{', '.join(simulated)}")
+        return kind
 
 
 class Scenario(_Model):

@@ -1,16 +1,16 @@
-"""Registry of aiding-measurement models: model name → factory ``(stream, **options) -> model``.
+"""Measurement models by name: a sensor kind's model (:mod:`navlab.sensors`) or a registered one.
 
-The shipped models are registered lazily by ``"module:Class"`` (imported on first use, so a
-broken or missing model module only affects that model); the names are the stream kinds they
-consume. Other code adds models with :func:`register_model`, e.g.
-``register_model("my_sensor", MySensorModel)`` where ``MySensorModel(stream, **options)``
-follows :class:`~navlab.estimation.models.base.MeasurementModel`. An unknown name is an error
-listing the known names.
+A model's name in an estimator configuration is the stream kind it consumes: ``get_model(kind)``
+returns the model of that :class:`navlab.sensors.SensorKind` (``"module:Class"``, imported on
+first use, so a broken or missing model module only affects that model). Other code adds
+models with :func:`register_model`, e.g. ``register_model("my_sensor", MySensorModel)`` where
+``MySensorModel(stream, **options)`` follows
+:class:`~navlab.estimation.models.base.MeasurementModel`; a registered name takes precedence
+over a kind's model. An unknown name is an error listing the known names.
 """
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Callable
 from typing import Any
 
@@ -25,20 +25,6 @@ __all__ = [
     "model_names",
     "register_model",
 ]
-
-#: The shipped models: name → "module:Class" inside this package (resolved on first use).
-SHIPPED: dict[str, str] = {
-    "gnss_position": "gnss:GnssPosition",
-    "gnss_velocity": "gnss:GnssVelocity",
-    "gnss_heading": "gnss:GnssHeading",
-    "dvl": "dvl:DvlBottomTrack",
-    "dvl_water": "dvl:DvlWaterTrack",
-    "depth": "depth:Depth",
-    "compass": "heading:Compass",
-    "zupt": "zupt:Zupt",
-    "usbl": "position_fix:PositionFix",
-    "range": "range:Range",
-}
 
 _REGISTRY: dict[str, Callable[..., Any]] = {}
 
@@ -55,25 +41,24 @@ def register_model(name: str, factory: Callable[..., Any], *, replace: bool = Fa
 
 
 def model_names() -> list[str]:
-    """Names of all registered and shipped models."""
-    return sorted(set(_REGISTRY) | set(SHIPPED))
+    """Names of all registered models and of the sensor kinds that have one."""
+    from navlab import sensors
+
+    return sorted(set(_REGISTRY) | {k for k, s in sensors.kinds().items() if s.model})
 
 
 def get_model(name: str) -> Callable[..., Any]:
-    """The factory registered as ``name``; ``KeyError`` listing the known names."""
+    """The factory registered as ``name``, else the model of sensor kind ``name``;
+    ``KeyError`` listing the known names."""
+    from navlab import sensors
+
     if name in _REGISTRY:
         return _REGISTRY[name]
-    if name not in SHIPPED:
+    known = sensors.kinds()
+    if name not in known or known[name].model is None:
         raise KeyError(f"unknown measurement model {name!r}; known models: "
                        f"{', '.join(model_names())}")
-    mod, attr = SHIPPED[name].split(":")
-    module = importlib.import_module(f"{__name__}.{mod}")
-    try:
-        factory = getattr(module, attr)
-    except AttributeError:
-        raise KeyError(f"measurement model {name!r}: {module.__name__} has no {attr!r}") from None
-    _REGISTRY[name] = factory
-    return factory
+    return known[name].model_factory()
 
 
 def build_model(name: str, stream: Any, **options: Any) -> Any:

@@ -1,6 +1,6 @@
 """Acoustic two-way-travel-time range from the transducer S to a transponder O.
 
-Measurement (the inverse of :func:`navlab.sim.aiding.simulate_range` with one sound speed c):
+Measurement (the inverse of :func:`navlab.sensors.range.simulate_range` with one sound speed c):
 ``r = c/2 · (TWTT − T) = (d₁ + d₂)/2``, ``d₁ = |P − O|`` out at the transmit time, ``d₂ = cτ``
 back to the receive point ``Q = P + V (t₁ + τ)``, ``t₁ = d₁/c + T`` (turnaround T), with
 ``P = p_ES_E``, ``V = v_ES_E`` at the transmit time (constant-velocity receive position, as the
@@ -26,7 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from navlab.earth import WGS84, Ellipsoid
 from navlab.estimation.blocks import StateBlock, random_constant
-from navlab.sim.aiding import two_way_travel_time
+from navlab.sensors.range import two_way_travel_time
 
 from ._geometry import (
     check_gyro_blocks,

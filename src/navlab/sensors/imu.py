@@ -1,4 +1,5 @@
-"""IMU sensor model: datasheet specification (pydantic), presets, and the increment simulator.
+"""The IMU, kind ``imu``: datasheet specification (pydantic), presets, the increment simulator,
+the estimator's IMU error model and the text importer's rate → increment conversion.
 
 Model, per triad (gyro: ω, accel: f; sensor frame S), applied in increment form over each
 interval ``(t − dt, t]``::
@@ -15,12 +16,26 @@ noise has σ ``q/√Δt``.
 Specifications are written in datasheet units (numbers in each field's default unit, or strings
 such as ``"0.3 deg/sqrt(h)"``/``"40 ug/sqrt(Hz)"``), converted only through ``navlab.units``;
 the units of each field are data (:data:`GYRO_UNITS`, :data:`ACCEL_UNITS`).
+:class:`ImuErrorModel` is the filter's model of the same figures (``ImuErrorModel.from_spec``).
+
+Text importer (:func:`rates2increments`), with ``dt_k = t_k − t_{k−1}``:
+
+- ``"rectangular"``: ``dθ_k = ω_k·dt_k``, ``dv_k = f_k·dt_k`` — the sample at ``t_k`` stands for
+  the mean rate over ``(t_{k−1}, t_k]`` (what an IMU with an internal averaging filter outputs);
+- ``"trapezoid"``: ``dθ_k = (ω_{k−1} + ω_k)/2·dt_k`` — the samples are instantaneous rates.
+
+Either way the first row only opens the first interval: the stream starts at row 2 and the
+first row's time is kept in ``params['t_start']`` (nothing else is lost: its rate is used by
+the trapezoid and reported in ``params['first_sample']``). With a ``dt`` column the increments are
+``rate_k·dt_k`` for every row (rectangular only). IMU increments without a ``dt`` column:
+``dt_k = t_k − t_{k−1}`` and ``dt_0 = t_1 − t_0`` (recorded as ``params['dt0_assumed'] = True``).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numba
 import numpy as np
@@ -28,6 +43,8 @@ from numpy.typing import ArrayLike, NDArray
 from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator
 
 from navlab import units
+from navlab.data.kinds import FieldSpec
+from navlab.sensors import SensorKind
 from navlab.sim.errors import (
     GaussMarkov,
     RandomConstant,
@@ -43,14 +60,18 @@ Array = NDArray[np.float64]
 __all__ = [
     "ACCEL_UNITS",
     "GYRO_UNITS",
+    "KIND",
     "PRESETS",
     "AccelSpec",
     "GyroSpec",
+    "ImuErrorModel",
     "ImuErrorsTruth",
     "ImuOutput",
     "ImuSpec",
     "TriadErrorsSI",
+    "imu_error_series",
     "imu_preset",
+    "rates2increments",
     "simulate_imu",
 ]
 
@@ -371,3 +392,179 @@ def simulate_imu(
     dv_m, b_a, s_a, M_a = _simulate_triad(a, t, dt, dv, ra, "a", details)
     truth = ImuErrorsTruth(b_g, b_a, s_g, s_a, M_g, M_a, details)
     return ImuOutput(t, dt, dth_m, dv_m, truth)
+
+
+def imu_error_series(imu: ImuOutput, rows: slice | NDArray[np.int64]) -> Any:
+    """The true IMU errors of the samples ``rows`` as the dataset's ``errors.imu`` Series: the
+    biases (S frame) per sample, the scale factors (3,) and the matrices ``I + S + M`` (3, 3)
+    as attributes. The keys are the IMU's :data:`KIND` ``truth_keys``."""
+    from navlab.data import Series
+
+    tr = imu.truth
+    return Series(
+        imu.t[rows],
+        {"gyro_bias": tr.gyro_bias[rows], "acc_bias": tr.accel_bias[rows]},
+        attrs={
+            "gyro_scale": tr.gyro_scale_factor,
+            "acc_scale": tr.accel_scale_factor,
+            "gyro_matrix": tr.gyro_matrix,
+            "acc_matrix": tr.accel_matrix,
+        },
+        units={"gyro_bias": "rad/s", "acc_bias": "m/s^2"},
+        frames={"gyro_bias": "S", "acc_bias": "S"},
+        name="errors.imu",
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# the estimator's model of the same figures
+
+
+@dataclass(frozen=True)
+class ImuErrorModel:
+    """The filter's IMU error model in SI, per axis.
+
+    ``gyro_arw`` [rad/√s], ``acc_vrw`` [m/s/√s] white-noise root-PSDs; ``*_bias_sigma`` initial
+    σ of the bias states [rad/s], [m/s²]; ``*_bias_model`` ``random_constant``,
+    ``random_walk`` (driving root-PSD ``*_bias_q``) or ``gauss_markov`` (``*_bias_tau`` [s],
+    driving root-PSD ``*_bias_q = √(2σ²/τ)``); ``*_scale_sigma`` [-] initial σ of the
+    scale-factor states (estimated when ``scale_factors``); ``*_mis_sigma`` [rad] initial σ
+    of each of the six misalignment angles per triad (estimated when ``misalignment``).
+    """
+
+    gyro_arw: float
+    acc_vrw: float
+    gyro_bias_sigma: float
+    acc_bias_sigma: float
+    gyro_bias_model: str = "random_constant"
+    acc_bias_model: str = "random_constant"
+    gyro_bias_q: float = 0.0
+    acc_bias_q: float = 0.0
+    gyro_bias_tau: float | None = None
+    acc_bias_tau: float | None = None
+    scale_factors: bool = False
+    gyro_scale_sigma: float = 0.0
+    acc_scale_sigma: float = 0.0
+    misalignment: bool = False
+    gyro_mis_sigma: float = 0.0
+    acc_mis_sigma: float = 0.0
+
+    @classmethod
+    def from_spec(cls, spec: ImuSpec, bias_model: str = "auto", scale_factors: bool = False,
+                  noise_factor: float = 1.0, misalignment: bool = False) -> ImuErrorModel:
+        """Filter model from a datasheet spec.
+
+        The true bias of :func:`simulate_imu` is turn-on (random constant σ_c)
+        + Gauss–Markov (σ_m, τ) + random walk (q_r). ``auto`` models it as a random walk with
+        ``q² = 2σ_m²/τ + q_r²`` and initial σ² = σ_c² + σ_m² (exact over t ≪ τ, conservative
+        beyond), or a random constant when there is no instability or random walk.
+        ``gauss_markov`` uses the GM part only (τ, σ² = σ_c² + σ_m² initially);
+        ``random_constant`` ignores the driving noise. ``noise_factor`` scales the white noises.
+        """
+        g, a = spec.gyro.to_si(), spec.accel.to_si()
+        out: dict[str, Any] = {"gyro_arw": g.white * noise_factor,
+                               "acc_vrw": a.white * noise_factor,
+                               "scale_factors": scale_factors,
+                               "gyro_scale_sigma": g.scale_factor,
+                               "acc_scale_sigma": a.scale_factor,
+                               "misalignment": misalignment,
+                               "gyro_mis_sigma": g.misalignment,
+                               "acc_mis_sigma": a.misalignment}
+        for key, tr in (("gyro", g), ("acc", a)):
+            out[f"{key}_bias_sigma"] = math.hypot(tr.bias, tr.bias_instability)
+            gm_q2 = units.gauss_markov_psd(tr.bias_instability, tr.bias_tau) \
+                if tr.bias_instability > 0 else 0.0
+            model = bias_model
+            if model == "auto":
+                model = "random_walk" if gm_q2 > 0 or tr.bias_random_walk > 0 else \
+                    "random_constant"
+            if model == "random_walk":
+                out[f"{key}_bias_q"] = math.sqrt(gm_q2 + tr.bias_random_walk**2)
+            elif model == "gauss_markov":
+                if tr.bias_instability <= 0:
+                    raise ValueError(f"bias_model gauss_markov: the {key} spec has no "
+                                     "bias_instability")
+                out[f"{key}_bias_q"] = math.sqrt(gm_q2)
+                out[f"{key}_bias_tau"] = tr.bias_tau
+            elif model != "random_constant":
+                raise ValueError(f"unknown bias_model {bias_model!r}")
+            out[f"{key}_bias_model"] = model
+        return cls(**out)
+
+
+# ---------------------------------------------------------------------------------------------
+# text importer
+
+
+def rates2increments(t: np.ndarray, omega: np.ndarray, f: np.ndarray, rule: str
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Rates (N,3) at times t (N,) → ``(t[1:], dt, dtheta, dv)`` by ``rule`` (see module doc)."""
+    dt = np.diff(t)
+    if rule == "rectangular":
+        w, a = omega[1:], f[1:]
+    elif rule == "trapezoid":
+        w, a = 0.5 * (omega[1:] + omega[:-1]), 0.5 * (f[1:] + f[:-1])
+    else:
+        raise ValueError(f"unknown rate rule {rule!r} (rectangular or trapezoid)")
+    return t[1:], dt, w * dt[:, None], a * dt[:, None]
+
+
+def import_imu(src: Any) -> dict[str, Any]:
+    """Text-importer conversion: rates (by ``src.fmt.imu_rule``) or increments → the IMU
+    stream. ``src``: :class:`navlab.io.text.ImportSource`."""
+    from navlab.io.errors import ParseError
+
+    t, p = src.t, src.params
+    drop_first = False
+    if src.has("omega_IS_S"):
+        w, f = src.get("omega_IS_S"), src.get("f_IS_S")
+        p["imu_input"] = "rates"
+        if src.has("dt"):
+            if src.fmt.imu_rule != "rectangular":
+                raise ParseError("a dt column is only supported with imu_rule 'rectangular'",
+                                 file=p["source"])
+            dt = src.get("dt")
+            dtheta, dv = w * dt[:, None], f * dt[:, None]
+            p["rate_rule"] = "rectangular (rate·dt column)"
+        else:
+            if t.size < 2:
+                raise ParseError("at least two IMU rows are needed to form increments",
+                                 file=p["source"])
+            p["t_start"] = float(t[0])
+            p["rate_rule"] = src.fmt.imu_rule
+            p["first_sample"] = {"line": int(src.lines[0]), "omega_IS_S": w[0], "f_IS_S": f[0]}
+            t, dt, dtheta, dv = rates2increments(t, w, f, src.fmt.imu_rule)
+            drop_first = True
+    else:
+        dtheta, dv = src.get("dtheta"), src.get("dv")
+        p["imu_input"] = "increments"
+        if src.has("dt"):
+            dt = src.get("dt")
+        else:
+            if t.size < 2:
+                raise ParseError("at least two IMU rows are needed to know dt", file=p["source"])
+            dt = np.diff(t, prepend=2 * t[0] - t[1])
+            p["dt0_assumed"] = True
+    fields = {"dt": dt, "dtheta": dtheta, "dv": dv}
+    if src.has("temperature"):
+        temp = src.get("temperature")
+        fields["temperature"] = temp[1:] if drop_first else temp
+    return {src.name: src.stream(fields, t=t, quality=None, params=p)}
+
+
+KIND = SensorKind(
+    "imu",
+    "strapdown IMU increments over (t-dt, t]: dtheta = ∫ω_IS_S dt, dv = ∫f_IS_S dt",
+    required=(FieldSpec("dt", positive=True), FieldSpec("dtheta", (3,)),
+              FieldSpec("dv", (3,))),
+    optional=(FieldSpec("temperature"),),
+    measurement=("dtheta", "dv"),
+    params=ImuSpec,
+    simulate=simulate_imu,
+    import_fields={"omega_IS_S": 3, "f_IS_S": 3, "dtheta": 3, "dv": 3, "dt": 1,
+                   "temperature": 1},
+    import_required=(("omega_IS_S", "f_IS_S"), ("dtheta", "dv")),
+    import_stream=import_imu,
+    truth_keys={"gyro_bias": "gyro_bias", "acc_bias": "acc_bias", "gyro_scale": "gyro_scale",
+                "acc_scale": "acc_scale"},
+)

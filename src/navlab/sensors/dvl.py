@@ -1,0 +1,244 @@
+"""Doppler velocity log, bottom track, kind ``dvl``: the sensor's velocity over ground, in S.
+
+Simulator: scale factor, bias and misalignment (random constants or Gauss–Markov), white noise,
+altitude over a seabed and bottom-lock dropouts. Model:
+:class:`navlab.estimation.models.dvl.DvlBottomTrack`. Text importer: ``v_S``, ``sigma_v_S``,
+``altitude``. :func:`dvl_velocity` is the simulator of both tracks (water track:
+:mod:`navlab.sensors.dvl_water`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, fields
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from navlab import nvector as nv
+from navlab.data.kinds import FieldSpec
+from navlab.rotations import rotvec2R
+from navlab.sensors import SensorKind
+from navlab.sensors.base import (
+    Array,
+    RngFactory,
+    SensorOutput,
+    SensorParams,
+    check_params,
+    constant,
+    factory,
+    gauss_markov,
+    mv,
+    output,
+    quantity,
+    rows,
+    scalar,
+    sensor_position,
+    sensor_velocity,
+    stamps,
+    truth_arrays,
+    white,
+)
+
+__all__ = [
+    "DVL_TRUTH_KEYS",
+    "KIND",
+    "Current",
+    "DvlParams",
+    "Seabed",
+    "dvl_velocity",
+    "simulate_dvl",
+]
+
+
+Seabed = float | Callable[[Array], Array] | None
+Current = ArrayLike | Callable[[Array, Array, Array], Array]
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class DvlParams(SensorParams):
+    """DVL bottom track, ``v_meas = (I + diag(s)) R_mis v_ES_S + b + w`` in S.
+
+    ``scale_sigma`` (3,) σ of the scale-factor errors s [1]; ``bias_sigma`` (3,) σ of the bias b
+    [m/s]; ``misalignment_sigma`` (3,) σ of the rotation vector θ of ``R_mis = rotvec2R(θ)``
+    [rad]; each a random constant, or with ``scale_tau``/``bias_tau``/``misalignment_tau`` [s]
+    a stationary first-order Gauss–Markov process per component (σ = its stationary σ, τ its
+    correlation time: the slowly varying sound-speed, absorption, terrain and beam terms of a
+    DVL error budget); ``sigma`` (3,) white noise w [m/s] (the reported σ). Altitude:
+    ``seabed`` is the depth of a flat seabed below the ellipsoid [m], or a callable ``n_E (N,3)
+    -> seabed depth (N,)``, or ``None`` (no altitude output, no range limit); the altitude is
+    ``seabed depth − z_ES`` (vertical) plus white noise ``altitude_sigma`` [m]. Bottom lock
+    needs ``min_range ≤ true altitude ≤ max_range`` [m] and is otherwise lost at random with
+    probability ``lock_loss_prob`` per sample: a number in [0, 1], or a callable ``true altitude
+    (N,) -> probability (N,)`` (altitude-dependent loss, e.g. rising towards ``max_range``;
+    needs ``seabed``).
+    """
+
+    name: str = "dvl"
+    scale_sigma: Any = quantity((0.0, 0.0, 0.0), "ratio")
+    bias_sigma: Any = quantity((0.0, 0.0, 0.0), "velocity")
+    misalignment_sigma: Any = quantity((0.0, 0.0, 0.0), "angle")
+    sigma: Any = quantity((0.003, 0.003, 0.003), "velocity")
+    scale_tau: float | None = quantity(None, "time")
+    bias_tau: float | None = quantity(None, "time")
+    misalignment_tau: float | None = quantity(None, "time")
+    seabed: Seabed = quantity(None, "length")
+    altitude_sigma: float = quantity(0.0, "length")
+    min_range: float = quantity(0.0, "length")
+    max_range: float = quantity(math.inf, "length")
+    lock_loss_prob: float | Callable[[Array], Array] = quantity(0.0, "ratio")
+
+    def _validate(self) -> None:
+        self._vectors("scale_sigma", "bias_sigma", "misalignment_sigma", "sigma", nonneg=True)
+        self._scalars("scale_tau", "bias_tau", "misalignment_tau", positive=True, optional=True)
+        if not callable(self.seabed):
+            self._scalars("seabed", optional=True)
+        self._scalars("altitude_sigma", "min_range", nonneg=True)
+        mr = float(self.max_range)
+        if math.isnan(mr) or mr <= self.min_range:
+            raise ValueError(
+                f"{self._q('max_range')} must be > min_range = {self.min_range}, got {mr}"
+            )
+        self._set("max_range", mr)
+        if callable(self.lock_loss_prob):
+            if self.seabed is None:
+                raise ValueError(
+                    f"{self._q('lock_loss_prob')}: an altitude-dependent probability needs a seabed"
+                )
+            return
+        p = scalar(self.lock_loss_prob, self._q("lock_loss_prob"), nonneg=True)
+        if p > 1:
+            raise ValueError(f"{self._q('lock_loss_prob')} must be in [0, 1], got {p}")
+        self._set("lock_loss_prob", p)
+
+
+def dvl_velocity(
+    truth: Any,
+    params: DvlParams,
+    rng: int | RngFactory,
+    t_stamp: ArrayLike | None,
+    who: str,
+    kind: str,
+    water: bool,
+) -> SensorOutput:
+    """The DVL simulator of both tracks: bottom track (``water=False``, velocity over ground)
+    or water track (``water=True``: relative to the current ``params.current_N``); the stream
+    gets ``kind``."""
+    tr = truth_arrays(truth, ("p_EB_E", "n_EB_E", "z_EB", "R_EB", "v_EB_E", "omega_EB_B"), who)
+    t = tr["t"]
+    n = t.size
+    ts = stamps(t_stamp, t, who)
+    rf = factory(rng, params.name)
+    R_SB = params.R_BS.T
+    v_ES_E = sensor_velocity(tr, params.p_BS_B)
+    if water:
+        cur = params.current_N
+        if callable(cur):
+            v_EW_N = np.asarray(cur(t, tr["n_EB_E"], tr["z_EB"]), dtype=float)
+            try:
+                v_EW_N = rows(v_EW_N, n, 3)
+            except ValueError:
+                raise ValueError(
+                    f"{who}: current_N returned shape {v_EW_N.shape}, expected ({n}, 3) or (3,)"
+                ) from None
+        else:
+            v_EW_N = rows(cur, n, 3)
+        v_rel_E = v_ES_E - mv(nv.n_E2R_EN(tr["n_EB_E"]), v_EW_N)  # v_WS_E
+    else:
+        v_rel_E = v_ES_E
+    R_SE = R_SB @ np.swapaxes(tr["R_EB"], -1, -2)
+    v_true_S = mv(R_SE, v_rel_E)
+    constants: dict[str, Array] = {}
+    errors: dict[str, Array] = {}
+    sbm = []  # scale factor, bias, misalignment: (3,) constants or (N, 3) Gauss–Markov series
+    for key, sig, tau in (("scale_factor", params.scale_sigma, params.scale_tau),
+                          ("bias", params.bias_sigma, params.bias_tau),
+                          ("misalignment", params.misalignment_sigma, params.misalignment_tau)):
+        if tau is None:
+            sbm.append(constant(sig, rf(key), 3))
+            constants[key] = sbm[-1]
+        else:
+            sbm.append(gauss_markov(sig, tau, t, rf(key), 3))
+            errors[key] = sbm[-1]
+    s, b, theta = sbm
+    w = white(params.sigma, t, rf("white"), 3)
+    if s.ndim == 1 and theta.ndim == 1:  # constants: one matrix (bit-identical to before)
+        v_meas = v_true_S @ ((np.eye(3) + np.diag(s)) @ rotvec2R(theta)).T + b + w
+    else:
+        R_mis = rotvec2R(theta)
+        v_mis = v_true_S @ R_mis.T if theta.ndim == 1 else np.einsum("nij,nj->ni", R_mis, v_true_S)
+        v_meas = (1.0 + s) * v_mis + b + w
+    values = {"v_S": v_meas}
+    errors |= {"v_S": v_meas - v_true_S, "white": w}
+    valid = np.ones(n, dtype=bool)
+    p_loss: Any = params.lock_loss_prob
+    if params.seabed is not None:
+        p_ES_E = sensor_position(tr, params.p_BS_B)
+        n_ES_E, z_ES = nv.p_EB_E2n_EB_E(p_ES_E)
+        if callable(params.seabed):
+            zb = np.asarray(params.seabed(n_ES_E), dtype=float)
+            if zb.shape not in ((n,), ()):
+                raise ValueError(f"{who}: seabed returned shape {zb.shape}, expected ({n},)")
+            zb = np.broadcast_to(zb, (n,))
+        else:
+            zb = np.full(n, params.seabed)
+        alt_true = zb - np.asarray(z_ES).reshape(n)
+        e_alt = white(params.altitude_sigma, t, rf("altitude_white"), 1)[:, 0]
+        values["altitude"] = alt_true + e_alt
+        errors["altitude"] = e_alt
+        if not water:
+            valid &= (alt_true >= params.min_range) & (alt_true <= params.max_range)
+        if callable(p_loss):
+            p_loss = np.broadcast_to(np.asarray(p_loss(alt_true), dtype=float), (n,))
+            if not np.all((p_loss >= 0) & (p_loss <= 1)):
+                raise ValueError(f"{who}: lock_loss_prob(altitude) must return values in [0, 1]")
+    if np.any(np.asarray(p_loss) > 0) and n:
+        valid &= rf("lock_loss").random(n) >= p_loss
+    return output(
+        params,
+        kind,
+        t,
+        ts,
+        values,
+        valid,
+        errors=errors,
+        constants=constants,
+        sigma=rows(params.sigma, n, 3),
+    )
+
+
+def simulate_dvl(
+    truth: Any, params: DvlParams, rng: int | RngFactory, t_stamp: ArrayLike | None = None
+) -> SensorOutput:
+    """DVL bottom track ``v_ES_S = R_SB (v_EB_B + ω_EB_B × p_BS_B)`` with scale factor, bias,
+    misalignment and white noise; altitude and bottom-lock dropouts (see :class:`DvlParams`).
+
+    Kind ``dvl``, fields ``v_S`` [m/s] and (with ``seabed``) ``altitude`` [m]; ``sigma`` (N,3).
+    Sub-streams ``scale_factor``, ``bias``, ``misalignment``, ``white``, ``altitude_white``,
+    ``lock_loss``. ``true_errors``: ``v_S``, ``white``, ``altitude`` (N,…) and the constants
+    ``scale_factor``, ``bias``, ``misalignment`` (3,).
+    """
+    check_params(params, DvlParams, "simulate_dvl")
+    if "current_N" in {f.name for f in fields(params)}:
+        raise ValueError(f"simulate_dvl: got {type(params).__name__}; use simulate_dvl_water")
+    return dvl_velocity(truth, params, rng, t_stamp, "simulate_dvl", "dvl", water=False)
+
+
+#: the DVL's error blocks in the estimator → the simulator's true-error keys
+DVL_TRUTH_KEYS = {"scale": "scale_factor", "bias": "bias", "misalignment": "misalignment"}
+
+KIND = SensorKind(
+    "dvl",
+    "Doppler velocity log: velocity of the sensor relative to the bottom, in S (v_ES_S)",
+    required=(FieldSpec("v_S", (3,), nan_ok=True),),
+    optional=(FieldSpec("altitude", nan_ok=True),),
+    measurement=("v_S",),
+    params=DvlParams,
+    simulate=simulate_dvl,
+    model="navlab.estimation.models.dvl:DvlBottomTrack",
+    import_fields={"v_S": 3, "sigma_v_S": 3, "altitude": 1, "quality": 1},
+    import_required=(("v_S",),),
+    truth_keys=DVL_TRUTH_KEYS,
+)

@@ -1,0 +1,69 @@
+"""Doppler velocity log, water track, kind ``dvl_water``: the sensor's velocity relative to the
+water, in S.
+
+Simulator: the DVL error model of :mod:`navlab.sensors.dvl` relative to a sea current. Model:
+:class:`navlab.estimation.models.dvl.DvlWaterTrack` (estimates the current). Text importer:
+``v_S``, ``sigma_v_S``, ``altitude``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from numpy.typing import ArrayLike
+
+from navlab.data.kinds import FieldSpec
+from navlab.sensors import SensorKind
+from navlab.sensors.base import RngFactory, SensorOutput, check_params, quantity
+from navlab.sensors.dvl import DVL_TRUTH_KEYS, Current, DvlParams, dvl_velocity
+
+__all__ = [
+    "KIND",
+    "DvlWaterParams",
+    "simulate_dvl_water",
+]
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class DvlWaterParams(DvlParams):
+    """DVL water track: velocity of S relative to the water W, ``v_WS_S``, with the error model
+    of :class:`DvlParams`. ``current_N``: the sea current ``v_EW_N`` [m/s] (3,), or a callable
+    ``(t (N,), n_EB_E (N,3), z_EB (N,)) -> v_EW_N (N,3)`` evaluated at the vehicle B. The altitude
+    (if ``seabed`` is given) is output but the range limits do not apply."""
+
+    name: str = "dvl_water"
+    current_N: Current = quantity((0.0, 0.0, 0.0), "velocity")
+
+    def _validate(self) -> None:
+        super()._validate()
+        if not callable(self.current_N):
+            self._vectors("current_N")
+
+
+def simulate_dvl_water(
+    truth: Any, params: DvlWaterParams, rng: int | RngFactory, t_stamp: ArrayLike | None = None
+) -> SensorOutput:
+    """DVL water track ``v_WS_S = R_SB R_BE (v_ES_E − R_EN v_EW_N)`` with the DVL error model.
+
+    Kind ``dvl_water``, field ``v_S`` (= v_WS_S) [m/s] (+ ``altitude``); ``sigma`` (N,3).
+    """
+    check_params(params, DvlWaterParams, "simulate_dvl_water")
+    return dvl_velocity(truth, params, rng, t_stamp, "simulate_dvl_water",
+                        "dvl_water", water=True)
+
+
+KIND = SensorKind(
+    "dvl_water",
+    "Doppler velocity log, water track: velocity of the sensor relative to the water, in S"
+    " (v_WS_S)",
+    required=(FieldSpec("v_S", (3,), nan_ok=True),),
+    optional=(FieldSpec("altitude", nan_ok=True),),
+    measurement=("v_S",),
+    params=DvlWaterParams,
+    simulate=simulate_dvl_water,
+    model="navlab.estimation.models.dvl:DvlWaterTrack",
+    import_fields={"v_S": 3, "sigma_v_S": 3, "altitude": 1, "quality": 1},
+    import_required=(("v_S",),),
+    truth_keys=DVL_TRUTH_KEYS,
+)
