@@ -179,11 +179,45 @@ def test_monitor_burst_step_and_timeout():
         GateMonitor(recovery_s=0.0)
 
 
+def _posterior(P, H, R):
+    """Textbook update ``P − P Hᵀ (H P Hᵀ + R)⁻¹ H P`` (the independent reference)."""
+    return P - P @ H.T @ np.linalg.inv(H @ P @ H.T + R) @ H @ P
+
+
+def test_drift_readmission_posterior_scalar_closed_form():
+    """P = R = 1, a 10σ innovation: λ from ``ν²/(λ + 1) = 1``; the re-admitted posterior is
+    that of the prior λ with R, ``λ/(λ + 1)`` (σ ≈ 1, the sensor's), never ``1/(λ + 1)``
+    (σ ≈ 0.1, the R/λ update's); the estimate is the R/λ gain's, ``λ ν/(λ + 1)``."""
+    lay = ErrorState([random_walk("p", ["x"], [1.0], [0.0])])
+    nu = 10.0
+    lam = nu ** 2 - 1.0
+
+    def readmit(c: GateCheck) -> Readmission:
+        assert matching_inflation(c.nu, c.S - c.R, c.R, 1.0) == pytest.approx(lam, rel=1e-9)
+        return Readmission(c.t, c.name, "trend", lam, c.nis, 3, None, 1.0 / lam)
+
+    kf = KalmanFilter(lay, t0=0.0, P0=np.eye(1), gate_prob=0.9999)
+    rec = kf.update("g", [nu], np.eye(1), 1.0, readmit=readmit)
+    assert rec.accepted and rec.inflation == lam and rec.nis_gate == pytest.approx(nu ** 2 / 2)
+    assert kf.x[0] == pytest.approx(lam * nu / (lam + 1.0), rel=1e-12)
+    assert kf.P[0, 0] == pytest.approx(lam / (lam + 1.0), rel=1e-12)
+    inflated = 1.0 / (1.0 / (lam * 1.0) + 1.0 / 1.0)  # prior λP with R: 1/(1/(λP) + 1/R)
+    assert kf.P[0, 0] >= inflated * (1 - 1e-12)
+    assert kf.epoch == 1  # the zero-length epoch that holds D for the smoother
+    st = kf.finish()
+    assert len(st) == 2
+    np.testing.assert_allclose(st.read("P_post", 0, 1)[0], [[1.0 / (lam + 1.0)]], rtol=1e-12)
+    np.testing.assert_allclose(st.read("P_prior", 1, 2)[0], [[lam / (lam + 1.0)]], rtol=1e-12)
+
+
 @pytest.mark.parametrize("kind", ["step", "drift"])
 def test_readmission_is_consistent_for_the_smoother(kind):
-    """A step re-admission stores its added noise in the epoch's prior, a drift re-admission
-    scales R: filter and RTS smoother equal those of a filter that added the same Q in
-    ``predict`` (or used R/λ) and took the sample ungated (independent path)."""
+    """A step re-admission stores its added noise in the epoch's prior; a drift re-admission
+    is the R/λ update followed by a zero-length epoch with ``Q_d = D``. Filter and RTS smoother
+    equal those of an independent filter that added the same Q in ``predict`` (or used R/λ
+    and then ``predict(I, D)``, D from the textbook posterior of the prior inflated in the
+    measured subspace), and the drift's posterior is that inflated prior's with R — not the
+    λ× smaller one of R/λ."""
     lay = ErrorState([random_walk("p", ["x", "y"], [1.0, 1.0], [0.1, 0.1]),
                       random_walk("v", ["x", "y"], [0.1, 0.1], [0.01, 0.01])])
     Phi = np.eye(4)
@@ -209,23 +243,93 @@ def test_readmission_is_consistent_for_the_smoother(kind):
     recs = []
     for k in range(1, 8):
         a.predict(Phi, Qd, float(k))
+        if k == 7:
+            P_prior = a.P
         recs.append(a.update("g", z[k], H, R, readmit=readmit))
     (ra,) = done
-    assert ra.t == 7.0 and recs[6].inflation == pytest.approx(ra.inflation)
+    lam = ra.inflation
+    assert ra.t == 7.0 and recs[6].inflation == pytest.approx(lam)
     # the re-admitted NIS: m = 2 against the inflated prior; 2λ against A + R/λ
-    nis_expected = 2.0 if kind == "step" else 2.0 * ra.inflation
+    nis_expected = 2.0 if kind == "step" else 2.0 * lam
     assert recs[6].nis_gate > 21.1 and recs[6].nis == pytest.approx(nis_expected, rel=1e-6)
     assert all(r.inflation == 1.0 and r.nis_gate is None for r in recs[:6])
     b = KalmanFilter(lay, gate_prob=None)
     for k in range(1, 8):
         last = k == 7
         b.predict(Phi, Qd + (ra.Q if last and kind == "step" else 0.0), float(k))
-        b.update("g", z[k], H, R / ra.inflation if last and kind == "drift" else R)
+        b.update("g", z[k], H, R / lam if last and kind == "drift" else R)
+    if kind == "drift":
+        A = H @ P_prior @ H.T
+        P_lam = P_prior + (lam - 1) * P_prior @ H.T @ np.linalg.inv(A) @ H @ P_prior
+        D = _posterior(P_lam, H, R) - _posterior(P_prior, H, R / lam)
+        b.predict(np.eye(4), 0.5 * (D + D.T), 7.0)
+        np.testing.assert_allclose(a.P, _posterior(P_lam, H, R), rtol=1e-8, atol=1e-12)
+        # measured subspace: the sensor's σ (0.2 m), not 0.2/√λ
+        assert np.all(np.diag(a.P)[:2] > 0.9 * 0.04) and lam > 100
     np.testing.assert_allclose(a.x, b.x, rtol=1e-10, atol=1e-12)
-    np.testing.assert_allclose(a.P, b.P, rtol=1e-10, atol=1e-14)
+    np.testing.assert_allclose(a.P, b.P, rtol=1e-9, atol=1e-12)
     sa, sb = rts_smooth(a.finish(), lay), rts_smooth(b.finish(), lay)
+    assert sa.dx.shape[0] == (9 if kind == "drift" else 8)
     np.testing.assert_allclose(sa.dx, sb.dx, rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(sa.P, sb.P, rtol=1e-9, atol=1e-14)
+
+
+def _drift_case(seed: int, dv_sigma: float = 3.0) -> list[tuple[str, float, float, float]]:
+    """A 2-D constant-velocity filter, 1 Hz fixes (σ 0.5 m), a 20 s outage starting with an
+    unmodelled velocity change of σ ``dv_sigma`` m/s (the induced filter drift). Per re-admission:
+    ``(reason, NEES of the position posterior, that NEES with the R/λ posterior, full NEES)``."""
+    rng = RNG(seed)
+    lay = ErrorState([random_walk("p", ["x", "y"], [1.0, 1.0], [0.0, 0.0]),
+                      random_walk("v", ["x", "y"], [0.1, 0.1], [0.0, 0.0])])
+    Phi = np.eye(4)
+    Phi[0, 2] = Phi[1, 3] = 1.0
+    Qd = np.zeros((4, 4))
+    for i in (0, 1):  # white acceleration, PSD 1e-3 m²/s³, over 1 s
+        Qd[np.ix_([i, i + 2], [i, i + 2])] = 1e-3 * np.array([[1 / 3, 1 / 2], [1 / 2, 1]])
+    L = np.linalg.cholesky(Qd)
+    H = np.hstack([np.eye(2), np.zeros((2, 2))])
+    R = 0.25 * np.eye(2)
+    x = np.concatenate([rng.normal(0, 1.0, 2), rng.normal(0, 0.1, 2)])  # the true error
+    kf = KalmanFilter(lay, P0=np.diag([1.0, 1.0, 0.01, 0.01]), gate_prob=0.9999)
+    mon = GateMonitor(confirm=3, recovery_s=10.0, prob=0.9999)
+    out = []
+    for k in range(1, 60):
+        x = Phi @ x + L @ rng.normal(size=4)
+        if k == 20:
+            x[2:] += rng.normal(0, dv_sigma, 2)
+        kf.predict(Phi, Qd, float(k))
+        if 20 <= k < 40:
+            continue
+        n_before = len(mon.readmissions)
+        rec = kf.update("g", H @ x + rng.normal(0, 0.5, 2), H, R, readmit=mon.screen)
+        mon.observe("g", rec.accepted)
+        if len(mon.readmissions) > n_before:
+            ra = mon.readmissions[-1]
+            e = x - kf.x
+            # a drift's R/λ posterior is the stored posterior of the epoch it closed
+            P_rl = (kf.storage.read("P_post", kf.epoch - 1, kf.epoch)[0] if ra.R_factor != 1.0
+                    else kf.P)
+            out.append((ra.reason, float(e[:2] @ np.linalg.solve(kf.P[:2, :2], e[:2])),
+                        float(e[:2] @ np.linalg.solve(P_rl[:2, :2], e[:2])),
+                        float(e @ np.linalg.solve(kf.P, e))))
+    return out
+
+
+def test_nees_after_drift_readmissions_monte_carlo():
+    """Monte Carlo (200 runs, ≈ 190 drift re-admissions): the NEES of the measured states
+    (position) right after a drift re-admission has mean inside the 99 % two-sided band of
+    χ²(2n)/n; the R/λ posterior of before (the review finding) is far outside (× λ). The
+    velocity, which one fix cannot tell, stays over-confident (full NEES ≫ 4: documented in
+    docs/estimator.md §8, not hidden)."""
+    rows = [r for seed in range(200) for r in _drift_case(seed)]
+    drift = np.array([r[1:] for r in rows if not r[0].endswith("step")])
+    n = drift.shape[0]
+    assert n >= 150, n
+    lo, hi = chi2.ppf([0.005, 0.995], 2 * n) / n
+    assert lo <= drift[:, 0].mean() <= hi, (drift[:, 0].mean(), lo, hi)
+    assert drift[:, 1].mean() > 20 * hi  # the R/λ posterior: over-confident by λ
+    steps = np.array([r[1] for r in rows if r[0].endswith("step")])
+    assert steps.size == 0 or steps.mean() < chi2.ppf(0.995, 2 * steps.size) / steps.size
 
 
 # -------------------------------------------------------------------------- estimator level

@@ -22,10 +22,11 @@ A re-admitted sample is processed with a consistent model. ``λ`` is the covaria
 inflation of the sample, ``νᵀ(λ H P Hᵀ + R)⁻¹ν = m`` (:func:`matching_inflation`). The fit's
 rate (:func:`trend_fit`) tells which model failed:
 
-* **drift** (significant rate; the filter ran away from a consistent sensor): the model is
-  over-confident by λ. A model ``(λP, λQ, R)`` has the same filter and smoother gains as
-  ``(P, Q, R/λ)``, so the sample is processed with ``R/λ`` (``Readmission.R_factor``): no
-  process noise, nothing accumulates, and the smoother keeps bridging the outage;
+* **drift** (significant rate; the filter ran away from a consistent sensor): the prior is
+  over-confident by λ in the measured subspace. The sample is processed with ``R/λ``
+  (``Readmission.R_factor``; the gain of the prior ``P + (λ−1) P Hᵀ(HPHᵀ)⁻¹H P`` with R), and
+  :func:`drift_posterior_noise` ``D`` then raises the posterior to that model's, in a
+  zero-length epoch (so the smoother, exact for it, keeps bridging the outage);
 * **step** (no significant rate; the sensor's datum moved): a jump of the measured states, as
   process noise of the epoch ``H Q Hᵀ = (λ−1) H P Hᵀ`` spread without P's correlations
   (:func:`jump_noise`) — stored in the epoch's prior, so the smoother is consistent and does
@@ -41,8 +42,8 @@ from numpy.typing import NDArray
 
 Array = NDArray[np.float64]
 
-__all__ = ["GateCheck", "GateMonitor", "Readmission", "jump_noise", "matching_inflation",
-           "trend_fit", "trend_test"]
+__all__ = ["GateCheck", "GateMonitor", "Readmission", "drift_posterior_noise", "jump_noise",
+           "matching_inflation", "trend_fit", "trend_test"]
 
 #: a confirmed run whose fitted rate is below this χ²_m quantile is a step of the sensor (jump
 #: noise); above it the filter has drifted away (R deflated by λ)
@@ -180,6 +181,18 @@ def jump_noise(P: Array, H: Array, lam: float) -> Array:
     G = HW.T @ Mi
     Q = (lam - 1.0) * G @ (H @ P @ H.T) @ G.T
     return 0.5 * (Q + Q.T)
+
+
+def drift_posterior_noise(P: Array, H: Array, R: Array, lam: float) -> Array:
+    """What a drift re-admission adds after its ``R/λ`` update (n, n):
+    ``D = (λ−1) P Hᵀ (A + λ A R⁻¹ A)⁻¹ H P`` with ``A = H P Hᵀ``. The ``R/λ`` posterior plus D
+    is the posterior of the prior inflated by λ in the measured subspace,
+    ``P + (λ−1) P Hᵀ A⁻¹ H P``, updated with ``R`` (docs/estimator.md §8)."""
+    PH = P @ H.T
+    A = H @ PH
+    M = A + lam * A @ np.linalg.solve(R, A)
+    D = (lam - 1.0) * PH @ np.linalg.solve(0.5 * (M + M.T), PH.T)
+    return 0.5 * (D + D.T)
 
 
 @dataclass

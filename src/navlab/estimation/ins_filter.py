@@ -180,7 +180,8 @@ class _ImuCursor:
 class FilterRun:
     """Everything the filter produced.
 
-    Epochs (N): ``epoch_t``; ``epoch_nav`` the pre-reset nominal navigation arrays
+    Epochs (N; a drift re-admission adds a zero-length one, :mod:`~navlab.estimation.gating`):
+    ``epoch_t``; ``epoch_nav`` the pre-reset nominal navigation arrays
     (``R_EL`` (N,3,3), ``z_EB`` (N,), ``v_EB_L`` (N,3), ``R_LB`` (N,3,3)) the smoother's
     ``dx`` refers to; ``epoch_est_pre``/``epoch_est_post`` the nominal sensor-error estimates
     per block before/after the reset (IMU blocks: the compensation; model blocks: the sum of
@@ -542,8 +543,8 @@ def run_filter(imu_stream: Any, aiding_streams: Mapping[str, Any] | Sequence[Any
 
     # fault detection and exclusion around the gate (navlab.estimation.gating): wild points
     # and bursts stay rejected; a run of rejections that agree with each other (the filter,
-    # not the sensor, is wrong), or one lasting gate_recovery_s, is re-admitted with the
-    # prior inflated in the measured subspace (process noise of the epoch)
+    # not the sensor, is wrong), or one lasting gate_recovery_s, is re-admitted: a step as
+    # process noise of the epoch, a drift with R/λ and then D in a zero-length epoch
     monitor = GateMonitor(confirm=fcfg.gate_confirm, recovery_s=fcfg.gate_recovery_s,
                           prob=fcfg.gate_prob if fcfg.gate_prob is not None else 0.9999)
 
@@ -560,6 +561,7 @@ def run_filter(imu_stream: Any, aiding_streams: Mapping[str, Any] | Sequence[Any
                 key = "invalid (model returned None)"
                 skipped[m.name][key] = skipped[m.name].get(key, 0) + 1
                 continue
+            epoch = kf.epoch
             try:
                 if fcfg.iekf_iterations > 1:
                     rec = _iterated_update(kf, m, ctx, stream, i, lin, fcfg.iekf_iterations,
@@ -569,6 +571,11 @@ def run_filter(imu_stream: Any, aiding_streams: Mapping[str, Any] | Sequence[Any
             except (ValueError, np.linalg.LinAlgError) as exc:
                 raise type(exc)(f"stream {m.name!r} sample {i} (t = {g_t[g]} s): {exc}") from None
             monitor.observe(m.name, rec.accepted)
+            if kf.epoch != epoch:  # a drift re-admission closed the epoch (no feedback in it)
+                sync_estimates(kf.t)
+                rec_e.add(t=np.array([kf.t]), **_nav_row(nv_),
+                          **{f"{w}.{nm}": est[nm][None].copy() for nm in est_names
+                             for w in ("pre", "post")})
 
     est_models = [m for m in models if hasattr(m, "estimates")]
 

@@ -26,7 +26,7 @@ from scipy.stats import chi2
 
 from navlab.estimation.blocks import ErrorState
 from navlab.estimation.discretize import discretize
-from navlab.estimation.gating import GateCheck, Readmission
+from navlab.estimation.gating import GateCheck, Readmission, drift_posterior_noise
 from navlab.estimation.storage import EpochStorage
 
 Array = np.ndarray
@@ -277,7 +277,11 @@ class KalmanFilter:
         rejects; a returned :class:`~navlab.estimation.gating.Readmission` has the sample
         processed without the gate, with ``R·R_factor``, after adding its ``Q`` (if any) to
         the prior as process noise of this epoch (stored, so the smoother sees it; only
-        before the epoch's first update).
+        before the epoch's first update). A drift (``R_factor = 1/λ``) then closes the epoch
+        and opens a zero-length one at the same time with ``Φ = I``,
+        ``Q_d = drift_posterior_noise(P, H, R, λ)``: the posterior is that of the prior
+        inflated by λ in the measured subspace with ``R``, the gain that of ``R/λ``, and the
+        smoother still bridges the outage before it (docs/estimator.md §8).
         """
         self._can_update(name)
         z = np.atleast_1d(np.asarray(z, dtype=float))
@@ -302,7 +306,7 @@ class KalmanFilter:
         nis = float(nu @ _solve(cS, nu))
         thr = self._threshold(gate, m)
         accepted = thr is None or nis <= thr
-        lam, nis_gate = 1.0, None
+        lam, nis_gate, D = 1.0, None, None
         if not accepted and readmit is not None:
             clean = bool(np.array_equal(x0, self._x_prior) and np.array_equal(P0, self._P_prior))
             ra = readmit(GateCheck(name, self.t, nu, S, Hm, Rm, P0, nis, thr, clean))
@@ -315,6 +319,8 @@ class KalmanFilter:
                     # process noise of this epoch: the stored prior includes it (smoother)
                     self._P = P0 = _sym(P0 + ra.Q)
                     self._P_prior = P0.copy()
+                if ra.R_factor != 1.0:  # drift: the posterior of the inflated prior with R
+                    D = drift_posterior_noise(P0, Hm, Rm, 1.0 / ra.R_factor)
                 Rm = Rm * ra.R_factor
                 S = _sym(Hm @ P0 @ Hm.T + Rm)
                 cS = _chol(S, f"measurement {name!r} at t={self.t} (re-admitted)")
@@ -336,6 +342,8 @@ class KalmanFilter:
         rec = UpdateRecord(self.t, self.epoch, name, nu, S, nis, thr, accepted, its, lam,
                            nis_gate)
         self.records.append(rec)
+        if D is not None:  # a zero-length epoch after the R/λ update (docs/estimator.md §8)
+            self.predict(np.eye(self.n), D, self.t)
         return rec
 
     def _h(self, name: str, h: Callable[[Array], Array], x: Array, m: int) -> Array:
