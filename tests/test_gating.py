@@ -405,7 +405,7 @@ def test_burst_of_wild_points_stays_rejected():
         _shift(ds, k, np.array([r * np.cos(ang), r * np.sin(ang), rng.normal(0, 10)]))
     res = _estimate(ds)
     np.testing.assert_allclose(res.rejected["t"], g.t[k0:k0 + 5])
-    assert res.meta["gate_recoveries"] == []
+    assert res.readmissions == []
     t, e, s = _horizontal_error(res, ds)
     after = (t > g.t[k0 + 4]) & (t < g.t[k0 + 4] + 20)
     assert np.all(e[after] < 4 * s[after]) and e[after].max() < 2.0
@@ -427,8 +427,14 @@ def test_genuine_step_is_followed_after_confirmation(iekf):
         _shift(ds, k, step)
     res = _estimate(ds, gate_confirm=3, iekf_iterations=iekf)
     np.testing.assert_allclose(res.rejected["t"], g.t[k0:k0 + 2])
-    rec, = res.meta["gate_recoveries"]
-    assert rec.startswith(f"{g.t[k0 + 2]:.3f} s gnss trend step λ="), rec
+    rec, = res.readmissions
+    assert (rec.t, rec.stream, rec.reason, rec.n_rejected) == (g.t[k0 + 2], "gnss", "trend step",
+                                                               3), rec
+    assert rec.inflation > 1 and rec.nis_gate > 21.1 and not rec.lockout
+    inn = res.innovations["gnss"]
+    k = int(np.flatnonzero(inn["t"] == rec.t)[0])
+    assert inn["inflation"][k] == rec.inflation and inn["nis_gate"][k] == rec.nis_gate
+    assert np.all(inn["inflation"][np.arange(inn["t"].size) != k] == 1.0)
     # error against the shifted datum: the filter must have moved by the step
     t, d_N, s = _errors_N(res, ds)
     late = t > g.t[k0 + 2] + 5
@@ -436,7 +442,7 @@ def test_genuine_step_is_followed_after_confirmation(iekf):
     assert np.all(e_step < 4 * s[late])
     if iekf == 1:
         locked = _estimate(ds, gate_confirm=None, gate_recovery_s=None)
-        assert len(locked.rejected["t"]) > 30 and locked.meta["gate_recoveries"] == []
+        assert len(locked.rejected["t"]) > 30 and locked.readmissions == []
 
 
 def test_gate_options_are_validated_with_their_key():

@@ -534,15 +534,17 @@ def test_gate_lockout_recovers_after_gate_recovery_s():
                           imu_model=_imu_model())
 
     locked = run(None)
-    assert len(locked.kf.rejected) > 30 and not locked.gate_recoveries
+    assert len(locked.kf.rejected) > 30 and not locked.readmissions
     rec = run(10.0)
-    (t_forced, name), = rec.gate_recoveries
-    assert name == "gnss" and t_forced == pytest.approx(g.t[jump] + 10.0, abs=1.01)
+    (ra,) = rec.readmissions
+    t_forced, name = ra.t, ra.stream
+    assert ra.lockout and name == "gnss"
+    assert t_forced == pytest.approx(g.t[jump] + 10.0, abs=1.01)
     # after the forced sample the jumped stream is accepted again
     # 1 Hz for 10 s rejected, then re-admitted (prior inflated by NIS/dof): nearly all accepted
     before = [r for r in rec.kf.rejected if r.t <= t_forced]
     after = [r for r in rec.kf.rejected if r.t > t_forced]
-    assert len(before) == 10
+    assert len(before) == 10 and ra.n_rejected == 11  # the run includes the re-admitted one
     assert len(after) <= 0.05 * (g.t > t_forced).sum()
     assert len(locked.kf.rejected) > 3 * len(rec.kf.rejected)
 

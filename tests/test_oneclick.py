@@ -285,6 +285,40 @@ def test_mean_nis_band_and_outliers_against_scipy():
     assert warn.green  # no warnings
 
 
+def test_readmitted_samples_excluded_from_mean_nis_and_lockouts_from_records():
+    """Re-admitted samples (inflation ≠ 1) carry the NIS of the inflated model (m by
+    construction): they are left out of the mean NIS and counted as outliers. Lock-outs are
+    the records whose reason is a timeout — a stream merely named like one is not."""
+    from navlab.estimation.gating import Readmission
+    from navlab.estimation.result import readmission_table
+
+    rng = np.random.default_rng(4)
+    K, m = 1000, 3
+    nis = 1.3 * chi2.rvs(m, size=K, random_state=rng)  # slightly over-confident (mean 3.9)
+    inn = _innov(nis)
+    inn["inflation"] = np.ones(K)
+    inn["nis_gate"] = np.full(K, np.nan)
+    readm = rng.choice(K, 150, replace=False)
+    nis[readm] = m  # what the update against the inflated model records
+    inn["inflation"][readm] = 40.0
+    inn["nis_gate"][readm] = 60.0
+    used = np.setdiff1d(np.arange(K), readm)
+    c = {x.name: x for x in compute_verdict(_Res({"g": inn})).criteria}
+    assert c["g: mean NIS"].value == pytest.approx(nis[used].mean())
+    assert "150 re-admitted excluded" in c["g: mean NIS"].detail
+    n_above = int(np.sum(nis[used] > chi2.ppf(0.9999, m)))
+    assert c["g: outlier fraction"].value == pytest.approx((150 + n_above) / K)
+    recs = [Readmission(10.0, "timeout_gnss", "trend", 12.0, 40.0, 3, None, 1 / 12),
+            Readmission(20.0, "gnss", "timeout step", 30.0, 90.0, 11, None),
+            Readmission(30.0, "gnss", "timeout", 5.0, 25.0, 12, None, 0.2)]
+    v = compute_verdict(_Res({}, meta={"readmissions": readmission_table(recs)}),
+                        cfg=VerdictConfig(max_gate_recoveries=1))
+    c = {x.name: x for x in v.criteria}
+    assert c["gate lock-outs"].value == 2 and not c["gate lock-outs"].passed
+    assert "timeout_gnss" not in c["gate lock-outs"].detail
+    assert c["gate re-admissions (trend)"].value == 1
+
+
 def _solution(t, n_E, z, v, rpy, sp, sv, sa) -> Solution:
     lat, lon = nv.n_E2lat_lon(n_E)
     return Solution(t, n_E, z, lat, lon, -z, v, rpy[:, 0], rpy[:, 1], rpy[:, 2],

@@ -87,7 +87,11 @@ def test_position_jacobian_NED_against_nvector():
 
 
 def test_result_round_trip_hdf5(tmp_path):
+    from navlab.estimation.gating import Readmission
+
     run, sm = _run()
+    run.readmissions = [Readmission(1.5, "gnss", "trend", 25.0, 40.0, 3, None, 0.04),
+                        Readmission(9.0, "gnss", "timeout step", 7.0, 30.0, 11, None)]
     cfg_text = "filter:\n  gate_prob: 0.9999\n"
     dsf = tmp_path / "data.h5"
     dsf.write_bytes(b"pretend dataset")
@@ -104,8 +108,14 @@ def test_result_round_trip_hdf5(tmp_path):
         for k in a.sensors:
             assert np.array_equal(a.sensors[k], b.sensors[k])
             assert np.array_equal(a.sigma_sensors[k], b.sigma_sensors[k])
-    for k in ("t", "innovation", "S", "nis", "accepted", "threshold"):
-        assert np.array_equal(res.innovations["gnss"][k], back.innovations["gnss"][k]), k
+    for k in ("t", "innovation", "S", "nis", "accepted", "threshold", "inflation", "nis_gate"):
+        assert np.array_equal(res.innovations["gnss"][k], back.innovations["gnss"][k],
+                              equal_nan=k == "nis_gate"), k
+    # re-admissions as records, the alignment as data (not strings)
+    assert back.readmissions == run.readmissions and back.readmissions[1].lockout
+    assert res.meta["alignment"]["mode"] == back.meta["alignment"]["mode"]
+    np.testing.assert_array_equal(back.meta["alignment"]["sigma_pos_m"],
+                                  run.alignment["sigma_pos_m"])
     assert back.innovations["gnss"]["accepted"].sum() == len(run.kf.records) - 1
     assert back.rejected["stream"] == ["gnss"]
     np.testing.assert_array_equal(back.rejected["t"], res.rejected["t"])

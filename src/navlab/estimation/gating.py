@@ -77,9 +77,10 @@ class GateCheck:
 class Readmission:
     """A rejected sample processed after all: ``reason`` ``"trend"`` (the last ``n_rejected``
     rejected samples agree) or ``"timeout"`` (rejected for ``recovery_s``), with ``" step"``
-    appended for a step; ``inflation`` λ; ``nis_gate`` the NIS the gate rejected; the process
-    noise ``Q`` (n, n) to add at the epoch (a step) or ``None``; ``R_factor`` the factor on R
-    (1/λ for a drift)."""
+    appended for a step; ``inflation`` λ; ``nis_gate`` the NIS the gate rejected;
+    ``n_rejected`` the run length (rejected samples including this one); the process noise
+    ``Q`` (n, n) to add at the epoch (a step) or ``None`` (also when read back from a result);
+    ``R_factor`` the factor on R (1/λ for a drift)."""
 
     t: float
     stream: str
@@ -89,6 +90,11 @@ class Readmission:
     n_rejected: int
     Q: Array | None = field(repr=False, compare=False)
     R_factor: float = 1.0
+
+    @property
+    def lockout(self) -> bool:
+        """Re-admitted only by the ``recovery_s`` backstop: the stream stayed locked out."""
+        return self.reason.startswith("timeout")
 
 
 def _chi2_ppf(prob: float, dof: int) -> float:

@@ -20,10 +20,12 @@ from navlab.estimation.blocks import ErrorState
 from navlab.estimation.config import InitConfig
 from navlab.ins import Compensation, NavState, coarse_alignment
 from navlab.sensors.imu import ImuErrorModel
+from navlab.units import from_si
 
 Array = NDArray[np.float64]
 
-__all__ = ["FilterInit", "imu_arrays", "init_from_config", "pos_jacobian_NED"]
+__all__ = ["FilterInit", "alignment_summary", "imu_arrays", "init_from_config",
+           "pos_jacobian_NED"]
 
 
 def pos_jacobian_NED(R_EL: Array, z_EB: Array, ellipsoid=WGS84) -> Array:
@@ -425,6 +427,25 @@ def _auto_init(cfg: InitConfig, t: Array, dt: Array, dth: Array, dv: Array,
     info["sigma_yaw_deg"] = float(np.rad2deg(np.sqrt(P[2, 2])))
     return FilterInit(nav, s_pos, np.array(cfg.sigma_vel_mps), np.sqrt(np.diag(P[:3, :3])),
                       comp=al.compensation(), P_att=P[:3, :3], P_align=P, info=info)
+
+
+def alignment_summary(init: FilterInit) -> dict[str, Any]:
+    """What the initialisation found, as plain data (the result's ``meta['alignment']`` and the
+    report): ``init.info`` (``mode``, ``window_s``, ``heading_source``, …; ``mode`` ``given``
+    when empty), the initial ``t_s``, ``roll_deg``/``pitch_deg``/``yaw_deg`` of ``R_NB``,
+    their σ ``sigma_att_deg`` (N frame), ``sigma_pos_m``, ``sigma_vel_mps`` (N-E-D) and the
+    bias estimates ``gyro_bias_dph`` [°/h] and ``acc_bias_mg`` [mg] (sensor axes)."""
+    rpy = [float(np.rad2deg(a)) for a in init.nav.roll_pitch_yaw]
+    out: dict[str, Any] = {"mode": "given", **init.info}
+    out.update({"t_s": float(init.nav.t), "roll_deg": rpy[0], "pitch_deg": rpy[1],
+                "yaw_deg": rpy[2],
+                "sigma_att_deg": np.rad2deg(np.asarray(init.sigma_att_N, dtype=float)),
+                "sigma_pos_m": np.asarray(init.sigma_pos_N, dtype=float),
+                "sigma_vel_mps": np.broadcast_to(np.asarray(init.sigma_vel_N, dtype=float),
+                                                 (3,)).copy(),
+                "gyro_bias_dph": from_si(np.asarray(init.comp.bias_g, dtype=float), "deg/h"),
+                "acc_bias_mg": from_si(np.asarray(init.comp.bias_a, dtype=float), "mg")})
+    return out
 
 
 def imu_arrays(imu: Any) -> tuple[Array, Array, Array, Array]:

@@ -37,7 +37,13 @@ from navlab.estimation.blocks import ErrorState, StateBlock, random_constant
 from navlab.estimation.config import EstimatorConfig, FilterConfig
 from navlab.estimation.discretize import accumulate, discretize
 from navlab.estimation.gating import GateMonitor
-from navlab.estimation.initial import FilterInit, imu_arrays, init_from_config, pos_jacobian_NED
+from navlab.estimation.initial import (
+    FilterInit,
+    alignment_summary,
+    imu_arrays,
+    init_from_config,
+    pos_jacobian_NED,
+)
 from navlab.estimation.kalman import KalmanFilter
 from navlab.estimation.models.base import NavContext
 from navlab.estimation.smoother import interpolate, rts_smooth
@@ -218,12 +224,13 @@ class FilterRun:
     segments: TransitionSegments
     timing: dict[str, float] = field(default_factory=dict)
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
-    gate_recoveries: list[tuple[float, str]] = field(default_factory=list)
-    """(t, stream) of rejected samples re-admitted by the gate's fault detection
-    (``FilterConfig.gate_confirm``, ``gate_recovery_s``; :mod:`navlab.estimation.gating`)."""
+    alignment: dict = field(default_factory=dict)
+    """What the initialisation found (:func:`~navlab.estimation.initial.alignment_summary`)."""
     readmissions: list = field(default_factory=list)
-    """The same re-admissions in full (:class:`~navlab.estimation.gating.Readmission`: reason
-    ``trend``/``trend step``/``timeout``, inflation λ, rejected NIS, run length)."""
+    """Rejected samples re-admitted by the gate's fault detection (``FilterConfig.gate_confirm``,
+    ``gate_recovery_s``): :class:`~navlab.estimation.gating.Readmission` records (t, stream,
+    reason ``trend``/``trend step``/``timeout``/``timeout step``, inflation λ, rejected NIS,
+    run length)."""
 
     @property
     def storage(self):
@@ -649,8 +656,7 @@ def run_filter(imu_stream: Any, aiding_streams: Mapping[str, Any] | Sequence[Any
         out_c=rec_o.cat("c", ()).astype(int), segments=chunks,
         skipped={k: v for k, v in skipped.items() if v}, lever_arms=lever, imu_model=imu_model,
         timing={"filter_s": time.perf_counter() - tic},
-        gate_recoveries=[(r.t, r.stream) for r in monitor.readmissions],
-        readmissions=list(monitor.readmissions))
+        readmissions=list(monitor.readmissions), alignment=alignment_summary(init))
 
 
 def _iterated_update(kf: KalmanFilter, m: Any, ctx: NavContext, stream: Any, i: int, lin: Any,

@@ -168,7 +168,9 @@ class KalmanFilter:
 
     def innovations(self, name: str) -> dict[str, Array]:
         """Records of measurement ``name`` as arrays: ``t`` (M,), ``innovation`` (M, m),
-        ``S`` (M, m, m), ``nis`` (M,), ``accepted`` (M,) — for plots and consistency checks."""
+        ``S`` (M, m, m), ``nis`` (M,), ``accepted`` (M,), ``inflation`` (M,) (λ of a
+        re-admission, 1 otherwise) and ``nis_gate`` (M,) (the NIS the gate rejected, NaN
+        otherwise) — for plots and consistency checks."""
         recs = [r for r in self.records if r.name == name]
         if not recs:
             raise KeyError(f"no updates recorded for measurement {name!r}; recorded names are "
@@ -177,7 +179,10 @@ class KalmanFilter:
                 "innovation": np.stack([r.innovation for r in recs]),
                 "S": np.stack([r.S for r in recs]),
                 "nis": np.array([r.nis for r in recs]),
-                "accepted": np.array([r.accepted for r in recs])}
+                "accepted": np.array([r.accepted for r in recs]),
+                "inflation": np.array([r.inflation for r in recs], dtype=float),
+                "nis_gate": np.array([np.nan if r.nis_gate is None else r.nis_gate
+                                      for r in recs])}
 
     # --- epochs -------------------------------------------------------------------------
     def _open_epoch(self, t: float, Phi: Array) -> None:

@@ -7,8 +7,10 @@ per solution (``filter``, ``smoother``) the time series at the output samples of
 ``roll``/``pitch``/``yaw`` [rad] (z-y-x Euler angles of ``R_NB``), ``omega_IB_B`` [rad/s],
 their σ (position N-E-D [m], velocity N-E-D [m/s], Euler angles [rad] from the attitude-error
 covariance), and every sensor-error block with its σ. Innovations per stream (``t``,
-``innovation``, ``S``, ``nis``, ``accepted``, ``threshold``), the rejected measurements, the
-configuration text and the dataset's SHA-256 complete it.
+``innovation``, ``S``, ``nis``, ``accepted``, ``threshold``, ``inflation``, ``nis_gate``), the
+rejected measurements, the configuration text and the dataset's SHA-256 complete it;
+``meta['readmissions']`` holds the gate's re-admissions as a table (:func:`readmission_table`,
+:attr:`Result.readmissions`), ``meta['alignment']`` what the initialisation found.
 
 :meth:`Result.write`/:meth:`Result.read` use the navlab HDF5 container (``kind="result"``,
 series ``filter``, ``smoother``, ``innovations/<stream>``, ``rejected``);
@@ -19,7 +21,7 @@ from __future__ import annotations
 
 import hashlib
 import re
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -29,6 +31,7 @@ from numpy.typing import NDArray
 
 from navlab import nvector as nv
 from navlab.data import Dataset, Provenance, Series, read_dataset
+from navlab.estimation.gating import Readmission
 from navlab.rotations import R2zyx, zyx2R
 
 Array = NDArray[np.float64]
@@ -41,6 +44,8 @@ __all__ = [
     "euler_jacobian",
     "export_csv",
     "make_result",
+    "readmission_records",
+    "readmission_table",
     "solution_from_arrays",
 ]
 
@@ -166,7 +171,8 @@ def solution_from_arrays(t: Array, nav: dict[str, Array], P: Array | Mapping[str
 class Result:
     """Estimator output: ``filter`` and (optional) ``smoother`` :class:`Solution`,
     ``innovations[stream]`` (``t`` (K,), ``innovation`` (K,m), ``S`` (K,m,m), ``nis``,
-    ``accepted``, ``threshold`` (K,), NaN = no gate), ``rejected`` (``t``, ``stream``, ``nis``),
+    ``accepted``, ``threshold`` (K,), NaN = no gate, ``inflation`` λ and ``nis_gate`` of
+    re-admitted samples: 1 and NaN otherwise), ``rejected`` (``t``, ``stream``, ``nis``),
     ``lever_arms`` (stream → p_BS_B [m]), ``blocks`` (block → component names),
     ``config_text``, ``dataset_hash`` and free-form ``meta``."""
 
@@ -179,6 +185,11 @@ class Result:
     config_text: str = ""
     dataset_hash: str = ""
     meta: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def readmissions(self) -> list[Readmission]:
+        """The gate's re-admissions (``meta['readmissions']``) as records."""
+        return readmission_records(self.meta.get("readmissions"))
 
     def solution(self, which: str = "filter") -> Solution:
         """``"filter"`` or ``"smoother"``."""
@@ -213,11 +224,15 @@ class Result:
         inn = {}
         for stream, d in self.innovations.items():
             th = np.asarray(d["threshold"], dtype=float)
+            K = th.size
             inn[_key(stream)] = Series(
                 d["t"], {"innovation": d["innovation"], "S": d["S"], "nis": d["nis"],
-                         "accepted": np.asarray(d["accepted"], dtype=np.int8), "threshold": th},
+                         "accepted": np.asarray(d["accepted"], dtype=np.int8), "threshold": th,
+                         "inflation": np.asarray(d.get("inflation", np.ones(K)), dtype=float),
+                         "nis_gate": np.asarray(d.get("nis_gate", np.full(K, np.nan)),
+                                                dtype=float)},
                 units={"innovation": "SI", "S": "SI", "nis": "1", "accepted": "1",
-                       "threshold": "1"},
+                       "threshold": "1", "inflation": "1", "nis_gate": "1"},
                 attrs={"stream": stream}, allow_nan=True, name=f"innovations/{stream}")
         if inn:
             series["innovations"] = inn
@@ -259,10 +274,13 @@ class Result:
 
         inn = {}
         for s in (ds.series.get("innovations") or {}).values():
+            K = s.t.size  # files before re-admission columns: ordinary updates
             inn[s.attrs["stream"]] = {"t": s.t, "innovation": s.arrays["innovation"],
                                       "S": s.arrays["S"], "nis": s.arrays["nis"],
                                       "accepted": s.arrays["accepted"].astype(bool),
-                                      "threshold": s.arrays["threshold"]}
+                                      "threshold": s.arrays["threshold"],
+                                      "inflation": s.arrays.get("inflation", np.ones(K)),
+                                      "nis_gate": s.arrays.get("nis_gate", np.full(K, np.nan))}
         la_names = list(meta.get("lever_arm_names", []))
         la = {nm: np.asarray(meta["lever_arms"][_key(nm)], dtype=float) for nm in la_names}
         bl_names = list(meta.get("block_names", []))
@@ -279,6 +297,35 @@ class Result:
 def _key(name: str) -> str:
     """A block/stream name as an HDF5-safe key."""
     return re.sub(r"[^A-Za-z0-9_]", "_", name)
+
+
+_READMISSION_COLUMNS = ("t", "stream", "reason", "inflation", "nis_gate", "n_rejected",
+                        "R_factor")
+
+
+def readmission_table(readmissions: Iterable[Readmission]) -> dict[str, Any]:
+    """Re-admission records as the result's ``meta['readmissions']``: one column per field
+    (``t`` [s], ``stream``, ``reason``, ``inflation`` λ, ``nis_gate``, ``n_rejected``,
+    ``R_factor``), one row per re-admission."""
+    rows = list(readmissions)
+    return {"t": np.array([r.t for r in rows], dtype=float),
+            "stream": [r.stream for r in rows], "reason": [r.reason for r in rows],
+            "inflation": np.array([r.inflation for r in rows], dtype=float),
+            "nis_gate": np.array([r.nis_gate for r in rows], dtype=float),
+            "n_rejected": np.array([r.n_rejected for r in rows], dtype=np.int64),
+            "R_factor": np.array([r.R_factor for r in rows], dtype=float)}
+
+
+def readmission_records(table: Mapping[str, Any] | None) -> list[Readmission]:
+    """The records of :func:`readmission_table` (``Q`` is not stored: ``None``)."""
+    if not table:
+        return []
+    t = np.atleast_1d(np.asarray(table["t"], dtype=float))
+    cols = {k: list(np.atleast_1d(table[k])) if t.size else [] for k in _READMISSION_COLUMNS}
+    return [Readmission(float(cols["t"][i]), str(cols["stream"][i]), str(cols["reason"][i]),
+                        float(cols["inflation"][i]), float(cols["nis_gate"][i]),
+                        int(cols["n_rejected"][i]), None, float(cols["R_factor"][i]))
+            for i in range(t.size)]
 
 
 def make_result(run: Any, smoothed: Any = None, *, config_text: str = "",
@@ -305,10 +352,9 @@ def make_result(run: Any, smoothed: Any = None, *, config_text: str = "",
     meta = {"skipped": {k: {kk.replace(" ", "_").replace("(", "").replace(")", ""): vv
                             for kk, vv in v.items()} for k, v in run.skipped.items()},
             **{k: float(v) for k, v in run.timing.items()}}
-    # "<t> s <stream> <reason> λ=<inflation>" (reason: trend, trend step, timeout)
-    meta["gate_recoveries"] = [f"{r.t:.3f} s {r.stream} {r.reason} λ={r.inflation:.3g}"
-                               for r in getattr(run, "readmissions", ())] or [
-        f"{t:.3f} s {name}" for t, name in run.gate_recoveries]
+    meta["readmissions"] = readmission_table(run.readmissions)
+    if getattr(run, "alignment", None):
+        meta["alignment"] = dict(run.alignment)
     if smoothed is not None:
         meta.update({k: float(v) for k, v in smoothed.timing.items()})
     return Result(filt, smo, inn, rejected, dict(run.lever_arms), blocks, config_text,

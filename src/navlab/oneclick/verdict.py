@@ -3,7 +3,9 @@ estimation indicates if the data was OK or not"), from the estimator's own stati
 
 Criteria (thresholds and their reasoning in docs/oneclick.md):
 
-- per aiding stream, the **mean NIS** of the accepted innovations inside the two-sided χ² band
+- per aiding stream, the **mean NIS** of the accepted innovations (re-admitted samples
+  excluded and counted as outliers: :mod:`navlab.estimation.consistency`) inside the two-sided
+  χ² band
   of a consistent filter for its sample count K and dimension m, ``χ²(K·m)/K`` at
   ``band_prob``, widened by the variance tolerance k to ``[lo/k, hi·k]``;
 - per stream, the **outlier fraction** (rejected by the gate, or NIS above the χ²(m) quantile
@@ -29,6 +31,8 @@ import numpy as np
 from scipy.stats import chi2
 
 from navlab import nvector as nv
+from navlab.estimation.consistency import mean_nis_band, nis_selection
+from navlab.estimation.result import readmission_records
 from navlab.oneclick.config import VerdictConfig
 from navlab.oneclick.notes import Note
 from navlab.report.errors import wrap_angle
@@ -115,11 +119,9 @@ def _fmt(v: float | None) -> str:
 
 
 def _band(mean: float, count: int, dof: int, cfg: VerdictConfig) -> tuple[float, float, bool]:
-    """Two-sided χ² band of the mean of ``count`` values of χ²(``dof``)/``dof``·``dof``, i.e.
-    ``χ²(count·dof)/count`` at ``band_prob``, widened by the variance tolerance."""
-    a = (1.0 - cfg.band_prob) / 2.0
-    lo, hi = chi2.ppf([a, 1.0 - a], count * dof) / count
-    lo, hi = float(lo) / cfg.variance_tolerance, float(hi) * cfg.variance_tolerance
+    """:func:`~navlab.estimation.consistency.mean_nis_band` at ``band_prob``, widened by the
+    variance tolerance (the band of ``navlab process``, widened)."""
+    lo, hi = mean_nis_band(count, dof, cfg.band_prob, cfg.variance_tolerance)
     return lo, hi, bool(lo <= mean <= hi)
 
 
@@ -132,22 +134,26 @@ def _innovation_criteria(result: Any, cfg: VerdictConfig) -> list[Criterion]:
         nis = np.asarray(inn["nis"], dtype=float).reshape(-1)
         acc = np.asarray(inn["accepted"]).astype(bool).reshape(-1)
         K = int(nis.size)
-        ok = acc & np.isfinite(nis)
-        ka = int(ok.sum())
+        # re-admitted samples: excluded from the mean (their NIS is against the inflated
+        # model), counted as outliers with the NIS the gate saw (docs/oneclick.md)
+        ok, readm = nis_selection(inn)
+        ka, kr = int(ok.sum()), int(readm.sum())
+        re_txt = f", {kr} re-admitted excluded" if kr else ""
         if ka:
             mean = float(nis[ok].mean())
             lo, hi, good = _band(mean, ka, m, cfg)
             out.append(Criterion(f"{name}: mean NIS", "innovations", mean, lo, hi, good,
-                                 detail=f"{ka} accepted, m = {m} (expected {m})"))
+                                 detail=f"{ka} accepted{re_txt}, m = {m} (expected {m})"))
         else:
             out.append(Criterion(f"{name}: mean NIS", "innovations", None, None, None, False,
-                                 detail=f"no accepted innovations of {K}"))
+                                 detail=f"no accepted innovations of {K}{re_txt}"))
         limit = float(chi2.ppf(cfg.outlier_prob, m))
-        n_out = int(np.sum(~acc | (np.isfinite(nis) & (nis > limit))))
+        n_out = int(np.sum(~acc | readm | (ok & (nis > limit))))
         frac = n_out / K if K else 0.0
         out.append(Criterion(f"{name}: outlier fraction", "innovations", frac, None,
                              cfg.max_outlier_fraction, frac <= cfg.max_outlier_fraction,
-                             detail=f"{n_out} of {K} rejected or NIS > {limit:.3g}"))
+                             detail=f"{n_out} of {K} rejected, re-admitted or NIS > "
+                                    f"{limit:.3g}"))
     return out
 
 
@@ -214,11 +220,13 @@ def compute_verdict(result: Any, notes: Iterable[Note] = (), cfg: VerdictConfig 
         crit += _smoother_criteria(result, cfg)
     # a re-admission confirmed by the trend test is the gate working as designed (the filter
     # was wrong and is corrected consistently); a timeout means a stream stayed locked out
-    rec = list(result.meta.get("gate_recoveries") or [])
-    lock = [r for r in rec if " timeout" in r]
+    rec = readmission_records(result.meta.get("readmissions"))
+    lock = [r for r in rec if r.lockout]
     crit.append(Criterion("gate lock-outs", "estimator", float(len(lock)), None,
                           float(cfg.max_gate_recoveries), len(lock) <= cfg.max_gate_recoveries,
-                          detail=", ".join(lock[:5]) + (" …" if len(lock) > 5 else "")))
+                          detail=", ".join(f"{r.stream} at {r.t:.3f} s ({r.reason}, "
+                                           f"λ = {r.inflation:.3g})" for r in lock[:5])
+                          + (" …" if len(lock) > 5 else "")))
     crit.append(Criterion("gate re-admissions (trend)", "estimator",
                           float(len(rec) - len(lock)), None, None, True, required=False,
                           detail="confirmed by the trend test; see docs/estimator.md §8"))

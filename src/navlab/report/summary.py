@@ -1,10 +1,12 @@
 """The report's summary table as plain data (also written as ``summary.json``).
 
-Innovation statistics per stream: counts, rejected, the measurement dimension m, the mean NIS of
-the accepted innovations with the two-sided 95 % interval of a consistent filter (K·mean NIS ~
-χ²(K·m)), and the fraction of accepted innovation components inside ±3√S_ii (0.9973 for a
-consistent Gaussian filter). Error statistics per solution (when truth/reference errors are
-given): RMS, max |e| and mean σ, horizontally and per axis. SI units (m, m/s, rad) throughout.
+Innovation statistics per stream: counts, rejected, re-admitted, the measurement dimension m,
+the mean NIS of the accepted innovations (re-admitted ones excluded; the same samples and band
+function as the one-click verdict, :mod:`navlab.estimation.consistency`) with the two-sided
+95 % interval of a consistent filter (K·mean NIS ~ χ²(K·m)), and the fraction of those
+innovation components inside ±3√S_ii (0.9973 for a consistent Gaussian filter). Error
+statistics per solution (when truth/reference errors are given): RMS, max |e| and mean σ,
+horizontally and per axis. SI units (m, m/s, rad) throughout.
 """
 
 from __future__ import annotations
@@ -12,8 +14,8 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from scipy.stats import chi2
 
+from navlab.estimation.consistency import mean_nis_band, nis_selection
 from navlab.report.errors import NavErrors
 
 AXES_P = ("north", "east", "down")
@@ -35,20 +37,22 @@ def innovation_stats(inn: dict[str, Any]) -> dict[str, Any]:
     S = np.asarray(inn["S"], dtype=float).reshape(K, m, m)
     nis = np.asarray(inn["nis"], dtype=float).reshape(-1)
     acc = np.asarray(inn["accepted"]).astype(bool).reshape(-1)
+    used, readm = nis_selection(inn)  # the one-click verdict's samples and band
     out: dict[str, Any] = {"count": int(K), "accepted": int(acc.sum()),
-                           "rejected": int(K - acc.sum()), "dof": int(m)}
-    nis_a = nis[acc & np.isfinite(nis)]
+                           "rejected": int(K - acc.sum()), "readmitted": int(readm.sum()),
+                           "dof": int(m)}
+    nis_a = nis[used]
     ka = nis_a.size
     out["mean_nis"] = _f(nis_a.mean()) if ka else None
     if ka:
-        lo, hi = chi2.ppf([0.025, 0.975], ka * m) / ka
+        lo, hi = mean_nis_band(ka, m, 0.95)
         out["mean_nis_95"] = [float(lo), float(hi)]
         out["nis_consistent"] = bool(lo <= nis_a.mean() <= hi)
     else:
         out["mean_nis_95"] = None
         out["nis_consistent"] = None
     sd = np.sqrt(np.maximum(np.diagonal(S, axis1=1, axis2=2), 0.0))
-    ok = acc[:, None] & np.isfinite(e) & np.isfinite(sd) & (sd > 0)
+    ok = used[:, None] & np.isfinite(e) & np.isfinite(sd) & (sd > 0)
     inside = np.abs(e) <= 3.0 * sd
     out["fraction_inside_3sigma"] = _f(inside[ok].mean()) if ok.any() else None
     return out
