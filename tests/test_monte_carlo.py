@@ -187,6 +187,47 @@ def _short_case(report: float):
 
 #: nearly independent NEES samples per 118 s run of SHORT_CAR: 3–12 per block for filter and
 #: smoother (``MonteCarloResult.effective_epochs``, 16 runs); the bounds use fewer, 2
+def _ar1_chi2(rng, S, M, rho):
+    """(S, M, 3) NEES with χ²(3) marginals: per block the sum of 3 squared AR(1) N(0, 1)."""
+    e = np.empty((S, M, 3, 3))
+    e[:, 0] = rng.normal(size=(S, 3, 3))
+    for k in range(1, M):
+        e[:, k] = rho * e[:, k - 1] + np.sqrt(1 - rho**2) * rng.normal(size=(S, 3, 3))
+    return (e**2).sum(axis=-1)
+
+
+def _mc(x):
+    from navlab.verify import MonteCarloResult
+
+    S, M, _ = x.shape
+    return MonteCarloResult(seeds=np.arange(S), t=np.arange(M, dtype=float),
+                            nees={"filter": x, "smoother": x},
+                            err_ned={"filter": np.ones((S, M, 9)),
+                                     "smoother": np.full((S, M, 9), 0.5)})
+
+
+def test_outcome_undecided_when_the_runs_cannot_resolve_a_failed_rule():
+    """4 runs of a consistent estimator with NEES correlated over ~200 samples (N_eff ≈ 1 per
+    run) miss the 90 % rule by chance: the outcome is "undecided" with the runs that would
+    resolve the deviation (> 4), not FAIL. The same NEES × 4 with a short correlation is
+    resolved: FAIL. White consistent NEES: PASS. The table and the JSON say which."""
+    rng = np.random.default_rng(1)
+    und = _mc(_ar1_chi2(rng, 4, 300, 0.995))
+    assert not und.passes()
+    oc = und.outcome()
+    assert oc.result == "undecided" and oc.runs_needed > 4, oc
+    assert oc.reason.startswith("4 runs cannot resolve") and "UNDECIDED" in und.table()
+    assert und.summary()["outcome"]["runs_needed"] == oc.runs_needed
+    bad = _mc(4.0 * _ar1_chi2(np.random.default_rng(2), 4, 300, 0.9))
+    assert bad.outcome().result == "fail" and "resolved by 4 runs" in bad.outcome().reason
+    good = _mc(chi2.rvs(3, size=(20, 300, 3), random_state=np.random.default_rng(3)))
+    assert good.outcome().result == "pass" and "PASS" in good.table()
+    # one run: no scatter to judge a deviation by — undecided, 2 runs at least
+    one = _mc(_ar1_chi2(np.random.default_rng(1), 1, 300, 0.995) * 3.0)
+    assert not one.passes() and one.outcome().result == "undecided"
+    assert one.outcome().runs_needed == 2
+
+
 N_EFF_SHORT = 2
 
 

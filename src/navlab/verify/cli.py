@@ -66,7 +66,8 @@ def montecarlo_command(
     no_plot: bool = typer.Option(False, "--no-plot", help="Write no plot."),
     summary: Path | None = typer.Option(None, "--json", help="Write the figures as JSON."),
     strict: bool = typer.Option(False, "--strict",
-                                help="Exit with code 1 if the acceptance fails."),
+                                help="Exit with code 1 if the acceptance fails, 3 if the runs "
+                                     "are too few to decide."),
 ) -> None:
     """Monte Carlo consistency check: NEES of filter and smoother against the truth."""
     from rich.console import Console
@@ -103,5 +104,7 @@ def montecarlo_command(
     if summary is not None:
         summary.write_text(json.dumps(res.summary(), indent=1))
         console.print(f"wrote {summary}")
-    if strict and not res.passes():
-        raise typer.Exit(1)
+    if strict:
+        result = res.outcome().result
+        if result != "pass":
+            raise typer.Exit(1 if result == "fail" else 3)

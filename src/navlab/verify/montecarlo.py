@@ -40,7 +40,8 @@ Array = NDArray[np.float64]
 BLOCKS = ("pos", "vel", "att")
 SOLUTIONS = ("filter", "smoother")
 
-__all__ = ["BLOCKS", "MonteCarloResult", "RunErrors", "monte_carlo", "nav_errors", "run_once"]
+__all__ = ["BLOCKS", "MonteCarloResult", "Outcome", "RunErrors", "monte_carlo", "nav_errors",
+           "run_once"]
 
 
 @dataclass(frozen=True)
@@ -161,6 +162,29 @@ def _run_job(args: tuple) -> RunErrors:
     return run_once(scenario, config, seed, perturb_init=perturb)
 
 
+def _runs_to_resolve(d: float, sd: float, prob: float, S: int, cap: int = 1_000_000) -> int | None:
+    """The least n > S with ``t_{n−1}(½ + prob/2)·sd/√n < d`` (``sd`` the spread of one run's
+    time-mean NEES); ``None`` beyond ``cap``."""
+    from scipy.stats import t as student
+
+    n = S + 1
+    while n <= cap:
+        if student.ppf(0.5 + prob / 2.0, n - 1) * sd / np.sqrt(n) < d:
+            return n
+        n = n + 1 if n < 100 else int(n * 1.05) + 1
+    return None
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """The acceptance outcome (:meth:`MonteCarloResult.outcome`): ``result`` ``pass``,
+    ``fail`` or ``undecided``, why, and for ``undecided`` the runs that would resolve it."""
+
+    result: str
+    reason: str
+    runs_needed: int | None = None
+
+
 @dataclass
 class MonteCarloResult:
     """Stacked runs: ``seeds`` (S,), ``t`` (M,) output times, ``nees[solution]`` (S, M, 3) of
@@ -238,6 +262,53 @@ class MonteCarloResult:
         ok = all(np.all(self.inside(s) >= min_fraction) for s in SOLUTIONS)
         return bool(ok and np.all(self.block_rms("smoother") <= self.block_rms("filter")))
 
+    def outcome(self, min_fraction: float = 0.9, prob: float = 0.99) -> Outcome:
+        """``pass`` (:meth:`passes`), ``fail`` or ``undecided``.
+
+        A failed rule is a **fail** when the runs resolve it: the smoothed RMS exceeds the
+        filtered, or a block below ``min_fraction`` has a time-mean NEES whose distance from 3
+        exceeds the two-sided ``prob`` Student-t quantile (S − 1 degrees of freedom) times its
+        standard error from the per-run means (runs are independent). Otherwise it is
+        **undecided**: the S runs cannot tell that block from a consistent one (a consistent
+        estimator misses the fraction rule with :meth:`miss_probability`), and
+        ``runs_needed`` = the least n with ``t_{n−1}·SEM·√(S/n) < |d|`` (d the measured deviation
+        taken as real, Student-t at n − 1) is how many would resolve it — ``None`` when the mean
+        NEES is 3 to rounding, where only a longer record helps (docs/monte_carlo.md §2)."""
+        from scipy.stats import t as student
+
+        if self.passes(min_fraction):
+            return Outcome("pass", f"≥ {100 * min_fraction:g} % of the samples inside the "
+                           "bounds for every block; smoothed RMS ≤ filtered")
+        if not np.all(self.block_rms("smoother") <= self.block_rms("filter")):
+            return Outcome("fail", "smoothed RMS above the filtered RMS")
+        S = self.runs
+        low = []
+        for s in SOLUTIONS:
+            m, sem = self.time_mean_nees(s)
+            for i in np.flatnonzero(self.inside(s) < min_fraction):
+                low.append((s, BLOCKS[i], float(self.inside(s)[i]), float(m[i]),
+                            float(sem[i])))
+        q = float(student.ppf(0.5 + prob / 2.0, S - 1)) if S > 1 else np.inf
+        resolved = [x for x in low if np.isfinite(x[4]) and abs(x[3] - 3.0) > q * x[4]]
+        if resolved:
+            s, b, f, m, sem = resolved[0]
+            return Outcome("fail", f"{s} {b}: {100 * f:.1f} % inside, mean NEES {m:.3g} ± "
+                           f"{sem:.2g} (3 expected, resolved by {S} runs at {100 * prob:g} %)")
+        need = []
+        for _, _, _, m, sem in low:
+            d = abs(m - 3.0)
+            if S < 2 or not np.isfinite(sem):
+                need.append(max(S + 1, 2))
+            elif d > 1e-9 * 3.0:
+                need.append(_runs_to_resolve(d, sem * np.sqrt(S), prob, S))
+        what = ", ".join(f"{x[0]} {x[1]} ({100 * x[2]:.1f} % inside, mean NEES {x[3]:.3g}"
+                         f" ± {x[4]:.2g})" for x in low)
+        n_req = max(need) if need else None
+        tail = (f"about {n_req} runs would if that deviation is real" if n_req is not None
+                else "no number of runs would (a longer record would)")
+        return Outcome("undecided", f"{S} runs cannot resolve {what} from a consistent "
+                       f"estimator; {tail}", n_req)
+
     def block_rms(self, solution: str) -> Array:
         """3-D RMS of pos [m], vel [m/s], att [rad] (3,)."""
         r = self.rms(solution)
@@ -266,6 +337,9 @@ class MonteCarloResult:
                 "rms_3d": dict(zip(BLOCKS, self.block_rms(s).tolist(), strict=True)),
             }
         out["passes"] = self.passes()
+        oc = self.outcome()
+        out["outcome"] = {"result": oc.result, "reason": oc.reason,
+                          "runs_needed": oc.runs_needed}
         return out
 
     def table(self) -> str:
@@ -289,8 +363,9 @@ class MonteCarloResult:
                              f"{m[i]:9.3f} ± {sem[i]:4.2f}"
                              f"{ne[i]:7.0f}"
                              f" {rr} {u}")
+        oc = self.outcome()
         lines.append("acceptance (≥ 90 % inside, smoothed RMS ≤ filtered): "
-                     + ("PASS" if self.passes() else "FAIL")
+                     + oc.result.upper() + f": {oc.reason}"
                      + "   (σ_in, P_miss: diagnostics of a consistent estimator's scatter)")
         return "\n".join(lines)
 
