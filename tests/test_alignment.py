@@ -331,6 +331,15 @@ def test_auto_init_heading_from_a_compass_when_parked():
     assert ini.sigma_att_N[2] == pytest.approx(np.deg2rad(1.2), rel=1e-3)
     e = R2rotvec(np.asarray(ds.truth.arrays["R_NB"][0]) @ ini.nav.R_NB.T)
     assert abs(e[2]) < 3.0 * ini.sigma_att_N[2]
+    # what the result's meta['alignment'] and the report get: the same findings, as data
+    from navlab.estimation.initial import alignment_summary
+    from navlab.units import from_si
+
+    al = alignment_summary(ini)
+    assert al["heading_source"] == "heading_stream" and al["window_s"] == ini.info["window_s"]
+    assert al["yaw_deg"] == pytest.approx(np.rad2deg(ini.nav.roll_pitch_yaw[2]))
+    np.testing.assert_allclose(al["sigma_att_deg"][2], 1.2, rtol=1e-3)
+    np.testing.assert_allclose(al["gyro_bias_dph"], from_si(ini.comp.bias_g, "deg/h"))
 
 
 def test_auto_init_gyrocompasses_a_navigation_grade_imu():

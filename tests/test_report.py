@@ -352,3 +352,10 @@ def test_end_to_end_filter_run_report(tmp_path):
         assert 0.2 < f[ax]["rms"] / f[ax]["mean_sigma"] < 3.0, (ax, f[ax])
     assert m["horizontal"]["rms"] <= f["horizontal"]["rms"]
     assert 0.95 < s["innovations"]["gnss"]["fraction_inside_3sigma"] <= 1.0
+    # what the initialisation found: stored in the result, in summary.json and on the page
+    al = s["alignment"]
+    assert al["mode"] == res.meta["alignment"]["mode"] and len(al["sigma_pos_m"]) == 3
+    assert json.loads(files.summary_json.read_text())["alignment"] == al
+    page = files.index.read_text()
+    assert "<h2>Initialisation</h2>" in page and "roll, pitch, yaw [deg]" in page
+    assert f"{al['yaw_deg']:.3f}" in page

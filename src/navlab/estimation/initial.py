@@ -134,7 +134,7 @@ def init_from_config(cfg: InitConfig, imu_stream: Any, imu_model: ImuErrorModel,
         R_EL = np.asarray(truth.R_EL[i])
         nav = NavState(t_start, R_EL, float(truth.z_EB[i]), R_EL.T @ np.asarray(truth.v_EB_E[i]),
                        np.asarray(truth.R_LB[i]))
-        return FilterInit(nav, s_pos, s_vel, s_att)
+        return FilterInit(nav, s_pos, s_vel, s_att, info={"mode": "truth"})
     lat, lon = deg(cfg.lat_deg), deg(cfg.lon_deg)
     if cfg.mode == "given":
         if cfg.yaw_deg is None:
@@ -143,7 +143,7 @@ def init_from_config(cfg: InitConfig, imu_stream: Any, imu_model: ImuErrorModel,
                                     roll=deg(cfg.roll_deg), pitch=deg(cfg.pitch_deg),
                                     yaw=deg(cfg.yaw_deg),
                                     wander_azimuth=deg(cfg.wander_azimuth_deg))
-        return FilterInit(nav, s_pos, s_vel, s_att)
+        return FilterInit(nav, s_pos, s_vel, s_att, info={"mode": "given"})
     # alignment
     sel = (t - dt >= t_start - 1e-9) & (t <= t_start + cfg.alignment_s + 1e-9)
     if sel.sum() < 2:

@@ -63,6 +63,32 @@ def _overview(s: dict[str, Any]) -> str:
     return _table(["item", "value"], rows, left=2)
 
 
+def _alignment(a: dict[str, Any]) -> str:
+    """What the initialisation found (``meta['alignment']``): mode, window, heading source,
+    initial attitude, σ and bias estimates, and any other finding as text."""
+    def vec(key: str, fmt: str = ".3g") -> str:
+        v = a.get(key)
+        return "–" if v is None else ", ".join(format(float(x), fmt) for x in v)
+
+    win = a.get("window_s")
+    rows = [["mode", _e(a.get("mode", "–"))],
+            ["window", "–" if not win else f"{win[0]:.3f} – {win[1]:.3f} s "
+                                            f"({win[1] - win[0]:.1f} s)"],
+            ["heading source", _e(a.get("heading_source", "–"))],
+            ["start time", f"{_num(a.get('t_s'), fmt='.3f')} s"],
+            ["roll, pitch, yaw [deg]", ", ".join(_num(a.get(k), fmt=".3f")
+                                                 for k in ("roll_deg", "pitch_deg", "yaw_deg"))],
+            ["σ attitude N, E, D [deg]", vec("sigma_att_deg")],
+            ["σ position N, E, D [m]", vec("sigma_pos_m")],
+            ["σ velocity N, E, D [m/s]", vec("sigma_vel_mps")],
+            ["gyro bias x, y, z [deg/h]", vec("gyro_bias_dph")],
+            ["accelerometer bias x, y, z [mg]", vec("acc_bias_mg")]]
+    shown = {"mode", "window_s", "heading_source", "t_s", "roll_deg", "pitch_deg", "yaw_deg",
+             "sigma_att_deg", "sigma_pos_m", "sigma_vel_mps", "gyro_bias_dph", "acc_bias_mg"}
+    rows += [[_e(k.replace("_", " ")), _e(v)] for k, v in a.items() if k not in shown]
+    return _table(["item", "value"], rows, left=2)
+
+
 def _innovations(s: dict[str, Any]) -> str:
     rows = []
     for name, st in s["innovations"].items():
@@ -137,6 +163,8 @@ def render_html(summary: dict[str, Any], figures: list[tuple[str, str, str]]) ->
              *(["<h2>One-click verdict</h2>", _verdict(summary["verdict"])]
                if summary.get("verdict") else []),
              "<h2>Summary</h2>", _overview(summary),
+             *(["<h2>Initialisation</h2>", _alignment(summary["alignment"])]
+               if summary.get("alignment") else []),
              "<h2>Innovation statistics</h2>", _innovations(summary),
              "<h2>Errors</h2>", _errors(summary)]
     section = None

@@ -106,5 +106,21 @@ def summarize(result, errors: dict[str, NavErrors] | None = None,
         "innovations": {s: innovation_stats(result.innovations[s]) for s in streams},
         "dataset_sha256": result.dataset_hash or None,
         "errors": {k: error_stats(v) for k, v in (errors or {}).items()},
+        "alignment": _plain(result.meta.get("alignment")),
     }
     return summary
+
+
+def _plain(x: Any) -> Any:
+    """Meta values as JSON-ready data (arrays → lists, numpy scalars → Python numbers)."""
+    if isinstance(x, dict):
+        return {str(k): _plain(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_plain(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return [_plain(v) for v in x.tolist()]
+    if isinstance(x, np.generic):
+        x = x.item()
+    if isinstance(x, float) and not np.isfinite(x):
+        return None  # summary.json is strict JSON
+    return x
