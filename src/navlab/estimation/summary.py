@@ -30,8 +30,10 @@ def _fmt(x: float | None, scale: float = 1.0, digits: int = 3) -> str:
 def print_summary(result: Any, truth: Any = None, console: Console | None = None) -> None:
     """Print the innovation table and (with ``truth``) the error-vs-σ table."""
     console = console or Console()
-    inn = Table(title="innovations (mean NIS of the accepted ones should be ≈ dof)")
-    for col in ("stream", "samples", "rejected", "dof", "mean NIS", "95 % band", "inside ±3σ"):
+    inn = Table(title="innovations (mean NIS of the accepted ones should be ≈ dof; re-admitted "
+                      "samples excluded, as in the one-click verdict)")
+    for col in ("stream", "samples", "rejected", "re-admitted", "dof", "mean NIS", "95 % band",
+                "inside ±3σ"):
         inn.add_column(col)
     for stream, d in sorted(result.innovations.items()):
         st = innovation_stats(d)
@@ -40,6 +42,7 @@ def print_summary(result: Any, truth: Any = None, console: Console | None = None
             stream,
             str(st["count"]),
             str(st["rejected"]),
+            str(st["readmitted"]),
             str(st["dof"]),
             _fmt(st.get("mean_nis")),
             f"{_fmt(band[0])} – {_fmt(band[1])}",
