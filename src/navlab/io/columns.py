@@ -18,11 +18,16 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Literal
 
+import numpy as np
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, field_validator, model_validator
 
 from navlab.data.kinds import default_unit_frame
-from navlab.units import dimension
+from navlab.io.checks import find_problem, parse_limit
+from navlab.io.errors import ParseError
+from navlab.io.source import read_source_text
+from navlab.units import dimension, to_si
+from navlab.yamlfile import DuplicateKeyError, load_yaml
 
 __all__ = ["FieldMap", "TextFormat", "TimeMap", "load_format", "source_fields"]
 
@@ -59,10 +64,13 @@ Column = int | str
 
 
 class FieldMap(BaseModel):
-    """One source field: its column(s) (1-based numbers or header names), unit and signs."""
+    """One source field: its column(s) (1-based numbers or header names), unit and signs — or,
+    for a quantity the file does not hold (typically a σ), a constant ``value`` (a number, or
+    one per component; a single number is used for every component)."""
 
     model_config = ConfigDict(extra="forbid")
-    columns: list[Column] = Field(min_length=1)
+    columns: list[Column] | None = Field(None, min_length=1)
+    value: float | list[float] | None = None
     unit: str | None = None
     signs: list[Literal[1, -1]] | None = None
 
@@ -73,17 +81,29 @@ class FieldMap(BaseModel):
 
     @field_validator("columns")
     @classmethod
-    def _positive(cls, v: list[Column]) -> list[Column]:
-        for c in v:
+    def _positive(cls, v: list[Column] | None) -> list[Column] | None:
+        for c in v or []:
             if isinstance(c, int) and c < 1:
                 raise ValueError(f"column numbers are 1-based, got {c}")
         return v
 
     @model_validator(mode="after")
     def _signs(self) -> FieldMap:
-        if self.signs is not None and len(self.signs) != len(self.columns):
-            raise ValueError(f"{len(self.signs)} signs for {len(self.columns)} columns")
+        if (self.columns is None) == (self.value is None):
+            raise ValueError("give either columns or a constant value")
+        if self.signs is not None:
+            if self.columns is None:
+                raise ValueError("signs only with columns")
+            if len(self.signs) != len(self.columns):
+                raise ValueError(f"{len(self.signs)} signs for {len(self.columns)} columns")
         return self
+
+    @property
+    def size(self) -> int:
+        """Number of columns (or of constant values; 0 for a single constant for all)."""
+        if self.columns is not None:
+            return len(self.columns)
+        return len(self.value) if isinstance(self.value, list) else 0
 
 
 class TimeMap(BaseModel):
@@ -114,6 +134,9 @@ class TextFormat(BaseModel):
     blank lines and lines starting with ``comment`` are skipped anywhere. ``nan_fields`` lists
     source fields where a NaN (a missing value) is accepted; anywhere else it is an error.
     ``imu_rule`` converts IMU rates to increments (see :func:`navlab.sensors.imu.rates2increments`).
+    ``limits`` overrides the plausible range of a source field (:mod:`navlab.io.checks`: a
+    magnitude like ``"4000 deg/s"`` or ``[lo, hi]``; bare numbers SI); IMU increments are
+    checked as rates against ``omega_IS_S``/``f_IS_S``.
     """
 
     model_config = ConfigDict(extra="forbid")
@@ -128,9 +151,16 @@ class TextFormat(BaseModel):
     fields: dict[str, FieldMap]
     imu_rule: Literal["rectangular", "trapezoid"] = "rectangular"
     nan_fields: list[str] = Field(default_factory=list)
+    limits: dict[str, Any] = Field(default_factory=dict)
     R_BS: list[list[float]] | None = None
     p_BS_B: list[float] | None = None
     params: dict[str, Any] = Field(default_factory=dict)
+    _limits: dict[str, tuple[float, float]] = PrivateAttr(default_factory=dict)
+
+    @property
+    def limit_overrides(self) -> dict[str, tuple[float, float]]:
+        """``limits`` in SI: source field → (lo, hi)."""
+        return self._limits
 
     @field_validator("delimiter")
     @classmethod
@@ -152,9 +182,10 @@ class TextFormat(BaseModel):
             if name not in allowed:
                 raise ValueError(f"fields.{name}: not a source field of kind {self.kind!r} "
                                  f"(allowed: {', '.join(allowed)})")
-            if len(fm.columns) != allowed[name]:
-                raise ValueError(f"fields.{name}: needs {allowed[name]} column(s), got "
-                                 f"{len(fm.columns)}")
+            if fm.size not in ((0, allowed[name]) if fm.value is not None else
+                               (allowed[name],)):
+                what = "column(s)" if fm.columns is not None else "value(s)"
+                raise ValueError(f"fields.{name}: needs {allowed[name]} {what}, got {fm.size}")
             if fm.unit is not None and name != "temperature":
                 want, got = dimension(si_unit(name)), dimension(fm.unit)
                 if want != got:
@@ -165,6 +196,20 @@ class TextFormat(BaseModel):
         for name in self.nan_fields:
             if name not in self.fields:
                 raise ValueError(f"nan_fields: {name!r} is not in fields")
+        self._limits = {}
+        for name, v in self.limits.items():
+            if name not in allowed:
+                raise ValueError(f"limits.{name}: not a source field of kind {self.kind!r} "
+                                 f"(allowed: {', '.join(allowed)})")
+            self._limits[name] = parse_limit(name, v, si_unit(name))
+        for name, fm in self.fields.items():
+            if fm.value is not None:
+                unit = fm.unit or si_unit(name)
+                a = np.atleast_1d(np.asarray(fm.value, dtype=float))[None, :]
+                got = find_problem(name, a if unit in ("1", "degC") else to_si(a, unit), unit,
+                                   self._limits)
+                if got is not None:
+                    raise ValueError(f"fields.{name}.value: {got[2]}")
         alts = sensors.get(self.kind).import_required
         if alts and not any(all(f in self.fields for f in alt) for alt in alts):
             opts = " or ".join("+".join(a) for a in alts)
@@ -181,11 +226,19 @@ class TextFormat(BaseModel):
 
 def load_format(source: str | Path | dict[str, Any]) -> TextFormat:
     """A :class:`TextFormat` from a dict, or a YAML/JSON file (pydantic validation errors name
-    the key)."""
+    the key; YAML errors, duplicate keys included, are :class:`ParseError` naming the line)."""
     if isinstance(source, dict):
         return TextFormat.model_validate(source)
     path = Path(source)
-    data = yaml.safe_load(path.read_text(encoding="utf-8"))
+    src = read_source_text(path)
+    try:
+        data = load_yaml("\n".join(src.lines))
+    except DuplicateKeyError as e:
+        raise ParseError(e.reason, file=path, line=e.line, column=e.column) from None
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        raise ParseError(f"not valid YAML: {e}", file=path,
+                         line=None if mark is None else mark.line + 1) from None
     if not isinstance(data, dict):
-        raise ValueError(f"{path}: a text format must be a mapping")
+        raise ParseError("a text format must be a mapping of keys", file=path)
     return TextFormat.model_validate(data)

@@ -6,7 +6,7 @@ from pathlib import Path
 
 from navlab.data.errors import DatasetError
 
-__all__ = ["ParseError"]
+__all__ = ["ParseError", "at_line"]
 
 
 class ParseError(DatasetError):
@@ -44,3 +44,16 @@ class ParseError(DatasetError):
                           line=self.line, column=self.column,
                           stream=self.stream if self.stream is not None else stream,
                           field=self.field, row=self.row)
+
+
+def at_line(e: DatasetError, file: str | Path, lines: object) -> ParseError:
+    """A stream-validation error (``row`` = sample index) as a ParseError naming the file and
+    the sample's source line (``lines[row]``)."""
+    line = None
+    if e.row is not None:
+        try:
+            line = int(lines[e.row])  # type: ignore[index]
+        except (IndexError, TypeError):
+            line = None
+    return ParseError(e.reason, file=e.file or file, line=line, stream=e.stream, field=e.field,
+                      row=None if line is not None else e.row)

@@ -22,13 +22,16 @@ class ImportResult:
     """Streams read from one file (``result["imu"]`` gives a stream by name).
 
     ``time`` is the time check/repair report of the file's rows; ``lines`` the 1-based source
-    line of each kept row (before any rate → increment conversion).
+    line of each kept row (before any rate → increment conversion); ``repairs`` what was
+    repaired to read the file (encoding, skipped garbage, …; also in each stream's
+    ``params['import_repairs']``).
     """
 
     path: Path
     streams: dict[str, Stream]
     time: TimeReport
     lines: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    repairs: list[str] = field(default_factory=list)
 
     def __getitem__(self, name: str) -> Stream:
         try:

@@ -28,11 +28,13 @@ from typing import Any
 
 import numpy as np
 
-from navlab.data import Stream
-from navlab.io.errors import ParseError
+from navlab.data import DatasetError, Stream
+from navlab.io.checks import check_field
+from navlab.io.errors import ParseError, at_line
 from navlab.io.geodetic import R_EN_from_lat_lon, cov_N2E, lat_lon_height2p_EB_E, vec_N2E
 from navlab.io.gpstime import WEEK_SECONDS, date2week_day, leap_seconds
 from navlab.io.result import ImportResult
+from navlab.io.source import log, read_source_text
 from navlab.io.table import _diagnose
 from navlab.nvector import n_E2R_EN, p_EB_E2n_EB_E
 from navlab.preproc.timecheck import check_time
@@ -68,6 +70,20 @@ def _cov(d: np.ndarray, o: np.ndarray) -> np.ndarray:
     return C
 
 
+#: the columns RTKLIB writes (outsolheads), by position type: position, σ (signed-sqrt
+#: covariance), velocity, velocity σ; plus the common Q ns age ratio
+_GROUPS = {
+    "geodetic": {"position": _LLH, "σ": ("sdn", "sde", "sdu", "sdne", "sdeu", "sdun"),
+                 "velocity": ("vn", "ve", "vu"),
+                 "velocity σ": ("sdvn", "sdve", "sdvu", "sdvne", "sdveu", "sdvun")},
+    "ecef": {"position": _XYZ, "σ": ("sdx", "sdy", "sdz", "sdxy", "sdyz", "sdzx"),
+             "velocity": ("vx", "vy", "vz"),
+             "velocity σ": ("sdvx", "sdvy", "sdvz", "sdvxy", "sdvyz", "sdvzx")},
+}
+_COMMON = ("q", "ns", "age", "ratio")
+_NTIME = 2  # a time takes two fields: 'yyyy/mm/dd hh:mm:ss' or 'week seconds'
+
+
 def _header(lines: list[str], path: Path) -> tuple[str, list[str], int]:
     """(time label, column names without units, 1-based line of the names line)."""
     for i in range(len(lines) - 1, -1, -1):
@@ -79,15 +95,50 @@ def _header(lines: list[str], path: Path) -> tuple[str, list[str], int]:
                      " in the '%' header lines", file=path, line=1)
 
 
+def _check_header(names: list[str], path: Path, line: int) -> str:
+    """The position type of a header (``geodetic``/``ecef``) after checking that it names
+    RTKLIB's columns: no unknown or repeated name, no half group (a σ set without all six
+    elements cannot form the covariance), Q present."""
+
+    def err(msg: str, j: int | None = None) -> ParseError:
+        return ParseError(msg, file=path, line=line,
+                          column=None if j is None else f"{j + _NTIME + 1} ({names[j]})")
+
+    for j, n in enumerate(names):
+        if names.index(n) != j:
+            raise err(f"column {n!r} is named twice in the header", j)
+    types = [k for k, g in _GROUPS.items() if any(x in names for x in g["position"])]
+    if len(types) != 1:
+        raise err("the header names " + ("both geodetic and ECEF position columns" if types
+                  else f"no position columns {_LLH} or {_XYZ} (got {', '.join(names)}); ENU "
+                  "baseline output is not supported"))
+    g = _GROUPS[types[0]]
+    known = set(_COMMON).union(*g.values())
+    for j, n in enumerate(names):
+        if n not in known:
+            raise err(f"unknown column {n!r} for an RTKLIB {types[0]} .pos file (its columns: "
+                      f"{', '.join(c for grp in g.values() for c in grp)}, "
+                      f"{', '.join(_COMMON)}); a renamed or foreign header?", j)
+    for what, cols in g.items():
+        have = [c for c in cols if c in names]
+        if have and len(have) != len(cols):
+            missing = [c for c in cols if c not in names]
+            raise err(f"incomplete {what} columns: {', '.join(have)} without "
+                      f"{', '.join(missing)}")
+    if "q" not in names:
+        raise err("no Q (quality) column in the header")
+    if g["velocity σ"][0] in names and g["velocity"][0] not in names:
+        raise err("velocity σ columns without velocity columns")
+    return types[0]
+
+
 def read_pos(path: str | Path, *, name: str = "gnss", time_policy: str | tuple[str, ...]
              = "error", gap_factor: float = 5.0, leap_seconds_utc: int | None = None
              ) -> ImportResult:
     """Read an RTKLIB ``.pos`` file (see the module doc); errors name file, line and column."""
     path = Path(path)
-    try:
-        raw = path.read_text(encoding="utf-8", errors="replace").splitlines()
-    except FileNotFoundError:
-        raise ParseError("no such file", file=path) from None
+    src = read_source_text(path)
+    raw = src.lines
     head = [ln for ln in raw if ln.startswith("%")]
     label, names, names_line = _header(raw[: len(head) + 1] if head else raw, path)
     if label == "JST":
@@ -96,12 +147,7 @@ def read_pos(path: str | Path, *, name: str = "gnss", time_policy: str | tuple[s
     if any(n.startswith("latitude(d'") or n == "latitude(d" for n in names):
         raise ParseError("degree-minute-second latitudes are not supported; output decimal "
                          "degrees (RTKLIB option -d off)", file=path, line=names_line)
-    geo = all(x in names for x in _LLH)
-    ecef = all(x in names for x in _XYZ)
-    if not (geo or ecef):
-        raise ParseError(f"no position columns {_LLH} or {_XYZ} in the header (got "
-                         f"{', '.join(names)}); ENU baseline output is not supported",
-                         file=path, line=names_line)
+    geo = _check_header(names, path, names_line) == "geodetic"
     data, nums = [], []
     for i, ln in enumerate(raw):
         s = ln.strip()
@@ -126,24 +172,39 @@ def read_pos(path: str | Path, *, name: str = "gnss", time_policy: str | tuple[s
                            lines=lines, source=path, stream=name)
     v = values[keep]
     t = t_all[keep]
+    kept_lines = lines[keep]
     col = {n: j for j, n in enumerate(names)}
-    ntime = 2
+    repairs = list(src.repairs)
 
-    def c(*keys: str) -> np.ndarray:
-        missing = [k for k in keys if k not in col]
-        if missing:
-            raise ParseError(f"missing column(s) {', '.join(missing)} in the header",
-                             file=path, line=names_line)
+    def where(k: str) -> str:
+        return f"{col[k] + _NTIME + 1} ({k})"
+
+    def line_of(r: int) -> int:
+        return int(kept_lines[r])
+
+    def c(*keys: str, check: str | None = None, unit: str = "m") -> np.ndarray:
         a = v[:, [col[k] for k in keys]]
         bad = ~np.isfinite(a)
         if bad.any():
             r, j = np.argwhere(bad)[0]
             raise ParseError(f"value {a[r, j]} is not a finite number", file=path,
-                             line=int(lines[keep[r]]),
-                             column=f"{col[keys[j]] + ntime + 1} ({keys[j]})")
+                             line=line_of(r), column=where(keys[j]))
+        if check is not None:
+            si = a * DEG if unit == "deg" else a
+            check_field(check, si, unit=unit, path=path, line=line_of,
+                        column=lambda j: where(keys[j]))
         return a
 
-    q = c("q")[:, 0]
+    def counts(k: str, hi: int, what: str) -> np.ndarray:
+        a = c(k)[:, 0]
+        bad = (a != np.round(a)) | (a < 0) | (a > hi)
+        if bad.any():
+            r = int(np.argmax(bad))
+            raise ParseError(f"{what} {a[r]:g} is not an integer in [0, {hi}]", file=path,
+                             line=line_of(r), column=where(k))
+        return a.astype(np.int64)
+
+    q = counts("q", 6, "Q (RTKLIB quality: 1 fix … 6 ppp)")
     params: dict[str, Any] = {"source": str(path), "format": "rtklib_pos", "gps_week": w0,
                               "time_system": "GPST" if label == "GPST" else
                               f"GPST (converted from {label})",
@@ -152,48 +213,75 @@ def read_pos(path: str | Path, *, name: str = "gnss", time_policy: str | tuple[s
     if rep.actions:
         params["time_repair"] = list(rep.actions)
     if geo:
-        lat, lon = c("latitude")[:, 0] * DEG, c("longitude")[:, 0] * DEG
-        p_EB_E = lat_lon_height2p_EB_E(lat, lon, c("height")[:, 0])
+        lat = c("latitude", check="lat", unit="deg")[:, 0] * DEG
+        lon = c("longitude", check="lon", unit="deg")[:, 0] * DEG
+        p_EB_E = lat_lon_height2p_EB_E(lat, lon, c("height", check="height")[:, 0])
         R_EN = R_EN_from_lat_lon(lat, lon)
     else:
-        p_EB_E = c(*_XYZ)
+        p_EB_E = c(*_XYZ, check="p_EB_E")
         R_EN = n_E2R_EN(p_EB_E2n_EB_E(p_EB_E)[0])
     fields: dict[str, np.ndarray] = {"p_EB_E": p_EB_E}
     if "ns" in col:
-        fields["n_sats"] = c("ns")[:, 0].astype(np.int64)
+        fields["n_sats"] = counts("ns", 1000, "ns (number of satellites)")
     cov = None
-    if geo and all(k in col for k in ("sdn", "sde", "sdu", "sdne", "sdeu", "sdun")):
-        C_ENU = _cov(c("sde", "sdn", "sdu"), c("sdne", "sdun", "sdeu"))
+    if geo and "sdn" in col:
+        C_ENU = _cov(c("sde", "sdn", "sdu", check="sigma_p_EB_N"), c("sdne", "sdun", "sdeu"))
         cov = cov_N2E(R_EN, _enu2ned_cov(C_ENU))
-    elif ecef and all(k in col for k in ("sdx", "sdy", "sdz", "sdxy", "sdyz", "sdzx")):
-        cov = _cov(c("sdx", "sdy", "sdz"), c("sdxy", "sdyz", "sdzx"))
-    out = {name: Stream(name, "gnss_position", t, fields, cov=cov,
-                        quality=q.astype(np.int64), params=dict(params))}
-    vel = ("vn", "ve", "vu") if geo else ("vx", "vy", "vz")
-    if all(k in col for k in vel):
-        if geo:
-            v_enu = c("ve", "vn", "vu")
-            v_E = vec_N2E(R_EN, _enu2ned(v_enu))
-            vcov = None
-            if all(k in col for k in ("sdvn", "sdve", "sdvu", "sdvne", "sdveu", "sdvun")):
-                Cv = _cov(c("sdve", "sdvn", "sdvu"), c("sdvne", "sdvun", "sdveu"))
-                vcov = cov_N2E(R_EN, _enu2ned_cov(Cv))
-        else:
-            v_E = c(*vel)
-            vcov = None
-            if all(k in col for k in ("sdvx", "sdvy", "sdvz", "sdvxy", "sdvyz", "sdvzx")):
-                vcov = _cov(c("sdvx", "sdvy", "sdvz"), c("sdvxy", "sdvyz", "sdvzx"))
-        vf = {"v_EB_E": v_E}
-        if "n_sats" in fields:
-            vf["n_sats"] = fields["n_sats"]
-        out[f"{name}_velocity"] = Stream(f"{name}_velocity", "gnss_velocity", t, vf, cov=vcov,
-                                         quality=q.astype(np.int64), params=dict(params))
-    st = {k: c(k)[:, 0] for k in ("age", "ratio") if k in col}
+    elif not geo and "sdx" in col:
+        cov = _cov(c("sdx", "sdy", "sdz", check="sigma_p_EB_E"), c("sdxy", "sdyz", "sdzx"))
+    vel = _velocity(c, v, col, geo, R_EN, q, path, kept_lines, repairs)
+    st = {k: c(k, check="age" if k == "age" else "ratio", unit="s" if k == "age" else "1")[:, 0]
+          for k in ("age", "ratio") if k in col}
+    if repairs:
+        params["import_repairs"] = repairs
+    streams: dict[str, Stream] = {}
+
+    def add(s_name: str, kind: str, *a: Any, **kw: Any) -> None:
+        try:
+            streams[s_name] = Stream(s_name, kind, *a, params=dict(params), **kw)
+        except DatasetError as e:
+            raise at_line(e, path, kept_lines) from None
+
+    add(name, "gnss_position", t, fields, cov=cov, quality=q)
+    if vel is not None:
+        vf = {"v_EB_E": vel[0], **({"n_sats": fields["n_sats"]} if "n_sats" in fields else {})}
+        add(f"{name}_velocity", "gnss_velocity", t, vf, cov=vel[1], quality=vel[2])
     if st:
-        out[f"{name}_status"] = Stream(f"{name}_status", "generic", t, st,
-                                       units={"age": "s", "ratio": "1"} if "age" in st else
-                                       {"ratio": "1"}, params=dict(params))
-    return ImportResult(path, out, rep, lines[keep])
+        add(f"{name}_status", "generic", t, st, units={k: "s" if k == "age" else "1" for k in st})
+    return ImportResult(path, streams, rep, kept_lines, repairs)
+
+
+def _velocity(c: Any, v: np.ndarray, col: dict[str, int], geo: bool, R_EN: np.ndarray,
+              q: np.ndarray, path: Path, lines: np.ndarray, repairs: list[str]
+              ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray] | None:
+    """``(v_EB_E, cov or None, quality)`` of the velocity columns, or None without them.
+
+    RTKLIB writes velocity σ 0 where it did not estimate a velocity (no dynamics model): such
+    epochs keep their row with quality 0 (unusable) — a logged repair; any other σ ≤ 0 is an
+    error."""
+    vel = ("vn", "ve", "vu") if geo else ("vx", "vy", "vz")
+    if vel[0] not in col:
+        return None
+    v_E = (vec_N2E(R_EN, _enu2ned(c("ve", "vn", "vu", check="v_EB_N", unit="m/s"))) if geo
+           else c(*vel, check="v_EB_E", unit="m/s"))
+    sd = ("sdve", "sdvn", "sdvu") if geo else ("sdvx", "sdvy", "sdvz")
+    off = ("sdvne", "sdvun", "sdveu") if geo else ("sdvxy", "sdvyz", "sdvzx")
+    quality = q.copy()
+    if sd[0] not in col:
+        return v_E, None, quality
+    d, o = c(*sd), c(*off)
+    none = (d == 0).all(axis=1) & (o == 0).all(axis=1)
+    if none.any():
+        quality[none] = 0
+        msg = (f"{int(none.sum())} epoch(s) with velocity σ 0 (not estimated by RTKLIB) get "
+               f"velocity quality 0, first at line {int(lines[int(np.argmax(none))])}")
+        repairs.append(msg)
+        log.warning("%s: %s", path, msg)
+        d = np.where(none[:, None], 1.0, d)  # a placeholder, never used (quality 0)
+    check_field("sigma_v_EB_N", d, unit="m/s", path=path, line=lambda r: int(lines[r]),
+                column=lambda j: f"{col[sd[j]] + _NTIME + 1} ({sd[j]})")
+    C = _cov(d, o)
+    return v_E, cov_N2E(R_EN, _enu2ned_cov(C)) if geo else C, quality
 
 
 _P = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])  # x_NED = _P x_ENU
@@ -230,8 +318,14 @@ def _times(data: list[str], nums: list[int], path: Path, label: str,
             try:
                 w, dow = date2week_day(y, mo, d)
             except ValueError as e:
-                raise ParseError(str(e), file=path, line=ln, column="1 (date)") from None
-            sec = int(mt.group(1)) * 3600.0 + int(mt.group(2)) * 60.0 + float(mt.group(3))
+                raise ParseError(f"date {a!r}: {e}", file=path, line=ln,
+                                 column="1 (date)") from None
+            hh, mm, ss = int(mt.group(1)), int(mt.group(2)), float(mt.group(3))
+            max_s = 61.0 if label == "UTC" else 60.0  # UTC may show a leap second 60.x
+            if hh > 23 or mm > 59 or ss >= max_s:
+                raise ParseError(f"time {b!r} is not a time of day (hh ≤ 23, mm ≤ 59, "
+                                 f"ss < {max_s:g})", file=path, line=ln, column="2 (time)")
+            sec = hh * 3600.0 + mm * 60.0 + ss
             if label == "UTC":
                 sec += leap if leap is not None else leap_seconds(_dt.date(y, mo, d))
             week[i], sow[i] = w, dow * 86400.0 + sec
@@ -241,6 +335,12 @@ def _times(data: list[str], nums: list[int], path: Path, label: str,
             except ValueError:
                 raise ParseError(f"time {a!r} {b!r} is neither 'yyyy/mm/dd hh:mm:ss' nor "
                                  "'week seconds'", file=path, line=ln, column="1") from None
+            if not 0 <= week[i] <= 9999:
+                raise ParseError(f"GPS week {a} is not in [0, 9999]", file=path, line=ln,
+                                 column="1 (week)")
+            if not 0 <= sow[i] < WEEK_SECONDS:
+                raise ParseError(f"seconds of week {b} are not in [0, 604800)", file=path,
+                                 line=ln, column="2 (seconds of week)")
             if label == "UTC":
                 sow[i] += leap if leap is not None else 18
         rest.append(r)

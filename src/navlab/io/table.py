@@ -6,12 +6,13 @@ the first bad line and column and raises :class:`~navlab.io.errors.ParseError` n
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from navlab.io.errors import ParseError
+from navlab.io.source import read_source_text
 
 __all__ = ["Table", "read_table", "split_lines"]
 
@@ -26,20 +27,21 @@ class Table:
     lines: np.ndarray
     header: list[str]
     names: list[str] | None = None
+    repairs: list[str] = field(default_factory=list)
 
     @property
     def ncols(self) -> int:
         return int(self.values.shape[1])
 
 
-def split_lines(text: str, comment: str | None, header_rows: int
+def split_lines(text: str | list[str], comment: str | None, header_rows: int
                 ) -> tuple[list[str], list[int], list[str]]:
     """Data lines, their 1-based line numbers, and the header lines (skipped rows + comments).
 
     The first ``header_rows`` lines are header; after them, blank lines and lines starting with
     ``comment`` are skipped (comment lines before the first data line are kept as header).
     """
-    raw = text.splitlines()
+    raw = text.split("\n") if isinstance(text, str) else text
     header = raw[:header_rows]
     data: list[str] = []
     nums: list[int] = []
@@ -85,20 +87,20 @@ def _diagnose(path: Path, data: list[str], nums: list[int], delimiter: str | Non
 def read_table(path: str | Path, *, delimiter: str | None = ",", comment: str | None = "#",
                header_rows: int = 0, names_row: int | None = None,
                text: str | None = None) -> Table:
-    """Read the numeric table in ``path`` (``delimiter=None``: any whitespace).
+    """Read the numeric table in ``path`` (``delimiter=None``: any whitespace; compressed and
+    odd encodings as :mod:`navlab.io.source`).
 
     ``names_row`` (0-based, within the header lines) gives column names, split with the same
     delimiter (a leading comment character is removed). Raises :class:`ParseError` naming the
     file and line for a missing file, no data, a wrong column count or a non-numeric value.
     """
     path = Path(path)
+    repairs: list[str] = []
     if text is None:
-        try:
-            text = path.read_text(encoding="utf-8", errors="replace")
-        except FileNotFoundError:
-            raise ParseError("no such file", file=path) from None
-        except IsADirectoryError:
-            raise ParseError("is a folder, not a text file", file=path) from None
+        src = read_source_text(path)
+        text, repairs = src.lines, src.repairs
+    elif isinstance(text, str):
+        text = text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
     data, nums, header = split_lines(text, comment, header_rows)
     names = None
     if names_row is not None:
@@ -110,7 +112,7 @@ def read_table(path: str | Path, *, delimiter: str | None = ",", comment: str | 
             h = h[len(comment):]
         names = _tokens(h, delimiter)
     if not data:
-        raise ParseError("no data lines", file=path, line=len(text.splitlines()) + 1)
+        raise ParseError("no data lines", file=path, line=len(text) + 1)
     try:
         values = np.loadtxt(data, delimiter=delimiter, dtype=np.float64, ndmin=2,
                             comments=None)
@@ -120,4 +122,4 @@ def read_table(path: str | Path, *, delimiter: str | None = ",", comment: str | 
     if names is not None and len(names) != ncols:
         raise ParseError(f"header names {len(names)} columns but the data have {ncols}",
                          file=path, line=names_row + 1)
-    return Table(path, values, np.asarray(nums, dtype=np.int64), header, names)
+    return Table(path, values, np.asarray(nums, dtype=np.int64), header, names, repairs)

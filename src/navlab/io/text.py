@@ -17,7 +17,8 @@ import numpy as np
 
 from navlab import sensors
 from navlab.data import Stream
-from navlab.io.columns import TextFormat, load_format, si_unit
+from navlab.io.checks import MAX_ABS_TIME, check_field
+from navlab.io.columns import TextFormat, load_format, si_unit, source_fields
 from navlab.io.errors import ParseError
 from navlab.io.result import ImportResult
 from navlab.io.table import Table, read_table
@@ -58,8 +59,15 @@ class _Cols:
         return f"{j + 1} ({what}{', ' + nm[j] if nm else ''})"
 
     def get(self, name: str, rows: np.ndarray, *, nan_ok: bool = False) -> np.ndarray:
-        """Field ``name`` in SI, (n,) or (n,3), for the table rows ``rows``."""
+        """Field ``name`` in SI, (n,) or (n,3), for the table rows ``rows``; every value
+        checked against its plausible range (:mod:`navlab.io.checks`)."""
         fm = self.fmt.fields[name]
+        unit = fm.unit or si_unit(name)
+        if fm.value is not None:  # a constant (validated with the format)
+            width = source_fields(self.fmt.kind)[name]
+            v = np.broadcast_to(np.asarray(fm.value, dtype=float), (width,))
+            a = np.tile(v if unit in ("1", "degC") else to_si(v, unit), (rows.size, 1))
+            return a[:, 0] if width == 1 else a
         idx = [self.index(c, f"{name}[{i}]" if len(fm.columns) > 1 else name)
                for i, c in enumerate(fm.columns)]
         a = self.table.values[rows][:, idx]
@@ -73,17 +81,32 @@ class _Cols:
                              f"{'' if nan_ok else '; list the field in nan_fields to accept NaN'}"
                              ")", file=self.path, line=int(self.table.lines[rows[r]]),
                              column=self.label(idx[c], what))
-        unit = fm.unit or si_unit(name)
         if unit not in ("1", "degC"):
             a = to_si(a, unit)
+        self.check(name, a, rows, idx, unit)
         return a[:, 0] if len(idx) == 1 else a
+
+    def check(self, name: str, a_si: np.ndarray, rows: np.ndarray, idx: list[int],
+              unit: str, limit: str | None = None, hint: str = "") -> None:
+        """Plausible-range check of field ``name`` (against the range of ``limit``, default
+        the field's own) naming file, line and column."""
+        vec = len(idx) > 1
+        check_field(limit or name, a_si, unit=unit, path=self.path,
+                    line=lambda r: int(self.table.lines[rows[r]]),
+                    column=lambda c: self.label(idx[c], f"{name}[{c}]" if vec else name),
+                    overrides=self.fmt.limit_overrides, hint=hint)
+
+    def columns_of(self, name: str) -> list[int]:
+        """0-based table columns of field ``name`` (resolved names)."""
+        fm = self.fmt.fields[name]
+        return [self.index(c, name) for c in fm.columns or []]
 
     def get_int(self, name: str, rows: np.ndarray) -> np.ndarray:
         a = self.get(name, rows)
         frac = a != np.round(a)
         if frac.any():
             r = int(np.argmax(frac))
-            j = self.index(self.fmt.fields[name].columns[0], name)
+            j = self.columns_of(name)[0]
             raise ParseError(f"{a[r]} is not an integer", file=self.path,
                              line=int(self.table.lines[rows[r]]), column=self.label(j, name))
         return a.astype(np.int64)
@@ -99,13 +122,20 @@ def _times(cols: _Cols, fmt: TextFormat) -> tuple[np.ndarray, dict[str, Any]]:
         r = int(np.argmax(bad))
         raise ParseError(f"time is {t[r]} (must be a finite number)", file=tb.path,
                          line=int(tb.lines[r]), column=cols.label(j, "t"))
+    big = np.abs(t) > MAX_ABS_TIME
+    if big.any():
+        r = int(np.argmax(big))
+        raise ParseError(f"time {tb.values[r, j]:.6g} {fmt.time.unit} = {t[r]:.6g} s is not a "
+                         f"time of any clock (|t| ≤ {MAX_ABS_TIME:g} s); is time.unit right?",
+                         file=tb.path, line=int(tb.lines[r]), column=cols.label(j, "t"))
     if fmt.time.week_column is not None:
         jw = cols.index(fmt.time.week_column, "GPS week")
         week = tb.values[:, jw]
-        if not np.isfinite(week).all() or (week != np.round(week)).any():
-            r = int(np.argmax(~np.isfinite(week) | (week != np.round(week))))
-            raise ParseError(f"GPS week {week[r]} is not an integer", file=tb.path,
-                             line=int(tb.lines[r]), column=cols.label(jw, "week"))
+        wrong = ~np.isfinite(week) | (week != np.round(week)) | (week < 0) | (week > 9999)
+        if wrong.any():
+            r = int(np.argmax(wrong))
+            raise ParseError(f"GPS week {week[r]:g} is not an integer in [0, 9999]",
+                             file=tb.path, line=int(tb.lines[r]), column=cols.label(jw, "week"))
         w0 = int(week[0])
         t = t + (week - w0) * WEEK_SECONDS
         extra["gps_week"] = w0
@@ -149,6 +179,8 @@ def read_text(
                          **(params or {})}
     if rep.actions:
         p["time_repair"] = list(rep.actions)
+    if tb.repairs:
+        p["import_repairs"] = list(tb.repairs)
     mount: dict[str, Any] = {}
     if fmt.R_BS is not None:
         mount["R_BS"] = np.asarray(fmt.R_BS, dtype=float)
@@ -158,13 +190,19 @@ def read_text(
     kind = sensors.get(fmt.kind)
     try:
         streams = (kind.import_stream or default_import)(src)
+        if fmt.kind == "imu" and "dtheta" in fmt.fields:  # increments: plausible as rates
+            s_imu = streams[name]
+            dt = s_imu.fields["dt"][:, None]
+            for inc, rate, unit in (("dtheta", "omega_IS_S", "deg/s"), ("dv", "f_IS_S", "g")):
+                cols.check(inc, s_imu.fields[inc] / dt, keep, cols.columns_of(inc), unit,
+                           limit=rate, hint=f" ({inc} / dt checked as {rate})")
     except ParseError:
         raise
     except ValueError as e:  # DatasetError from Stream validation: add the file
         if hasattr(e, "with_context"):
             raise e.with_context(file=path) from None
         raise
-    return ImportResult(path, streams, rep, tb.lines[keep])
+    return ImportResult(path, streams, rep, tb.lines[keep], list(tb.repairs))
 
 
 @dataclass

@@ -29,6 +29,7 @@ from navlab.io.columns import TextFormat
 from navlab.io.errors import ParseError
 from navlab.io.gpstime import datetime2week_sow
 from navlab.io.result import ImportResult
+from navlab.io.source import read_source_bytes
 from navlab.io.table import read_table
 from navlab.io.text import ImportSource, _Cols
 from navlab.preproc.timecheck import check_time
@@ -60,10 +61,7 @@ class TimeTag:
 def read_timetag(path: str | Path) -> TimeTag:
     """Decode an RTKLIB time-tag file (see the module doc); errors name the file."""
     path = Path(path)
-    try:
-        b = path.read_bytes()
-    except FileNotFoundError:
-        raise ParseError("no such file", file=path) from None
+    b, _ = read_source_bytes(path)
     if len(b) < _HEAD + 12 or not b.startswith(b"TIMETAG RTKLIB"):
         raise ParseError("not an RTKLIB time-tag file (no 'TIMETAG RTKLIB' header)", file=path)
     version = b[15:_HEAD - 4].split(b"\0", 1)[0].decode("ascii", "replace").strip()
@@ -95,10 +93,11 @@ def read_counter_imu(path: str | Path, tag: str | Path | None = None, *, name: s
                      drop_ends: bool = True, rule: str = "rectangular",
                      fmt: TextFormat | None = None,
                      time_policy: str | tuple[str, ...] = "error") -> ImportResult:
-    """The raw counter IMU log + its tag file (default ``<path>.tag``) → IMU stream on GPST
-    seconds of week (rule in the module doc; rates → increments by ``rule``)."""
+    """The raw counter IMU log + its tag file (default ``<path>.tag``; for a compressed
+    ``imu.csv.gz`` also ``imu.csv.tag`` and ``imu.csv.tag.gz``) → IMU stream on GPST seconds of
+    week (rule in the module doc; rates → increments by ``rule``)."""
     path = Path(path)
-    tt = read_timetag(tag if tag is not None else path.with_name(path.name + ".tag"))
+    tt = read_timetag(tag if tag is not None else _default_tag(path))
     fmt = (fmt or _RAW).model_copy(update={"imu_rule": rule})
     tb = read_table(path, delimiter=fmt.delimiter, comment=fmt.comment)
     cols = _Cols(tb, fmt)
@@ -131,5 +130,18 @@ def read_counter_imu(path: str | Path, tag: str | Path | None = None, *, name: s
                                                if drop_ends else [])}
     if rep.actions:
         p["time_repair"] = list(rep.actions)
+    if tb.repairs:
+        p["import_repairs"] = list(tb.repairs)
     streams = import_imu(ImportSource(name, "imu", t, p, {}, fmt, cols, sel))
-    return ImportResult(path, streams, rep, tb.lines[sel])
+    return ImportResult(path, streams, rep, tb.lines[sel], list(tb.repairs))
+
+
+def _default_tag(path: Path) -> Path:
+    """``<log>.tag`` beside the log; for a compressed log the first existing of
+    ``<log without .gz/.xz/.bz2>.tag`` and that with the same compression suffix."""
+    cands = [path.with_name(path.name + ".tag")]
+    if path.suffix.lower() in (".gz", ".xz", ".bz2"):
+        stem = path.with_suffix("")
+        cands += [stem.with_name(stem.name + ".tag"),
+                  stem.with_name(stem.name + ".tag" + path.suffix)]
+    return next((c for c in cands if c.exists()), cands[0])

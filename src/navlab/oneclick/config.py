@@ -28,6 +28,7 @@ from navlab.estimation.config import ConfigError, EstimatorConfig, parse_config
 from navlab.io import FORMATS, TextFormat
 from navlab.preproc import POLICIES
 from navlab.schema import format_validation_errors
+from navlab.yamlfile import load_yaml
 
 __all__ = [
     "IMPORTERS",
@@ -345,7 +346,7 @@ def load_oneclick(path: str | Path) -> tuple[OneClickConfig, str]:
         raise OneClickConfigError(f"{path}: cannot read the configuration ({exc.strerror})"
                                   ) from None
     try:
-        data = yaml.safe_load(text)
+        data = load_yaml(text)
     except yaml.YAMLError as exc:
         raise OneClickConfigError(f"{path}: not valid YAML: {exc}") from None
     return parse_oneclick(data, str(path), base_dir=p.parent), text

@@ -30,6 +30,7 @@ from pydantic import (
 
 from navlab.schema import format_validation_errors
 from navlab.units import parse_quantity
+from navlab.yamlfile import load_yaml
 
 __all__ = [
     "Scenario",
@@ -403,7 +404,7 @@ def load_scenario(path: str | Path) -> tuple[Scenario, str]:
     except OSError as exc:
         raise ScenarioError(f"{path}: cannot read the scenario file ({exc.strerror})") from None
     try:
-        data = yaml.safe_load(text)
+        data = load_yaml(text)
     except yaml.YAMLError as exc:
         raise ScenarioError(f"{path}: not valid YAML: {exc}") from None
     return parse_scenario(data, str(path)), text
