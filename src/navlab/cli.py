@@ -245,6 +245,41 @@ def oneclick(
 app.command("montecarlo")(montecarlo_command)
 
 
+@app.command("import")
+def import_logs(
+    source: Path = typer.Argument(..., help="A log file, or a YAML file with `inputs` (a "
+                                  "one-click configuration works as it is)."),
+    output: Path = typer.Option(..., "-o", "--output", help="Dataset file to write (HDF5)."),
+    fmt: str | None = typer.Option(None, "--format", help="Format of a single log: a built-in "
+                                   "text format, a column-map .yaml, rtklib_pos or nmea "
+                                   "(default: from the name, .pos/.nmea)."),
+    name: str | None = typer.Option(None, "--name", help="Stream name for a single log."),
+    time_policy: list[str] | None = typer.Option(None, "--time-policy", help="Time repair "
+                                                 "(repeatable): sort, drop_duplicates, …"),
+) -> None:
+    """Import raw logs into a navlab dataset: the one-click import step alone."""
+    from rich.console import Console
+    from rich.markup import escape
+
+    from navlab.oneclick.dataset_import import import_dataset
+    from navlab.oneclick.notes import OneClickError
+
+    console = Console(stderr=True)
+    try:
+        ds, notes = import_dataset(source, output, fmt=fmt, name=name,
+                                   time_policy=time_policy or None)
+    except (OneClickError, OSError, ValueError) as exc:
+        console.print(f"[red]error:[/red] {escape(str(exc))}", highlight=False)
+        raise typer.Exit(2) from None
+    for note in notes:
+        console.print(f"[yellow]warning[/yellow] {escape(str(note))}", highlight=False)
+    for s in ds.streams.values():
+        t0, t1 = (float(s.t[0]), float(s.t[-1])) if len(s.t) else (float("nan"),) * 2
+        console.print(escape(f"{s.name:>18}  {s.kind:<14} {len(s.t):>8} samples  "
+                             f"t {t0:.3f} … {t1:.3f} s"), highlight=False)
+    console.print(escape(f"wrote {output}: {len(ds.streams)} stream(s)"), highlight=False)
+
+
 @app.command()
 def version() -> None:
     """Print the navlab version."""

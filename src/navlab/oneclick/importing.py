@@ -1,5 +1,6 @@
-"""One-click step 1: read every raw input file with its importer (``navlab.io``), with the time
-check/repair policy of the configuration; returns the streams, the time reports and notes."""
+"""One-click step 1 (and ``navlab import``): read every raw input file with its importer
+(``navlab.io``), with the time check/repair policy of the configuration; returns the streams,
+the time reports and notes (import repairs — encoding, skipped garbage — and time repairs)."""
 
 from __future__ import annotations
 
@@ -32,7 +33,7 @@ def time_notes(stream: Stream, rep: TimeReport, repairs: bool = True) -> list[No
 
 
 def _read(key: str, inp: InputConfig, base: Path, policy: Any, gap_factor: float
-          ) -> tuple[dict[str, Stream], list[TimeReport]]:
+          ) -> tuple[dict[str, Stream], list[TimeReport], list[str]]:
     path = base / inp.file
     opts = dict(inp.options)
     if inp.format == "dataset":
@@ -43,7 +44,7 @@ def _read(key: str, inp: InputConfig, base: Path, policy: Any, gap_factor: float
             rep.source = str(path)
             out[name] = s2
             reps.append(rep)
-        return out, reps
+        return out, reps, []
     if inp.format == "rtklib_pos":
         res = nio.read_pos(path, name=key, time_policy=policy, gap_factor=gap_factor, **opts)
     elif inp.format == "nmea":
@@ -56,7 +57,7 @@ def _read(key: str, inp: InputConfig, base: Path, policy: Any, gap_factor: float
             fmt = base / fmt
         res = nio.read_text(path, fmt, name=key, time_policy=policy, gap_factor=gap_factor,
                             **opts)
-    return dict(res.streams), [res.time] * len(res.streams)
+    return dict(res.streams), [res.time] * len(res.streams), list(res.repairs)
 
 
 def import_inputs(cfg: OneClickConfig, base_dir: str | Path
@@ -70,10 +71,11 @@ def import_inputs(cfg: OneClickConfig, base_dir: str | Path
     for key, inp in cfg.inputs.items():
         policy = inp.time_policy or cfg.preproc.time_policy
         try:
-            got, reps = _read(key, inp, base, policy, cfg.preproc.gap_factor)
+            got, reps, repairs = _read(key, inp, base, policy, cfg.preproc.gap_factor)
         except (DatasetError, ValueError, KeyError, OSError) as e:
             msg = e.args[0] if isinstance(e, KeyError) and e.args else e
             raise OneClickError(f"inputs.{key} ({inp.file}): {msg}") from e
+        notes += [Note("import", key, r) for r in repairs]
         seen: set[int] = set()
         for (name, s), rep in zip(got.items(), reps, strict=True):
             if name in streams:
