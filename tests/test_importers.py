@@ -163,14 +163,15 @@ def test_rate_rules_against_the_exact_integral_of_a_turn():
 
 def test_time_unit_and_week_column(tmp_path):
     p = tmp_path / "g.txt"
-    p.write_text("2374 604799.5 1 2 3\n2375 0.5 1 2 3\n2375 1.5 1 2 3\n")
+    p.write_text("2374 604799.5 1000 2000 6000\n2375 0.5 1000 2000 6000\n"
+                 "2375 1.5 1000 2000 6000\n")  # 43 km above the ellipsoid
     fmt = {"kind": "gnss_position", "name": "ecef", "delimiter": None,
            "time": {"column": 2, "week_column": 1},
            "fields": {"p_EB_E": {"columns": [3, 4, 5], "unit": "km"}}}
     s = read_text(p, fmt)["ecef"]
     np.testing.assert_allclose(s.t, [604799.5, 604800.5, 604801.5])
     assert s.params["gps_week"] == 2374
-    np.testing.assert_allclose(s.fields["p_EB_E"][0], [1000.0, 2000.0, 3000.0])
+    np.testing.assert_allclose(s.fields["p_EB_E"][0], [1e6, 2e6, 6e6])
 
 
 def test_generic_gnss_with_velocity_dvl_depth_heading(tmp_path):

@@ -264,7 +264,7 @@ def import_logs(
     from navlab.oneclick.dataset_import import import_dataset
     from navlab.oneclick.notes import OneClickError
 
-    console = Console(stderr=True)
+    console = Console(stderr=True, soft_wrap=True)
     try:
         ds, notes = import_dataset(source, output, fmt=fmt, name=name,
                                    time_policy=time_policy or None)

@@ -63,6 +63,8 @@ _SIGMA_OF = {"sigma_p_EB_N": "p", "sigma_p_EB_E": "p", "sigma_v_EB_N": "v_EB_N",
              "sigma_v_EB_E": "v_EB_E", "sigma_v_S": "v_S", "sigma_depth": "depth",
              "sigma_heading": "heading"}
 _SIGMA_MAX = {"p": 1e7}
+#: units the messages show ranges in
+_NATURAL = {"angular_rate": "deg/s", "angle": "deg", "acceleration": "g"}
 
 
 def parse_limit(name: str, value: Any, unit: str) -> Limits:
@@ -119,7 +121,8 @@ def check_values(a: np.ndarray, lo: float, hi: float, *, positive: bool = False
 
 
 def find_problem(name: str, a_si: np.ndarray, unit: str,
-                 overrides: Mapping[str, Limits] | None = None) -> tuple[int, int, str] | None:
+                 overrides: Mapping[str, Limits] | None = None, hint: str = ""
+                 ) -> tuple[int, int, str] | None:
     """``(row, component, reason)`` of the first value of source field ``name`` (SI values
     ``a_si``, (n,) or (n, k)) outside its range, or None; ``unit`` is the file's unit of the
     field (the message shows values in it)."""
@@ -128,7 +131,8 @@ def find_problem(name: str, a_si: np.ndarray, unit: str,
         return None
     lo, hi = lim
     if name == "p_EB_E":
-        return _ecef_problem(np.asarray(a_si, dtype=float), lo, hi)
+        got = _ecef_problem(np.asarray(a_si, dtype=float), lo, hi)
+        return None if got is None else (got[0], got[1], got[2] + hint)
     sigma = name in _SIGMA_OF
     hit = check_values(a_si, lo, hi, positive=sigma or name in _POSITIVE)
     if hit is None:
@@ -136,18 +140,22 @@ def find_problem(name: str, a_si: np.ndarray, unit: str,
     r, c = hit
     v = float(np.asarray(a_si, dtype=float).reshape(len(a_si), -1)[r, c])
     u = "" if unit == "1" else unit
+    nat = _NATURAL.get(dimension(u), u) if u not in ("", "degC") else u
 
-    def show(x: float) -> str:
-        return _fmt(x if u in ("", "degC") else float(from_si(x, u)))
+    def num(x: float, unit: str) -> str:
+        return _fmt(x if unit in ("", "degC") else float(from_si(x, unit)))
 
-    suffix = f" {u}" if u else ""
+    def show(x: float, unit: str) -> str:
+        return num(x, unit) + (f" {unit}" if unit else "")
+
+    value = show(v, u) + (f" = {show(v, nat)}" if nat != u else "")
     if sigma and v <= 0:
-        why = f"σ must be positive, got {show(v)}{suffix}"
+        why = f"σ must be positive, got {value}"
     elif name in _POSITIVE and v <= 0:
-        why = f"{name} must be positive, got {show(v)}{suffix}"
+        why = f"{name} must be positive, got {value}"
     else:
-        why = (f"{show(v)}{suffix} is outside the plausible range [{show(lo)}, {show(hi)}]"
-               f"{suffix} of {name}")
+        why = (f"{value} is outside the plausible range [{num(lo, nat)}, {num(hi, nat)}]"
+               f"{' ' + nat if nat else ''} of {name}{hint}")
         if name not in _FIXED and (overrides is None or name not in overrides):
             why += f" (a wider range: limits.{name} in the format)"
     return r, c, why
@@ -158,10 +166,10 @@ def check_field(name: str, a_si: np.ndarray, *, unit: str, path: str | Path | No
                 overrides: Mapping[str, Limits] | None = None, hint: str = "") -> None:
     """Raise a :class:`ParseError` at the first value of field ``name`` outside its range
     (:func:`find_problem`); ``line(row)``/``column(component)`` name the place."""
-    got = find_problem(name, a_si, unit, overrides)
+    got = find_problem(name, a_si, unit, overrides, hint)
     if got is not None:
         r, c, why = got
-        raise ParseError(why + hint, file=path, line=line(r), column=column(c))
+        raise ParseError(why, file=path, line=line(r), column=column(c))
 
 
 def _ecef_problem(p: np.ndarray, lo: float, hi: float) -> tuple[int, int, str] | None:
@@ -172,14 +180,15 @@ def _ecef_problem(p: np.ndarray, lo: float, hi: float) -> tuple[int, int, str] |
     if ok.any():
         with np.errstate(all="ignore"):
             h[ok] = -np.asarray(p_EB_E2n_EB_E(p[ok])[1]).reshape(-1)
-    bad = (h < lo) | (h > hi)
+    bad = ok & ~((h >= lo) & (h <= hi))  # NaN height: too close to the centre to convert
     if not bad.any():
         return None
     r = int(np.argmax(bad))
     norm = float(np.linalg.norm(p[r]))
-    why = (f"ECEF position {np.array2string(p[r], precision=6)} m is at height "
-           f"{_fmt(h[r])} m ({_fmt(norm / 1e3)} km from the Earth's centre), outside "
-           f"[{_fmt(lo)}, {_fmt(hi)}] m of p_EB_E")
+    at = f"at height {_fmt(h[r])} m" if np.isfinite(h[r]) else "not near the Earth's surface"
+    why = (f"ECEF position {np.array2string(p[r], precision=6)} m is {at} "
+           f"({_fmt(norm / 1e3)} km from the Earth's centre), outside [{_fmt(lo)}, "
+           f"{_fmt(hi)}] m of p_EB_E")
     if norm < 1e6:
         why += "; these look like geodetic lat/lon/height, not ECEF x/y/z"
     return r, 0, why

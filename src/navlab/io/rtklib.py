@@ -226,9 +226,11 @@ def read_pos(path: str | Path, *, name: str = "gnss", time_policy: str | tuple[s
     cov = None
     if geo and "sdn" in col:
         C_ENU = _cov(c("sde", "sdn", "sdu", check="sigma_p_EB_N"), c("sdne", "sdun", "sdeu"))
+        _check_psd(C_ENU, ("sdn", "sde", "sdu", "sdne", "sdeu", "sdun"), path, line_of, where)
         cov = cov_N2E(R_EN, _enu2ned_cov(C_ENU))
     elif not geo and "sdx" in col:
         cov = _cov(c("sdx", "sdy", "sdz", check="sigma_p_EB_E"), c("sdxy", "sdyz", "sdzx"))
+        _check_psd(cov, ("sdx", "sdy", "sdz", "sdxy", "sdyz", "sdzx"), path, line_of, where)
     vel = _velocity(c, v, col, geo, R_EN, q, path, kept_lines, repairs)
     st = {k: c(k, check="age" if k == "age" else "ratio", unit="s" if k == "age" else "1")[:, 0]
           for k in ("age", "ratio") if k in col}
@@ -281,7 +283,23 @@ def _velocity(c: Any, v: np.ndarray, col: dict[str, int], geo: bool, R_EN: np.nd
     check_field("sigma_v_EB_N", d, unit="m/s", path=path, line=lambda r: int(lines[r]),
                 column=lambda j: f"{col[sd[j]] + _NTIME + 1} ({sd[j]})")
     C = _cov(d, o)
+    keys = (*sd, *off)
+    _check_psd(C, keys, path, lambda r: int(lines[r]),
+               lambda k: f"{col[k] + _NTIME + 1} ({k})")
     return v_E, cov_N2E(R_EN, _enu2ned_cov(C)) if geo else C, quality
+
+
+def _check_psd(C: np.ndarray, keys: tuple[str, ...], path: Path, line_of: Any,
+               where: Any) -> None:
+    """A covariance that is not positive semi-definite names its line and σ columns."""
+    tol = 1e-9 * np.maximum(np.trace(C, axis1=1, axis2=2), 1e-300)
+    bad = np.linalg.eigvalsh(C)[:, 0] < -tol
+    if bad.any():
+        r = int(np.argmax(bad))
+        raise ParseError(f"the covariance from {', '.join(keys)} is not positive semi-definite "
+                         "(an off-diagonal element is too large for its σ; RTKLIB writes them "
+                         "as sign(c)·√|c|)", file=path, line=line_of(r),
+                         column=", ".join(where(k) for k in keys[3:]))
 
 
 _P = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])  # x_NED = _P x_ENU
