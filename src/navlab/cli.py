@@ -28,6 +28,29 @@ def _progress(console: Any, label: str) -> Iterator[Callable[[str, float], None]
         yield progress
 
 
+def check_outputs_or_exit(**kw: Any) -> None:
+    """Refuse, before any work, outputs that cannot be written or would overwrite an input
+    (:func:`navlab.outputs.check_outputs`): print why and exit with code 2."""
+    from rich.markup import escape
+
+    from navlab.outputs import OutputPathError, check_outputs
+
+    try:
+        check_outputs(**kw)
+    except OutputPathError as exc:
+        from rich.console import Console
+
+        Console(stderr=True).print(f"[red]error:[/red] {escape(str(exc))}", highlight=False)
+        raise typer.Exit(2) from None
+
+
+def _scenario_file(scenario: str) -> Path | None:
+    """The file a scenario argument names (a path, or a shipped scenario's file)."""
+    from navlab.sim.scenario import shipped_scenarios
+
+    return Path(scenario) if Path(scenario).is_file() else shipped_scenarios().get(scenario)
+
+
 app = typer.Typer(
     name="navlab",
     help="navlab — simulate, filter and optimally smooth inertial navigation.",
@@ -37,11 +60,15 @@ app = typer.Typer(
 
 
 @app.command()
-def demo() -> None:
+def demo(
+    output: Path = typer.Option(Path("navlab-demo"), "-o", "--output",
+                                help="Folder for the demo's files."),
+) -> None:
     """Run the built-in demonstration on data navlab generates itself."""
     from navlab.demo import run_demo
 
-    run_demo()
+    check_outputs_or_exit(dirs={"--output": output})
+    run_demo(outdir=output)
 
 
 @app.command()
@@ -69,6 +96,8 @@ def simulate(
     plots: Path | None = typer.Option(None, "--plots", help="Folder for truth/measurement plots."),
 ) -> None:
     """Simulate a scenario: trajectory, IMU and aiding sensors, written as a navlab dataset."""
+    check_outputs_or_exit(files={"-o": output}, dirs={"--plots": plots},
+                          inputs={"SCENARIO": _scenario_file(scenario)})
     from rich.console import Console
 
     from navlab.data import write_dataset
@@ -112,8 +141,10 @@ def report(
     title: str | None = typer.Option(None, "--title", help="Page title."),
 ) -> None:
     """HTML report of a result: NavLab plots, innovation and error statistics, summary.json."""
+    from navlab.report import make_report, report_outputs
+
+    check_outputs_or_exit(**report_outputs(output, result, dataset))
     from navlab.data import DatasetError
-    from navlab.report import make_report
 
     try:
         files = make_report(result, output, dataset=dataset, reference=reference, title=title)
@@ -135,6 +166,7 @@ def process(
     from navlab.estimation.config import ConfigError, load_config
     from navlab.estimation.ins_filter import run_estimator
     from navlab.estimation.summary import print_summary
+    from navlab.memory import check_estimator_memory
 
     console = Console(stderr=True)
     try:
@@ -148,8 +180,15 @@ def process(
     if not cfg.outputs.result:
         console.print("[red]error:[/red] no result file: give -o RESULT or outputs.result")
         raise typer.Exit(2)
+    base = config.parent
+    ds_path = base / cfg.dataset if cfg.dataset else None
+    check_outputs_or_exit(
+        files={"-o" if output is not None else "outputs.result": base / cfg.outputs.result,
+               "outputs.csv": base / cfg.outputs.csv if cfg.outputs.csv else None},
+        inputs={"CONFIG": config, "dataset": ds_path})
     with _progress(console, "estimating") as progress:
         try:
+            check_estimator_memory(cfg, ds_path)  # before the estimator allocates its rows
             result = run_estimator(cfg, text, base_dir=config.parent, progress=progress)
         except (ValueError, KeyError, OSError) as exc:
             console.print(f"[red]error:[/red] {config}: {exc}", highlight=False)
@@ -172,15 +211,21 @@ def export(
     point: str = typer.Option("imu", "--point", help="imu, or a stream name (its lever arm)"),
 ) -> None:
     """Export a solution as CSV (fixed header), KML, GeoJSON or SBET."""
+    check_outputs_or_exit(files={"-o": output}, inputs={"RESULT": result})
     from rich.console import Console
 
     from navlab.estimation.result import Result, export_csv
     from navlab.export import write_geojson, write_kml, write_sbet
 
     console = Console(stderr=True)
+    writers = {".kml": write_kml, ".geojson": write_geojson, ".json": write_geojson,
+               ".sbet": write_sbet}
     try:
-        res = Result.read(result)
         suffix = output.suffix.lower()
+        if suffix != ".csv" and suffix not in writers:  # before reading anything
+            raise ValueError(f"unknown output format {suffix!r}: use .csv, .kml, "
+                             ".geojson/.json or .sbet")
+        res = Result.read(result)
         if suffix == ".csv":
             export_csv(res, output, solution=solution, point=point)
         else:
@@ -189,11 +234,6 @@ def export(
                                f"lever arms: {sorted(res.lever_arms)}")
             lever = None if point == "imu" else res.lever_arms[point]
             sol = res.solution(solution)
-            writers = {".kml": write_kml, ".geojson": write_geojson, ".json": write_geojson,
-                       ".sbet": write_sbet}
-            if suffix not in writers:
-                raise ValueError(f"unknown output format {suffix!r}: use .csv, .kml, "
-                                 ".geojson/.json or .sbet")
             writers[suffix](sol, output, p_BS_B=lever)
     except (ValueError, KeyError, OSError) as exc:
         console.print(f"[red]error:[/red] {exc}", highlight=False)
@@ -219,6 +259,10 @@ def oneclick(
     except OneClickConfigError as exc:
         console.print(f"[red]error:[/red] {exc}", highlight=False)
         raise typer.Exit(2) from None
+    from navlab.oneclick.pipeline import oneclick_outputs, output_dir
+
+    check_outputs_or_exit(**oneclick_outputs(cfg, config.parent, output_dir(
+        cfg, config.parent, outdir), config=config))
     with _progress(console, f"one-click {cfg.name}") as progress:
         try:
             run = run_oneclick(cfg, text, base_dir=config.parent, outdir=outdir,

@@ -87,17 +87,22 @@ def nvector_examples() -> list[tuple[str, str]]:
 def run_demo(console: Console | None = None, outdir: str | Path = "navlab-demo") -> Path:
     """The whole chain on the shipped ``demo_auv`` scenario (an AUV survey with two USBL
     outages): simulate → process (filter + smoother) → export → report, then print the actual
-    error against the predicted σ. Returns the report's path."""
+    error against the predicted σ, all written into ``outdir``. Returns the report's path."""
     from navlab.data import write_dataset
     from navlab.estimation.config import load_config
     from navlab.estimation.ins_filter import run_estimator
     from navlab.estimation.result import export_csv
     from navlab.estimation.summary import print_summary
     from navlab.export import write_kml
+    from navlab.outputs import check_outputs
     from navlab.report import make_report
     from navlab.sim.run import simulate
     from navlab.sim.scenario import load_scenario
 
+    out = Path(outdir)
+    check_outputs(dirs={"demo folder": out, "demo report": out / "report"},
+                  files={n: out / n for n in ("demo_auv.h5", "demo_auv_result.h5",
+                                              "demo_auv_smoother.csv", "demo_auv_smoother.kml")})
     console = console or Console()
     table = Table(title="navlab: Gade's ten n-vector examples")
     table.add_column("example")
@@ -106,7 +111,6 @@ def run_demo(console: Console | None = None, outdir: str | Path = "navlab-demo")
         table.add_row(name, answer)
     console.print(table)
 
-    out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
     tic = time.perf_counter()
     with console.status("simulating the demo_auv scenario ..."):

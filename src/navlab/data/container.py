@@ -16,8 +16,6 @@ byte-identical files.
 from __future__ import annotations
 
 import contextlib
-import os
-import tempfile
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,6 +26,7 @@ import numpy as np
 
 import navlab
 from navlab.data.errors import DatasetError, FormatError, FormatVersionError
+from navlab.outputs import atomic_path
 
 __all__ = [
     "FILE_KINDS",
@@ -219,24 +218,16 @@ def _write_node(
             raise DatasetError(f"expected Node or Leaf, got {type(child).__name__}", field=path)
 
 
-def _file_mode(path: Path) -> int:
-    """Permission bits for the new file: those of the file it replaces, else 0666 & ~umask."""
-    try:
-        return path.stat().st_mode & 0o7777
-    except OSError:
-        mask = os.umask(0)
-        os.umask(mask)
-        return 0o666 & ~mask
-
-
 @contextlib.contextmanager
 def atomic_h5(path: str | Path, *, kind: str = "dataset") -> Iterator[h5py.File]:
     """Open a new navlab HDF5 file for writing; it appears under ``path`` only on success.
 
     Writes the header, yields the open ``h5py.File`` (for incremental writers that append to
-    resizable datasets), then flushes, fsyncs and ``os.replace``\\ s the temporary file onto
-    ``path``. On any exception the temporary file is removed and an existing ``path`` is left
-    untouched. A hard crash (power loss, ``kill -9``) can leave a hidden ``.NAME.*.tmp`` file.
+    resizable datasets), then flushes it and moves it onto ``path`` with
+    :func:`navlab.outputs.atomic_path` (fsync, ``os.replace``, permissions from the umask). On
+    any exception the temporary file is removed and an existing ``path`` is left untouched; a
+    hard crash (power loss, ``kill -9``) leaves the old file and a hidden temporary file that
+    the next write into the folder removes.
     """
     if kind not in FILE_KINDS:
         raise ValueError(f"file kind must be one of {FILE_KINDS}, got {kind!r}")
@@ -244,30 +235,13 @@ def atomic_h5(path: str | Path, *, kind: str = "dataset") -> Iterator[h5py.File]
     folder = path.parent if str(path.parent) else Path(".")
     if not folder.is_dir():
         raise FormatError(f"folder '{folder}' does not exist", file=path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
-    os.close(fd)
-    try:
-        with h5py.File(tmp, "w", track_order=True) as f:
-            f.attrs["format"] = FORMAT_NAME
-            f.attrs["format_version"] = np.int64(FORMAT_VERSION)
-            f.attrs["kind"] = kind
-            f.attrs["navlab_version"] = navlab.__version__
-            yield f
-            f.flush()
-        with open(tmp, "rb") as fh:
-            os.fsync(fh.fileno())
-        os.chmod(tmp, _file_mode(path))  # mkstemp creates 0600; use what a new file would get
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-    with contextlib.suppress(OSError):  # make the rename durable (POSIX)
-        dfd = os.open(folder, os.O_RDONLY)
-        try:
-            os.fsync(dfd)
-        finally:
-            os.close(dfd)
+    with atomic_path(path) as tmp, h5py.File(tmp, "w", track_order=True) as f:
+        f.attrs["format"] = FORMAT_NAME
+        f.attrs["format_version"] = np.int64(FORMAT_VERSION)
+        f.attrs["kind"] = kind
+        f.attrs["navlab_version"] = navlab.__version__
+        yield f
+        f.flush()
 
 
 def write_groups(

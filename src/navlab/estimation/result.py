@@ -371,7 +371,7 @@ def export_csv(result: Result, path: str | Path, solution: str = "filter",
     import io
 
     from navlab.export import point_track
-    from navlab.export.common import atomic_write_text
+    from navlab.outputs import atomic_write_text
 
     sol = result.solution(solution)
     lever = None

@@ -1,10 +1,6 @@
-"""Checks and file helpers shared by the exporters."""
+"""Checks shared by the exporters."""
 
 from __future__ import annotations
-
-import os
-import tempfile
-from pathlib import Path
 
 import numpy as np
 
@@ -45,26 +41,3 @@ def placemark_rows(t: np.ndarray, every: float) -> np.ndarray:
     idx = np.searchsorted(t, marks - 1e-9 * max(1.0, abs(every)))
     idx = np.unique(np.concatenate([idx[idx < t.size], [t.size - 1]]))
     return idx
-
-
-def atomic_write_bytes(path: Path, data: bytes) -> Path:
-    """Write ``data`` to ``path`` via a temporary file and ``os.replace``; errors name it."""
-    path = Path(path)
-    try:
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    except OSError as e:
-        raise OSError(f"{path}: cannot write: {e.strerror or e}") from None
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
-
-
-def atomic_write_text(path: Path, text: str) -> Path:
-    return atomic_write_bytes(path, text.encode("utf-8"))

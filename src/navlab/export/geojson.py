@@ -16,7 +16,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from navlab.export._point import point_track
-from navlab.export.common import atomic_write_text, check_solution, placemark_rows
+from navlab.export.common import check_solution, placemark_rows
+from navlab.outputs import atomic_write_text
 
 __all__ = ["geojson_dict", "write_geojson"]
 

@@ -35,7 +35,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from navlab.export._point import point_track
-from navlab.export.common import atomic_write_bytes, check_solution
+from navlab.export.common import check_solution
+from navlab.outputs import atomic_write_bytes
 from navlab.rotations import R2zyx, rot_z, zyx2R
 
 __all__ = [

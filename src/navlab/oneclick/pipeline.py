@@ -16,15 +16,17 @@ import yaml
 from navlab import nvector as nv
 from navlab.data import Dataset, Provenance, Stream
 from navlab.estimation.config import ConfigError, EstimatorConfig, load_config
+from navlab.memory import check_estimator_memory
 from navlab.oneclick.config import InitPositionConfig, OneClickConfig, load_oneclick
 from navlab.oneclick.importing import import_inputs
 from navlab.oneclick.notes import OneClickError
 from navlab.oneclick.preprocess import preprocess
 from navlab.oneclick.verdict import Verdict, compute_verdict
+from navlab.outputs import OutputPathError, atomic_write_text, check_outputs
 from navlab.rotations import zyx2R
 
-__all__ = ["OneClickRun", "estimator_config", "initial_position", "run_oneclick",
-           "run_oneclick_file"]
+__all__ = ["OneClickRun", "estimator_config", "initial_position", "oneclick_outputs",
+           "output_dir", "run_oneclick", "run_oneclick_file"]
 
 Progress = Callable[[str, float], None]
 
@@ -146,6 +148,45 @@ def _export(res: Any, cfg: OneClickConfig, out: Path) -> dict[str, Path]:
     return files
 
 
+def output_dir(cfg: OneClickConfig, base_dir: str | Path, outdir: str | Path | None = None
+               ) -> Path:
+    """The output folder: ``outdir``, else ``outputs.dir`` relative to ``base_dir``, else
+    ``<name>_oneclick`` in the current folder (a shipped configuration never writes into the
+    package)."""
+    if outdir is not None:
+        return Path(outdir)
+    return Path(base_dir) / cfg.outputs.dir if cfg.outputs.dir else Path(f"{cfg.name}_oneclick")
+
+
+def oneclick_outputs(cfg: OneClickConfig, base_dir: str | Path, out: str | Path,
+                     config: str | Path | None = None) -> dict[str, dict[str, Any]]:
+    """What :func:`run_oneclick` writes into ``out`` and reads (relative to ``base_dir``; and
+    the ``config`` file), as :func:`navlab.outputs.check_outputs` arguments, labelled by
+    configuration key."""
+    base, out, o = Path(base_dir), Path(out), cfg.outputs
+    inputs: dict[str, Any] = {"CONFIG": config}
+    for name, inp in cfg.inputs.items():
+        inputs[f"inputs.{name}.file"] = base / inp.file
+        if isinstance(inp.format, str) and Path(inp.format).suffix.lower() in (".yaml", ".yml",
+                                                                              ".json"):
+            inputs[f"inputs.{name}.format"] = base / inp.format
+    if cfg.preproc.outages is not None and cfg.preproc.outages.file:
+        inputs["preproc.outages.file"] = base / cfg.preproc.outages.file
+    if isinstance(cfg.estimator, str):
+        inputs["estimator"] = base / cfg.estimator
+    files: dict[str, Any] = {"outputs.dataset": out / o.dataset if o.dataset else None,
+                             "outputs.result": out / o.result, "verdict": out / "verdict.json"}
+    for which in dict.fromkeys((o.solution, "filter")):  # the smoother may be off
+        files.update({f"outputs.formats ({which} {fmt})": out / f"{cfg.name}_{which}.{fmt}"
+                      for fmt in o.formats})
+    dirs: dict[str, Any] = {"outputs.dir": out}
+    if o.report:
+        dirs["outputs.report"] = out / o.report
+        files.update({f"outputs.report ({n})": out / o.report / n
+                      for n in ("index.html", "summary.json")})
+    return {"files": files, "dirs": dirs, "inputs": inputs}
+
+
 def run_oneclick(cfg: OneClickConfig, config_text: str = "", *, base_dir: str | Path = ".",
                  outdir: str | Path | None = None, progress: Progress | None = None
                  ) -> OneClickRun:
@@ -157,10 +198,11 @@ def run_oneclick(cfg: OneClickConfig, config_text: str = "", *, base_dir: str | 
     from navlab.report import make_report
 
     base = Path(base_dir)
-    if outdir is not None:
-        out = Path(outdir)
-    else:
-        out = base / cfg.outputs.dir if cfg.outputs.dir else Path(f"{cfg.name}_oneclick")
+    out = output_dir(cfg, base, outdir)
+    try:  # before any work: no output over an input, every output writable
+        check_outputs(**oneclick_outputs(cfg, base, out))
+    except OutputPathError as e:
+        raise OneClickError(str(e)) from None
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as e:
@@ -197,6 +239,7 @@ def run_oneclick(cfg: OneClickConfig, config_text: str = "", *, base_dir: str | 
         "outputs": est.outputs.model_copy(update={"result": None, "csv": None})})
     stage("filter", 0.1)
     try:
+        check_estimator_memory(est, ds)
         res = run_estimator(est, f"{config_text}\n# --- estimator configuration as run ---\n"
                                  f"{est_text}", base_dir=out, dataset=ds,
                             progress=lambda s, f: stage(s, 0.1 + 0.6 * f if s == "filter"
@@ -211,7 +254,8 @@ def run_oneclick(cfg: OneClickConfig, config_text: str = "", *, base_dir: str | 
     lap("export")
     verdict = compute_verdict(res, notes, cfg.verdict)
     files["verdict"] = out / "verdict.json"
-    files["verdict"].write_text(json.dumps(verdict.as_dict(), indent=2, allow_nan=False) + "\n")
+    atomic_write_text(files["verdict"], json.dumps(verdict.as_dict(), indent=2,
+                                                   allow_nan=False) + "\n")
     if cfg.outputs.report:
         stage("report", 0.8)
         ref = cfg.outputs.report_reference

@@ -35,7 +35,13 @@ def new_figure(
 
 
 def save(fig: Figure, path) -> None:
-    """Save as PNG (tight layout) and release the figure's memory."""
+    """Save as PNG (tight layout; written atomically) and release the figure's memory."""
+    import io
+
+    from navlab.outputs import atomic_write_bytes
+
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
     plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue())

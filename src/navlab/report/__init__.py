@@ -2,7 +2,7 @@
 (innovation statistics, errors vs truth/reference with σ) and ``summary.json``.
 See ``docs/report_and_export.md``."""
 
-from navlab.report.build import ReportFiles, make_report, sensor_truth
+from navlab.report.build import ReportFiles, make_report, report_outputs, sensor_truth
 from navlab.report.errors import NavErrors, reference_errors, truth_at, truth_errors, wrap_angle
 from navlab.report.summary import error_stats, innovation_stats, summarize
 
@@ -13,6 +13,7 @@ __all__ = [
     "innovation_stats",
     "make_report",
     "reference_errors",
+    "report_outputs",
     "sensor_truth",
     "summarize",
     "truth_at",

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from navlab.export.common import atomic_write_text
+from navlab.outputs import atomic_write_text, check_outputs
 from navlab.plots import results as rp
 from navlab.report.errors import NavErrors, reference_errors, truth_errors
 from navlab.report.html import render_html
@@ -61,6 +61,17 @@ def _load(result: Any, dataset: Any) -> tuple[Any, Any, bool | None]:
     return result, dataset, match
 
 
+def report_outputs(out_dir: str | Path, result: Any = None, dataset: Any = None
+                   ) -> dict[str, dict[str, Any]]:
+    """What :func:`make_report` writes and reads, as :func:`navlab.outputs.check_outputs`
+    arguments (``result``/``dataset`` count as inputs when they are paths)."""
+    out = Path(out_dir)
+    return {"dirs": {"report folder": out},
+            "files": {f"report {n}": out / n for n in ("index.html", "summary.json")},
+            "inputs": {k: v for k, v in (("RESULT", result), ("--dataset", dataset))
+                       if isinstance(v, str | Path)}}
+
+
 def make_report(result: Any, out_dir: str | Path, dataset: Any = None,
                 reference: str | None = None, title: str | None = None,
                 verdict: dict[str, Any] | None = None) -> ReportFiles:
@@ -71,7 +82,9 @@ def make_report(result: Any, out_dir: str | Path, dataset: Any = None,
     streams. ``reference``: name of a dataset stream with ECEF positions to score against
     instead of the truth (position errors only, at the stream's lever arm). ``verdict``: a
     one-click verdict (``navlab.oneclick.Verdict.as_dict()``), shown first on the page and
-    stored as ``summary["verdict"]``."""
+    stored as ``summary["verdict"]``. Output paths are checked first
+    (:func:`report_outputs`); every file is written atomically."""
+    check_outputs(**report_outputs(out_dir, result, dataset))
     result, dataset, match = _load(result, dataset)
     out = Path(out_dir)
     try:

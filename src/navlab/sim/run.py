@@ -20,6 +20,7 @@ import numpy as np
 
 from navlab import __version__
 from navlab import sensors as registry
+from navlab.memory import check_simulation_memory
 from navlab.rotations import zyx2R
 from navlab.sensors.base import SensorOutput, SensorParams
 from navlab.sensors.imu import (
@@ -238,6 +239,7 @@ def simulate(
     sensors = {name: build_sensor(name, spec) for name, spec in scenario.sensors.items()}
     imu_spec = build_imu_spec(scenario.imu)
     traj = build_trajectory(scenario.trajectory)
+    check_simulation_memory(scenario, traj.duration)  # before allocating anything
     report("trajectory", 0.0)
 
     # IMU: exact increments over the sample grid, then the error model

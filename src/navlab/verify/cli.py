@@ -70,10 +70,15 @@ def montecarlo_command(
                                      "are too few to decide."),
 ) -> None:
     """Monte Carlo consistency check: NEES of filter and smoother against the truth."""
+    from navlab.cli import _scenario_file, check_outputs_or_exit
+
+    check_outputs_or_exit(files={"--plot": None if no_plot else plot, "--json": summary},
+                          inputs={"SCENARIO": _scenario_file(scenario), "CONFIG": config})
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     from navlab.estimation.config import ConfigError, load_config
+    from navlab.outputs import atomic_write_text
     from navlab.sim.scenario import ScenarioError, load_scenario
     from navlab.verify.montecarlo import monte_carlo
 
@@ -102,7 +107,7 @@ def montecarlo_command(
     if not no_plot:
         console.print(f"wrote {plot_nees(res, plot)}")
     if summary is not None:
-        summary.write_text(json.dumps(res.summary(), indent=1))
+        atomic_write_text(summary, json.dumps(res.summary(), indent=1))
         console.print(f"wrote {summary}")
     if strict:
         result = res.outcome().result
