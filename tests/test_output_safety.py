@@ -97,8 +97,8 @@ def test_process_output_naming_its_own_dataset_is_refused(process_case, out, no_
     folder, before, cfg_before = process_case
     out = folder / "data.h5" if out == "ABS" else out
     res = _run(["process", "cfg.yaml", "-o", out], folder, monkeypatch)
-    _refused(res, "destroy the input", "CONFIG" if out == "cfg.yaml" else "dataset",
-             "Choose another output name")
+    what = "is the configuration" if out == "cfg.yaml" else "is the dataset"
+    _refused(res, "destroy the input", what, "Choose another output name")
     assert (folder / "data.h5").read_bytes() == before
     assert (folder / "cfg.yaml").read_text() == cfg_before
 
@@ -177,7 +177,7 @@ def test_simulate_output_over_its_scenario_file_is_refused(tmp_path, no_work, mo
     (tmp_path / "alias.h5").symlink_to(scn)
     for out in ("scn.yaml", "alias.h5", str(scn)):
         _refused(_run(["simulate", "scn.yaml", "-o", out], tmp_path, monkeypatch),
-                 "SCENARIO", "destroy the input")
+                 "is the scenario", "destroy the input")
     assert scn.read_bytes() == before
 
 
@@ -190,15 +190,16 @@ def test_export_and_report_over_their_result_or_dataset_are_refused(tmp_path, no
     before = result.read_bytes(), dataset.read_bytes()
     (tmp_path / "track.kml").symlink_to(result)
     os.link(dataset, tmp_path / "track.csv")
-    _refused(_run(["export", result, "-o", tmp_path / "track.kml"]), "-o", "RESULT",
+    _refused(_run(["export", result, "-o", tmp_path / "track.kml"]), "-o", "is the result",
              "destroy the input")
-    _refused(_run(["export", tmp_path / "track.csv", "-o", tmp_path / "track.csv"]), "RESULT")
-    _refused(_run(["report", result, "-o", tmp_path / "rep"]), "summary.json", "RESULT",
+    _refused(_run(["export", tmp_path / "track.csv", "-o", tmp_path / "track.csv"]),
+             "is the result")
+    _refused(_run(["report", result, "-o", tmp_path / "rep"]), "summary.json", "is the result",
              "destroy the input")
     (tmp_path / "rep2").mkdir()
     os.link(dataset, tmp_path / "rep2" / "index.html")
     _refused(_run(["report", result, "--dataset", dataset, "-o", tmp_path / "rep2"]),
-             "index.html", "--dataset")
+             "index.html", "is the --dataset")
     assert (result.read_bytes(), dataset.read_bytes()) == before
 
 
@@ -215,7 +216,7 @@ def test_check_outputs_api_same_file_forms(tmp_path):
         with pytest.raises(outputs.OutputPathError, match="destroy the input"):
             outputs.check_outputs(files={"-o": out}, inputs={"IN": a})
     outputs.check_outputs(files={"-o": tmp_path / "b.txt"}, inputs={"IN": a})
-    with pytest.raises(outputs.OutputPathError, match=r"output folder .* is the input"):
+    with pytest.raises(outputs.OutputPathError, match=r"output folder .* is IN .*, an input"):
         outputs.check_outputs(dirs={"-o": a}, inputs={"IN": a})
 
 

@@ -97,7 +97,7 @@ def simulate(
 ) -> None:
     """Simulate a scenario: trajectory, IMU and aiding sensors, written as a navlab dataset."""
     check_outputs_or_exit(files={"-o": output}, dirs={"--plots": plots},
-                          inputs={"SCENARIO": _scenario_file(scenario)})
+                          inputs={"the scenario": _scenario_file(scenario)})
     from rich.console import Console
 
     from navlab.data import write_dataset
@@ -185,7 +185,7 @@ def process(
     check_outputs_or_exit(
         files={"-o" if output is not None else "outputs.result": base / cfg.outputs.result,
                "outputs.csv": base / cfg.outputs.csv if cfg.outputs.csv else None},
-        inputs={"CONFIG": config, "dataset": ds_path})
+        inputs={"the configuration": config, "the dataset": ds_path})
     with _progress(console, "estimating") as progress:
         try:
             check_estimator_memory(cfg, ds_path)  # before the estimator allocates its rows
@@ -211,7 +211,7 @@ def export(
     point: str = typer.Option("imu", "--point", help="imu, or a stream name (its lever arm)"),
 ) -> None:
     """Export a solution as CSV (fixed header), KML, GeoJSON or SBET."""
-    check_outputs_or_exit(files={"-o": output}, inputs={"RESULT": result})
+    check_outputs_or_exit(files={"-o": output}, inputs={"the result": result})
     from rich.console import Console
 
     from navlab.estimation.result import Result, export_csv

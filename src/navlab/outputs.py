@@ -88,8 +88,9 @@ def check_outputs(files: Mapping[str, PathLike | None] | None = None,
 
     ``files``: output files by label (the option or key the user gave, e.g. ``"-o"``,
     ``"outputs.result"``); ``dirs``: output folders by label, created (with their parents)
-    when the command writes; ``inputs``: the files the command reads, by label. ``None``
-    values are skipped. Raises :class:`OutputPathError`.
+    when the command writes; ``inputs``: the files the command reads, by label (a key,
+    ``"inputs.imu.file"``, or a phrase, ``"the dataset"``). ``None`` values are skipped.
+    Raises :class:`OutputPathError`.
     """
     files = {k: Path(v) for k, v in (files or {}).items() if v is not None}
     dirs = {k: Path(v) for k, v in (dirs or {}).items() if v is not None}
@@ -97,8 +98,8 @@ def check_outputs(files: Mapping[str, PathLike | None] | None = None,
     for label, d in dirs.items():
         for ilabel, i in inputs.items():
             if _same(d, i):
-                raise OutputPathError(f"{label}: the output folder '{d}' is the input "
-                                      f"{ilabel} '{i}'; choose another folder")
+                raise OutputPathError(f"{label}: the output folder '{d}' is {ilabel} '{i}', "
+                                      "an input; choose another folder")
         _check_folder(d, label, to_create=True)
     new_dirs = [Path(os.path.realpath(d)) for d in dirs.values() if not d.exists()]
     seen: dict[str, tuple[str, Path]] = {}
@@ -112,7 +113,7 @@ def check_outputs(files: Mapping[str, PathLike | None] | None = None,
         for ilabel, i in inputs.items():
             if _same(f, i):
                 raise OutputPathError(
-                    f"{label}: the output '{f}' is the input {ilabel} '{i}'; writing it would "
+                    f"{label}: the output '{f}' is {ilabel} '{i}', an input; writing it would "
                     "destroy the input. Choose another output name")
         key = os.path.realpath(f)
         if key in seen:

@@ -10,7 +10,6 @@ streams' ``params`` and the notes.
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +21,7 @@ from navlab.io import FORMATS, load_format
 from navlab.oneclick.config import IMPORTERS, InputConfig, PreprocConfig, _Strict
 from navlab.oneclick.importing import import_inputs
 from navlab.oneclick.notes import Note, OneClickError
+from navlab.outputs import OutputPathError, check_outputs
 from navlab.schema import format_validation_errors
 from navlab.yamlfile import load_yaml
 
@@ -113,8 +113,8 @@ def load_import(source: str | Path, *, fmt: str | None = None, name: str | None 
 
 def _refuse_overwrite(output: Path, source: Path, cfg: ImportConfig, base: Path) -> None:
     """Stop before reading anything if the output would replace an input (a log, a
-    column-map file or the configuration) or cannot be written."""
-    out = output.resolve()
+    column-map file or the configuration) or cannot be written
+    (:func:`navlab.outputs.check_outputs`)."""
     inputs = {f"inputs.{k}": base / inp.file for k, inp in cfg.inputs.items()}
     inputs |= {f"inputs.{k}.format": base / inp.format for k, inp in cfg.inputs.items()
                if isinstance(inp.format, str) and (base / inp.format).is_file()}
@@ -123,15 +123,10 @@ def _refuse_overwrite(output: Path, source: Path, cfg: ImportConfig, base: Path)
         inputs["estimator"] = base / cfg.estimator
     if cfg.preproc.outages is not None and cfg.preproc.outages.file:
         inputs["preproc.outages.file"] = base / cfg.preproc.outages.file
-    for what, src in inputs.items():
-        if out == src.resolve() or (out.exists() and os.path.samefile(out, src)):
-            raise OneClickError(f"output {output} is {what} ({src}); choose another output "
-                                "file")
-    if out.is_dir():
-        raise OneClickError(f"output {output} is a folder; give a file name (e.g. "
-                            f"{output / 'dataset.h5'})")
-    if not out.parent.is_dir():
-        raise OneClickError(f"output folder {output.parent} does not exist")
+    try:
+        check_outputs(files={"-o": output}, inputs=inputs)
+    except OutputPathError as e:
+        raise OneClickError(str(e)) from None
 
 
 def import_dataset(source: str | Path, output: str | Path, *, fmt: str | None = None,

@@ -164,7 +164,7 @@ def oneclick_outputs(cfg: OneClickConfig, base_dir: str | Path, out: str | Path,
     the ``config`` file), as :func:`navlab.outputs.check_outputs` arguments, labelled by
     configuration key."""
     base, out, o = Path(base_dir), Path(out), cfg.outputs
-    inputs: dict[str, Any] = {"CONFIG": config}
+    inputs: dict[str, Any] = {"the configuration": config}
     for name, inp in cfg.inputs.items():
         inputs[f"inputs.{name}.file"] = base / inp.file
         if isinstance(inp.format, str) and Path(inp.format).suffix.lower() in (".yaml", ".yml",

@@ -68,7 +68,7 @@ def report_outputs(out_dir: str | Path, result: Any = None, dataset: Any = None
     out = Path(out_dir)
     return {"dirs": {"report folder": out},
             "files": {f"report {n}": out / n for n in ("index.html", "summary.json")},
-            "inputs": {k: v for k, v in (("RESULT", result), ("--dataset", dataset))
+            "inputs": {k: v for k, v in (("the result", result), ("the --dataset", dataset))
                        if isinstance(v, str | Path)}}
 
 

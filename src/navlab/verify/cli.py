@@ -73,7 +73,8 @@ def montecarlo_command(
     from navlab.cli import _scenario_file, check_outputs_or_exit
 
     check_outputs_or_exit(files={"--plot": None if no_plot else plot, "--json": summary},
-                          inputs={"SCENARIO": _scenario_file(scenario), "CONFIG": config})
+                          inputs={"the scenario": _scenario_file(scenario),
+                                  "the configuration": config})
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
