@@ -1,8 +1,10 @@
 """Project hygiene: the README's commands and CI agree, the code is ruff clean, the demo runs."""
 
+import os
 import re
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -47,3 +49,30 @@ def test_demo_runs_the_whole_chain(tmp_path, monkeypatch):
     for name in ("demo_auv.h5", "demo_auv_result.h5", "demo_auv_smoother.csv",
                  "demo_auv_smoother.kml", "report/index.html", "report/summary.json"):
         assert (out / name).stat().st_size > 0, name
+
+
+_CACHE_PROBE = """
+import navlab, numba, numpy as np
+from navlab._geodesy_kernels import p2n_array
+p2n_array(np.array([[6378137.0, 0.0, 0.0]]), 6378137.0, 1 / 298.257223563)
+print(numba.config.CACHE_DIR)
+print(navlab.numba_cache_dir())
+"""
+
+
+def test_numba_cache_lives_outside_the_source_tree(tmp_path):
+    """navlab sets NUMBA_CACHE_DIR (if unset) before numba is imported: the compiled kernels go
+    to the user cache folder, never beside the sources; a given NUMBA_CACHE_DIR is kept."""
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    env.update(XDG_CACHE_HOME=str(tmp_path / "xdg"), HOME=str(tmp_path / "home"),
+               LOCALAPPDATA=str(tmp_path / "local"))
+    out = subprocess.run([sys.executable, "-c", _CACHE_PROBE], env=env, capture_output=True,
+                         text=True, check=True).stdout.split()
+    cache, default = Path(out[0]), Path(out[1])
+    assert cache == default and default.parts[-2:] == ("navlab", "numba")
+    assert tmp_path in cache.parents and ROOT not in cache.parents
+    assert list(cache.rglob("*.nbi")), "no numba index written to the user cache"
+    env["NUMBA_CACHE_DIR"] = str(tmp_path / "given")
+    out = subprocess.run([sys.executable, "-c", _CACHE_PROBE], env=env, capture_output=True,
+                         text=True, check=True).stdout.split()
+    assert Path(out[0]) == tmp_path / "given" and list((tmp_path / "given").rglob("*.nbi"))
