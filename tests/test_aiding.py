@@ -33,6 +33,7 @@ from navlab.sensors.zupt import ZuptParams, simulate_zupt
 from navlab.sim.run import simulate_sensors
 from navlab.sim.seeding import sensor_rng
 from navlab.sim.timing import MeasurementTimes
+from navlab.sim.trajectory import InitialState, Segment, Trajectory
 
 LAT, LON = math.radians(59.9), math.radians(10.7)
 P = 1e-6  # two-sided false-alarm probability of the statistical checks
@@ -595,15 +596,9 @@ def test_simulate_driver_with_measurement_times():
 
 
 def test_with_trajectory_simulator():
-    traj_mod = pytest.importorskip("navlab.sim.trajectory")
-    try:
-        traj = traj_mod.Trajectory(
-            traj_mod.InitialState(lat=LAT, lon=LON, height=-30.0, yaw=0.5, v_EB_B=(2.0, 0, 0)),
-            [traj_mod.Segment(20.0, omega_LB_B=(0.0, 0.0, 0.05))],
-        )
-        truth = traj.truth(np.arange(0.0, 20.0, 1.0))
-    except Exception as e:  # pragma: no cover - the trajectory module is still being written
-        pytest.skip(f"trajectory simulator not usable yet: {e}")
+    traj = Trajectory(InitialState(lat=LAT, lon=LON, height=-30.0, yaw=0.5, v_EB_B=(2.0, 0, 0)),
+                      [Segment(20.0, omega_LB_B=(0.0, 0.0, 0.05))])
+    truth = traj.truth(np.arange(0.0, 20.0, 1.0))
     l_B = np.array([1.0, 0.5, 0.2])
     R_BS = rot_x(0.1) @ rot_z(0.5)
     out = simulate_dvl(truth, DvlParams(p_BS_B=l_B, R_BS=R_BS, sigma=0.0), 0)
@@ -612,7 +607,6 @@ def test_with_trajectory_simulator():
 
 
 def test_outputs_convert_to_validated_dataset_streams():
-    pytest.importorskip("navlab.data.stream")
     tr = static_truth(np.arange(20) * 1.0, depth=30.0)
     extra = [
         (simulate_zupt, ZuptParams(rate_threshold=None)),

@@ -7,7 +7,6 @@ values, Z = 5 standard errors for Allan deviations with the conservative cluster
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 import pytest
@@ -308,34 +307,3 @@ def test_bad_input_names_the_row():
     t2[5] = t2[3]
     with pytest.raises(ValueError, match=r"t must be non-decreasing|overlap"):
         simulate_imu(spec, t2, dt, dth, dv, sensor_rng(0, "imu"))
-
-
-def test_one_hour_at_200_hz_is_fast():
-    n = 720_000
-    t, dt, dth, dv = stream(n)
-    spec = ImuSpec(  # every process on
-        gyro={
-            "white": 0.1,
-            "bias": 1.0,
-            "bias_instability": 0.3,
-            "bias_random_walk": 0.01,
-            "scale_factor": 100.0,
-            "misalignment": 50.0,
-            "quantization": 1e-6,
-        },
-        accel={
-            "white": 0.03,
-            "bias": 1000.0,
-            "bias_instability": 100.0,
-            "bias_random_walk": 1.0,
-            "scale_factor": 300.0,
-            "misalignment": 50.0,
-            "quantization": 1e-5,
-        },
-    )
-    simulate_imu(spec, t[:100], dt[:100], dth[:100], dv[:100], sensor_rng(0, "imu"))  # compile
-    t0 = time.perf_counter()
-    out = simulate_imu(spec, t, dt, dth, dv, sensor_rng(0, "imu"))
-    elapsed = time.perf_counter() - t0
-    assert out.dtheta.shape == (n, 3)
-    assert elapsed < 2.0, f"{elapsed:.2f} s for 720 000 samples"

@@ -715,17 +715,12 @@ def test_misalignment_config_switch_and_errors():
 
 def test_run_estimator_pipeline_with_registry_model(tmp_path):
     """Dataset file + YAML configuration → result file and CSV, with the registry's
-    ``gnss_position`` model (engineer I's; skipped if it cannot be imported)."""
+    ``gnss_position`` model."""
     from navlab.data import Dataset, Truth
     from navlab.estimation.config import parse_config
     from navlab.estimation.ins_filter import run_estimator
-    from navlab.estimation.models import get_model
     from navlab.estimation.result import CSV_HEADER, Result
 
-    try:
-        get_model("gnss_position")
-    except Exception as e:  # pragma: no cover - depends on the other module
-        pytest.skip(f"gnss_position model not available: {e}")
     _, truth, _ = _world("car")
     sel = np.arange(0, truth.t.size, 10)
     tr = Truth(truth.t[sel], {"R_EL": truth.R_EL[sel], "z_EB": truth.z_EB[sel],

@@ -329,12 +329,10 @@ def test_end_to_end_filter_run_report(tmp_path):
     """A real filter + smoother run (test_result's car/GNSS case, with one outlier at 30 s):
     the report scores it against the simulated truth; a consistent filter has RMS/mean σ of
     order one, the smoother beats the filter, and the outlier is counted as rejected."""
-    try:
-        from navlab.estimation.result import make_result
-        from test_ins_filter import _world
-        from test_result import _run
-    except Exception as e:  # pragma: no cover - depends on the estimator modules
-        pytest.skip(f"estimator not importable: {e}")
+    from navlab.estimation.result import make_result
+    from test_ins_filter import _world
+    from test_result import _run
+
     run_, sm = _run()
     res = make_result(run_, sm)
     _, tr, _ = _world("car")

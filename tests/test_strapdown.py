@@ -16,6 +16,7 @@ from navlab.earth import OMEGA_IE, WGS84, gravity_n_E, sphere
 from navlab.ins import Compensation, NavState, integrate, propagate
 from navlab.ins._kernels import gravity
 from navlab.rotations import R2rotvec, quat2R, rotvec2R, skew
+from navlab.sim import trajectory as sim_traj
 
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(8)
 
@@ -426,13 +427,12 @@ def _sim_run(tr, dt):
 
 
 def test_simulator_output_reproduces_truth_segments():
-    ts = pytest.importorskip("navlab.sim.trajectory")
-    init = ts.InitialState(np.deg2rad(63.4), np.deg2rad(10.4), -50.0, 0.05, 0.02, 1.0,
-                           v_EB_B=(2.0, 0, 0), wander_azimuth=0.3)
-    segs = [ts.Segment(60.0), ts.Segment(60.0, omega_LB_B=(0, 0, 0.02),
-                                         dv_EB_B_dt=(0.02, 0, 0.001)),
-            ts.Segment(60.0, omega_LB_B=(0.01, -0.01, 0.01)), ts.Segment(120.0)]
-    dp, dv_, da = _sim_run(ts.Trajectory(init, segs), 0.01)
+    init = sim_traj.InitialState(np.deg2rad(63.4), np.deg2rad(10.4), -50.0, 0.05, 0.02, 1.0,
+                                 v_EB_B=(2.0, 0, 0), wander_azimuth=0.3)
+    segs = [sim_traj.Segment(60.0), sim_traj.Segment(60.0, omega_LB_B=(0, 0, 0.02),
+                                                     dv_EB_B_dt=(0.02, 0, 0.001)),
+            sim_traj.Segment(60.0, omega_LB_B=(0.01, -0.01, 0.01)), sim_traj.Segment(120.0)]
+    dp, dv_, da = _sim_run(sim_traj.Trajectory(init, segs), 0.01)
     # step changes of ω at segment boundaries: the previous-interval sculling term makes a
     # one-sample error ≈ T²|Δω||f|/12 ≈ 1e-6 m/s there, and a jump inside an interval an
     # attitude error up to ½T²|ω₁ × ω₂| ≈ 1e-8 rad (physical IMU rates are continuous)
@@ -440,8 +440,6 @@ def test_simulator_output_reproduces_truth_segments():
 
 
 def test_simulator_output_smooth_manoeuvre_near_pole_converges():
-    ts = pytest.importorskip("navlab.sim.trajectory")
-
     def w(t):
         t = np.asarray(t, dtype=float)
         return np.stack([0.05 * np.sin(0.5 * t), 0.03 * np.sin(0.3 * t), 0.02 * np.cos(0.1 * t)],
@@ -451,9 +449,9 @@ def test_simulator_output_smooth_manoeuvre_near_pole_converges():
         t = np.asarray(t, dtype=float)
         return np.stack([0.1 * np.sin(0.05 * t), 0.0 * t, 0.01 * np.cos(0.2 * t)], -1)
 
-    init = ts.InitialState(np.deg2rad(89.99), np.deg2rad(179.9), -50.0, 0.05, 0.02, 1.0,
-                           v_EB_B=(20.0, 0, 0), wander_azimuth=0.3)
-    tr = ts.Trajectory(init, [ts.Segment(100.0, omega_LB_B=w, dv_EB_B_dt=acc)])
+    init = sim_traj.InitialState(np.deg2rad(89.99), np.deg2rad(179.9), -50.0, 0.05, 0.02, 1.0,
+                                 v_EB_B=(20.0, 0, 0), wander_azimuth=0.3)
+    tr = sim_traj.Trajectory(init, [sim_traj.Segment(100.0, omega_LB_B=w, dv_EB_B_dt=acc)])
     dp1, dv1, da1 = _sim_run(tr, 0.01)
     _, dv2, _ = _sim_run(tr, 0.02)
     assert dp1 < 1e-5 and dv1 < 1e-7 and da1 < 1e-10
