@@ -231,9 +231,9 @@ def differences(ref: dict[str, np.ndarray], got: dict[str, np.ndarray]) -> list[
         excess = np.asarray(excess, dtype=float)
         worst = float(np.max(excess, initial=0.0)) if excess.size else 0.0
         if not np.isfinite(worst) or worst > 1.0:
-            i = np.unravel_index(int(np.nanargmax(np.where(np.isfinite(excess), excess, np.inf))),
-                                 excess.shape) if excess.size else ()
-            bad.append(f"{name}: |Δ|/tol = {worst:.3g} at {i}")
+            i = np.unravel_index(int(np.argmax(np.where(np.isfinite(excess), excess, np.inf))),
+                                 excess.shape)
+            bad.append(f"{name}: |Δ|/tol = {worst:.3g} at {tuple(int(j) for j in i)}")
 
     ref_keys = {k for k in ref if not k.startswith(("meta.", "input."))}
     for k in sorted(ref_keys ^ {k for k in got if not k.startswith(("meta.", "input."))}):
@@ -241,11 +241,15 @@ def differences(ref: dict[str, np.ndarray], got: dict[str, np.ndarray]) -> list[
     if int(ref["meta.M"]) != int(got["meta.M"]):
         bad.append(f"output rows: {int(got['meta.M'])}, reference {int(ref['meta.M'])}")
         return bad
+    for k in sorted(ref_keys & set(got)):
+        if ref[k].shape != got[k].shape:
+            bad.append(f"{k}: shape {got[k].shape}, reference {ref[k].shape}")
+    common = {k for k in ref_keys & set(got) if ref[k].shape == got[k].shape}
     for which, rtol in RTOL.items():
-        r = {k[len(which) + 1:]: ref[k] for k in ref_keys if k.startswith(which + ".")}
-        g = {k: got.get(f"{which}.{k}") for k in r}
-        if any(v is None for v in g.values()):
-            continue
+        r = {k[len(which) + 1:]: ref[k] for k in common if k.startswith(which + ".")}
+        g = {k: got[f"{which}.{k}"] for k in r}
+        if not {"t", "lat", "lon", "height", "v_EB_N", "rpy", "P_p_EB_N"} <= set(r):
+            continue  # reported above
         check(f"{which}.t", np.abs(g["t"] - r["t"]) / 1e-9)
         lat = r["lat"]
         d_N = (g["lat"] - lat) * EARTH_RADIUS
@@ -261,7 +265,7 @@ def differences(ref: dict[str, np.ndarray], got: dict[str, np.ndarray]) -> list[
         check(f"{which}.v_EB_N", np.abs(g["v_EB_N"] - r["v_EB_N"]) / (rtol * vmax))
         check(f"{which}.rpy", np.abs(_wrap(g["rpy"] - r["rpy"])) / rtol)
         for k in r:
-            if k.startswith("x."):
+            if k.startswith("x.") and "sd." + k[2:] in r:
                 scale = np.max(r["sd." + k[2:]], axis=0)
                 check(f"{which}.{k}", np.abs(g[k] - r[k]) / (rtol * scale + 1e-300))
             elif k.startswith("sd."):
@@ -271,14 +275,14 @@ def differences(ref: dict[str, np.ndarray], got: dict[str, np.ndarray]) -> list[
         s = np.sqrt(np.diagonal(P_r, axis1=-2, axis2=-1))
         check(f"{which}.P_p_EB_N", np.abs(P_g - P_r) / (rtol * s[..., :, None] * s[..., None, :]
                                                         + 1e-300))
-    for k in sorted(ref_keys):
-        if k.startswith(("nis.", "accepted.")) and k in got:
-            if ref[k].shape != got[k].shape:
-                bad.append(f"{k}: {got[k].shape[0]} innovations, reference {ref[k].shape[0]}")
-            elif k.startswith("nis."):
+    for k in sorted(common):
+        if k.startswith(("nis.", "accepted.")):
+            if k.startswith("nis."):
                 check(k, np.abs(got[k] - ref[k]) / (RTOL["filter"] * np.maximum(ref[k], 1.0)))
             elif not np.array_equal(got[k], ref[k]):
                 bad.append(f"{k}: accepted flags differ at {np.flatnonzero(got[k] != ref[k])}")
+    if "rejected.stream" not in common or "rejected.t" not in common:
+        return bad
     if not np.array_equal(got["rejected.stream"], ref["rejected.stream"]):
         bad.append(f"rejected: {list(got['rejected.stream'])}, reference "
                    f"{list(ref['rejected.stream'])}")
