@@ -9,7 +9,9 @@ Each code version prepares the drive with its own ``navlab.cases.drive_0708`` (`
 versions does not break the comparison. The numba caches are warmed by one untimed run per
 version and variant; then the two versions run alternately (order swapped each pair, so a
 change of machine load hits both alike) ``NAVLAB_BENCH_REPEAT`` times (default 3). The ratio is
-``baseline / navlab`` per pair; the median of the pairs is reported. Variants: filter only
+``baseline / navlab`` per pair; the median of the pairs is reported (and the ratio of the
+fastest runs; noise only adds time). The estimator's own wall-clock split of the last run
+(``filter_s``/``smoother_s`` from the result file) is noted. Variants: filter only
 (``filter.smoother: false``), output at 1 Hz and at 10 Hz; and ``navlab --help``.
 
 Baseline: ``NAVLAB_BASELINE_SRC`` (the ``src`` folder of another navlab version), by default a
@@ -123,6 +125,26 @@ def baseline_src(stack: ExitStack) -> tuple[Path, str]:
     return tmp / "src", f"commit {BASELINE_COMMIT}"
 
 
+#: run by each code version: the estimator's own timing of its last result file (wall [s])
+STAGES = textwrap.dedent("""
+    import json, sys
+    from navlab.estimation.result import Result
+    meta = Result.read(sys.argv[1]).meta
+    print(json.dumps({k: meta.get(k) for k in ("filter_s", "smoother_s")}))
+""")
+
+
+def stages(side_src: Path, result: Path) -> str:
+    """``filter_s/smoother_s`` of a result file as its own code reads them (``n/a`` if that
+    code cannot: the figure is informative only)."""
+    p = subprocess.run([sys.executable, "-c", STAGES, str(result)], env=_env(side_src),
+                       capture_output=True, text=True)
+    if p.returncode != 0:
+        return "n/a"
+    m = json.loads(p.stdout)
+    return "/".join("—" if m[k] is None else f"{m[k]:.2f}" for k in ("filter_s", "smoother_s"))
+
+
 def _median_ratio(base: list[dict], new: list[dict], key: str) -> float:
     return statistics.median(b[key] / n[key] for b, n in zip(base, new, strict=True))
 
@@ -169,6 +191,9 @@ def run() -> list[Row]:
                 f"drive_0708 navlab process, {name} (CPU)", _med(n, "cpu"), label,
                 _med(b, "cpu"),
                 {"cpu_ratio_pairs": f"{_median_ratio(b, n, 'cpu'):.2f}",
+                 "cpu_ratio_min": f"{min(r['cpu'] for r in b) / min(r['cpu'] for r in n):.2f}",
+                 "filter/smoother_s": stages(SRC, work["navlab"] / "result.h5"),
+                 "baseline_filter/smoother_s": stages(base, work["baseline"] / "result.h5"),
                  "wall_s": f"{_med(n, 'wall'):.2f}",
                  "baseline_wall_s": f"{_med(b, 'wall'):.2f}",
                  "wall_ratio_pairs": f"{_median_ratio(b, n, 'wall'):.2f}",
