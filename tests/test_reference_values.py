@@ -11,19 +11,24 @@ real drive) and its estimator configuration, shortened where needed so that it r
   USBL outage starts at 250 s);
 * ``mc_car_gnss_<seed>`` — ``mc_car_gnss`` (``configs/mc_car_gnss.yaml``) cut to the first five
   segments of lap 1 (≈ 215 s: start, straight, turn, straight), Monte Carlo seeds 1000 and 1001;
+  ``mc_car_gnss_step_1000`` the same with a 25 m datum step of the fixes at 150 s (rejected,
+  then re-admitted as a step by the gate);
 * ``mc_auv_dvl_1000`` — ``mc_auv_dvl`` (``configs/mc_auv_dvl.yaml``) with two 150 m lawn-mower
   lines instead of three of 250 m, seed 1000. The Monte Carlo cases start from the truth as
   configured (without the Monte Carlo's initial-error draw, which is not the estimator's);
 * ``drive_0708_100s`` — the real drive (``navlab.cases.drive_0708``, its configuration: gate on,
-  25 Hz output) cut 100 s after the start epoch (two GNSS outages); ``drive_0708`` the whole
-  drive (``slow``). Both skip without ``../shared/data``.
+  25 Hz output) cut 100 s after the start epoch (two GNSS outages); ``drive_0708_late_60s``
+  60 s started 365 s later (attitude from the GNSS course there): tight turns with 12
+  rejected fixes and 6 re-admissions; ``drive_0708`` the whole drive (``slow``). They skip
+  without ``../shared/data``.
 
 What is compared (filter and smoother): at a subsample of the output rows latitude, longitude,
 height, ``v_EB_N``, roll/pitch/yaw, every sensor-error estimate, the σ of position, velocity,
 attitude and every sensor-error component, and at a few rows the full 3×3 N-E-D position
 covariance; the NIS and the accepted flag of every innovation of every stream; the rejected
-measurements. The input itself is fingerprinted first, so a changed simulator or importer is
-reported as such, not as an estimator difference.
+measurements and the gate's re-admissions (time, stream, reason, λ, R factor). The input itself
+is fingerprinted first, so a changed simulator or importer is reported as such, not as an
+estimator difference.
 
 Tolerances: ``rtol`` is 1e-9 for the filter (and the innovations) and 1e-8 for the smoother
 (issue 9: "filter ≤ 1e-9 relative, smoothed covariances ≤ 1e-8"; the smoothed estimates pass the
@@ -35,8 +40,9 @@ same RTS gain as its covariances, so they get its tolerance). "Relative" per qua
 * velocity relative to the largest speed (at least 1 m/s); angles (wrapped) relative to 1 rad;
 * a sensor-error estimate relative to the largest σ of that component (its own scale);
 * variances elementwise: ``|Δσ²| ≤ rtol σ²``; a covariance block ``|ΔP_ij| ≤ rtol √(P_ii P_jj)``;
-* NIS: ``|ΔNIS| ≤ rtol max(NIS, 1)``; accepted flags and rejected counts exactly, rejected
-  times to 1 ns; output times to 1 ns.
+* NIS: ``|ΔNIS| ≤ rtol max(NIS, 1)``; λ and the R factor of a re-admission relative; accepted
+  flags, rejected and re-admitted streams (and reasons) exactly, their times and the output
+  times to 1 ns.
 
 ``compute`` is the one place that calls the estimator; after an API change only it changes.
 """
@@ -98,6 +104,21 @@ def mc_car_gnss(seed: int):
     return _simulated(scenario, config)
 
 
+def mc_car_gnss_step(seed: int, t_step: float = 150.0):
+    """:func:`mc_car_gnss` with the GNSS fixes from ``t_step`` on moved 25 m north, 15 m west
+    (a datum step): rejected, then re-admitted as a step by the gate's trend test."""
+    import navlab.nvector as nv
+
+    ds, cfg = mc_car_gnss(seed)
+    g = ds.streams["gnss"]
+    p = np.array(g.fields["p_EB_E"], dtype=float)
+    k = np.asarray(g.t) >= t_step
+    R_EN = nv.n_E2R_EN(nv.p_EB_E2n_EB_E(p[k])[0])
+    p[k] += R_EN @ np.array([25.0, -15.0, 0.0])
+    g.fields["p_EB_E"] = p
+    return ds, cfg
+
+
 def mc_auv_dvl(seed: int):
     scenario, config = _shipped("mc_auv_dvl")
     scenario["seed"] = seed
@@ -123,6 +144,28 @@ def drive_0708(duration: float | None = None):
     return ds, d.load_config(ds)[0]
 
 
+def drive_0708_late(offset: float, duration: float):
+    """The drive started ``offset`` s after the case's start epoch, at the GNSS epoch there
+    (position and velocity from the fixes as the case does, roll 0, pitch and yaw from the
+    GNSS velocity's course), for ``duration`` s: a stretch with the gate's rejections and
+    re-admissions (tight turns)."""
+    import navlab.nvector as nv
+    from navlab.cases import drive_0708 as d
+
+    ds = _drive_dataset()
+    g, gv = ds.streams["gnss"], ds.streams["gnss_velocity"]
+    j = int(np.argmin(np.abs(gv.t - (d.T0 + offset))))
+    t0 = float(gv.t[j])
+    i = int(np.argmin(np.abs(g.t - t0)))
+    assert abs(float(g.t[i]) - t0) < 1e-6
+    R_EN = nv.n_E2R_EN(nv.p_EB_E2n_EB_E(np.asarray(g.fields["p_EB_E"][i], dtype=float))[0])
+    v_N = R_EN.T @ np.asarray(gv.fields["v_EB_E"][j], dtype=float)
+    yaw, pitch = np.arctan2(v_N[1], v_N[0]), np.arctan2(-v_N[2], np.hypot(v_N[0], v_N[1]))
+    ds = ds.slice(None, t0 + duration)
+    return ds, d.load_config(ds, init={"t0_s": t0, "yaw_deg": float(np.rad2deg(yaw)),
+                                       "pitch_deg": float(np.rad2deg(pitch))})[0]
+
+
 def drive_available() -> bool:
     from navlab.cases import drive_0708 as d
 
@@ -140,8 +183,11 @@ class Case:
 CASES = [
     Case("demo_auv_300s", demo_auv_300s),
     *(Case(f"mc_car_gnss_{s}", functools.partial(mc_car_gnss, s)) for s in SEEDS),
+    Case(f"mc_car_gnss_step_{SEEDS[0]}", functools.partial(mc_car_gnss_step, SEEDS[0])),
     Case(f"mc_auv_dvl_{SEEDS[0]}", functools.partial(mc_auv_dvl, SEEDS[0])),
     Case("drive_0708_100s", functools.partial(drive_0708, 100.0), realdata=True),
+    Case("drive_0708_late_60s", functools.partial(drive_0708_late, 365.0, 60.0),
+         realdata=True),
     Case("drive_0708", drive_0708, realdata=True, slow=True),
 ]
 
@@ -197,6 +243,11 @@ def compute(ds: Any, cfg: Any) -> dict[str, np.ndarray]:
         out[f"accepted.{stream}"] = np.asarray(d["accepted"], dtype=np.int8)
     out["rejected.t"] = np.asarray(res.rejected["t"], dtype=float)
     out["rejected.stream"] = np.asarray(res.rejected["stream"], dtype=str)
+    re = res.readmissions
+    out["readmitted.t"] = np.array([r.t for r in re], dtype=float)
+    out["readmitted.stream"] = np.array([f"{r.stream} {r.reason}" for r in re], dtype=str)
+    out["readmitted.inflation"] = np.array([[r.inflation, r.R_factor] for r in re],
+                                           dtype=float).reshape(-1, 2)
     return out
 
 
@@ -281,13 +332,18 @@ def differences(ref: dict[str, np.ndarray], got: dict[str, np.ndarray]) -> list[
                 check(k, np.abs(got[k] - ref[k]) / (RTOL["filter"] * np.maximum(ref[k], 1.0)))
             elif not np.array_equal(got[k], ref[k]):
                 bad.append(f"{k}: accepted flags differ at {np.flatnonzero(got[k] != ref[k])}")
-    if "rejected.stream" not in common or "rejected.t" not in common:
-        return bad
-    if not np.array_equal(got["rejected.stream"], ref["rejected.stream"]):
-        bad.append(f"rejected: {list(got['rejected.stream'])}, reference "
-                   f"{list(ref['rejected.stream'])}")
-    else:
-        check("rejected.t", np.abs(got["rejected.t"] - ref["rejected.t"]) / 1e-9)
+    for what in ("rejected", "readmitted"):
+        if f"{what}.stream" not in common or f"{what}.t" not in common:
+            continue  # reported above
+        if not np.array_equal(got[f"{what}.stream"], ref[f"{what}.stream"]):
+            bad.append(f"{what}: {list(got[f'{what}.stream'])}, reference "
+                       f"{list(ref[f'{what}.stream'])}")
+            continue
+        check(f"{what}.t", np.abs(got[f"{what}.t"] - ref[f"{what}.t"]) / 1e-9)
+        if what == "readmitted" and "readmitted.inflation" in common:
+            r = ref["readmitted.inflation"]
+            check("readmitted λ, R factor",
+                  np.abs(got["readmitted.inflation"] - r) / (RTOL["filter"] * np.abs(r)))
     return bad
 
 
@@ -379,3 +435,12 @@ def test_the_comparison_detects_changes_at_the_tolerance():
     got = {k: v.copy() for k, v in ref.items()}
     got["accepted.gnss"][0] ^= 1
     assert differences(ref, got)
+    step = load_reference("mc_car_gnss_step_1000")  # one re-admission (a step)
+    assert differences(step, step) == [] and step["readmitted.t"].size == 1
+    for factor, fails in ((3.0, True), (0.3, False)):
+        got = {k: v.copy() for k, v in step.items()}
+        got["readmitted.inflation"][0, 0] *= 1.0 + factor * rt_f
+        assert bool(differences(step, got)) == fails
+    got = {k: v.copy() for k, v in step.items()}
+    got["readmitted.stream"] = np.array(["gnss trend"])
+    assert differences(step, got)
