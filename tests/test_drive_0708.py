@@ -1,4 +1,8 @@
-"""drive_0708 (real data): preparation, estimation and the README's peer scoring."""
+"""drive_0708 (real data): preparation, estimation and the README's peer scoring.
+
+The tests that estimate over the whole drive (≈ 20 s each on a loaded machine) are ``slow``
+(``-m slow``); the default tier keeps the preparation checks, the README noise check and, in
+tests/test_reference_values.py, the drive's stored values on a 100 s and a 60 s stretch."""
 
 from __future__ import annotations
 
@@ -77,6 +81,7 @@ def test_initial_state_is_antenna_minus_lever_arm(ds):
     assert np.hypot(*ini.v_EB_N_mps[:2]) > 3.0  # the README's "moving > 3 m/s"
 
 
+@pytest.mark.slow
 def test_pipeline_invariants(run):
     s = run[2]
     for which in ("filter", "smoother"):
@@ -87,6 +92,7 @@ def test_pipeline_invariants(run):
     assert s["smoother"]["max_outage"] <= s["filter"]["max_outage"]
 
 
+@pytest.mark.slow
 def test_outage_errors_consistent_with_sigma(run):
     """RMS of the normalised N/E errors e/σ in the 10 outages: a consistent filter gives ≈ 1
     (≈ 10 independent outages, so ±0.3); the README's noise figures alone give ≈ 18, factor 10
@@ -119,6 +125,7 @@ def _innovation_nll(inn, t_from: float) -> tuple[float, float]:
     return float(np.sum(np.linalg.slogdet(S)[1] + nis)), float(nis.mean())
 
 
+@pytest.mark.slow
 def test_time_offset_by_innovation_likelihood():
     """The IMU time offset from the GNSS innovations of the run WITH ALL GNSS (no outage
     score used): navlab's estimate −0.20 s has a clearly higher likelihood than the README's
@@ -141,6 +148,7 @@ def test_time_offset_by_innovation_likelihood():
     assert out[d.ESTIMATED_IMU_TIME_OFFSET][1] < out[d.IMU_TIME_OFFSET][1], out
 
 
+@pytest.mark.slow
 def test_verdict_flags_the_readme_time_offset_and_is_green_with_the_estimate(run):
     """The one-click verdict from the estimator's own statistics (docs/oneclick.md): with the
     README's −0.125 s it is RED — GNSS outliers above 1 % (tight turns) and the smoother −
@@ -160,18 +168,22 @@ def test_verdict_flags_the_readme_time_offset_and_is_green_with_the_estimate(run
 
 
 # acceptance (issue 5 §5): the figures are reported in docs/drive_0708.md; thresholds fixed.
+@pytest.mark.slow
 def test_acceptance_filter_rms_in_outages(run):
     assert run[2]["filter"]["rms_outage"] <= 3.4
 
 
+@pytest.mark.slow
 def test_acceptance_filter_max_in_outages(run):
     assert run[2]["filter"]["max_outage"] <= 16.0
 
 
+@pytest.mark.slow
 def test_acceptance_smoother_max_in_outages(run):
     assert run[2]["smoother"]["max_outage"] <= 0.65
 
 
+@pytest.mark.slow
 def test_acceptance_all_gnss_rms(score_all_gnss):
     assert score_all_gnss["filter"]["rms_all"] <= 0.09
 
@@ -196,6 +208,7 @@ def score_aligned_all_gnss():
     return d.score(d.estimate(ds_all, cfg, text), ROOT)
 
 
+@pytest.mark.slow
 def test_aligned_run_starts_at_the_first_imu_sample_without_a_typed_state(ds, run_aligned):
     from navlab.estimation.ins_filter import init_from_config
 
@@ -219,6 +232,7 @@ def test_aligned_run_starts_at_the_first_imu_sample_without_a_typed_state(ds, ru
         assert s[which]["n_epochs"] == 1968 and s[which]["n_outage"] == 600
 
 
+@pytest.mark.slow
 def test_aligned_initial_heading_agrees_with_the_smoother(ds, run_aligned):
     """The initial heading (course carried back 55 s through the gyros) against the smoothed
     heading at the first sample — the best estimate, which uses the whole drive — within 3σ of
@@ -233,22 +247,27 @@ def test_aligned_initial_heading_agrees_with_the_smoother(ds, run_aligned):
     assert np.rad2deg(f.sigma_rpy[0, 2]) < 2.0
 
 
+@pytest.mark.slow
 def test_aligned_outage_errors_consistent_with_sigma(run_aligned):
     for which in ("filter", "smoother"):
         assert 0.5 <= run_aligned[2][which]["z_rms_outage"] <= 2.0, which
 
 
+@pytest.mark.slow
 def test_aligned_acceptance_filter_rms_in_outages(run_aligned):
     assert run_aligned[2]["filter"]["rms_outage"] <= 3.4
 
 
+@pytest.mark.slow
 def test_aligned_acceptance_filter_max_in_outages(run_aligned):
     assert run_aligned[2]["filter"]["max_outage"] <= 16.0
 
 
+@pytest.mark.slow
 def test_aligned_acceptance_smoother_max_in_outages(run_aligned):
     assert run_aligned[2]["smoother"]["max_outage"] <= 0.65
 
 
+@pytest.mark.slow
 def test_aligned_acceptance_all_gnss_rms(score_aligned_all_gnss):
     assert score_aligned_all_gnss["filter"]["rms_all"] <= 0.09

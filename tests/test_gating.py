@@ -472,6 +472,7 @@ def drive_ds():
     return d.prepare()
 
 
+@pytest.mark.slow
 @pytest.mark.realdata
 @pytest.mark.parametrize("factor", [1.0, 3.0, 10.0])
 def test_drive_0708_gate_on_does_not_diverge(drive_ds, factor):
@@ -490,6 +491,7 @@ def test_drive_0708_gate_on_does_not_diverge(drive_ds, factor):
     assert s["smoother"]["max_outage"] < 1.0 and s["smoother"]["rms_all"] < 0.25
 
 
+@pytest.mark.slow
 @pytest.mark.realdata
 def test_drive_0708_committed_configuration_with_the_gate_on(drive_ds):
     """The committed configuration with the gate on (0.9999): the four figures of issue 5 §5,

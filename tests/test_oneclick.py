@@ -491,6 +491,7 @@ def _drive_config() -> Path:
     return Path(navlab.__file__).parent / "configs" / "oneclick_drive_0708.yaml"
 
 
+@pytest.mark.slow
 @pytest.mark.realdata
 def test_drive_0708_oneclick_reproduces_the_case_pipeline(tmp_path):
     """The shipped one-click configuration on the real drive (raw files in
@@ -530,6 +531,7 @@ def test_drive_0708_oneclick_reproduces_the_case_pipeline(tmp_path):
         "gnss: outlier fraction", "smoother − filter attitude: mean z²"}
 
 
+@pytest.mark.slow
 @pytest.mark.realdata
 def test_drive_0708_oneclick_from_the_first_imu_sample(tmp_path):
     """oneclick_drive_0708_align.yaml (estimator drive_0708_align.yaml, init.mode auto, no

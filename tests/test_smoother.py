@@ -367,6 +367,7 @@ def _monte_carlo(runs, N, R_scale=1.0, seed=7):
     return nees_f, nees_s, err_f, err_s, n, sig_f, sig_s
 
 
+@pytest.mark.slow
 def test_monte_carlo_nees_filter_and_smoother():
     runs, N = 200, 200  # enough epochs that "≥ 90 % inside" is a > 3σ event when consistent
     nees_f, nees_s, err_f, err_s, n, sig_f, sig_s = _monte_carlo(runs, N)
