@@ -52,9 +52,9 @@ def scenario(duration: float = DURATION) -> dict:
                 "times": s("1 Hz"),
                 "errors": {"sigma": "0.1 deg"},
             },
-            "dvl": {"kind": "dvl", "times": s("5 Hz"), "errors": {"seabed": "150 m"}},
+            "dvl": {"kind": "dvl_bottom_track", "times": s("5 Hz"), "errors": {"seabed": "150 m"}},
             "dvl_water": {
-                "kind": "dvl_water",
+                "kind": "dvl_water_track",
                 "times": s("5 Hz"),
                 "errors": {"current_N": {"value": [0.2, 0.1, 0], "unit": "m/s"}},
             },

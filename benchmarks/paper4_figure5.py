@@ -76,7 +76,7 @@ def estimator_config(scn: Scenario, gate_prob: float | None = None) -> Estimator
         {
             "imu": {"stream": "imu", "spec": scn.imu.preset},
             "streams": {
-                "dvl": {"model": "dvl", "options": options},
+                "dvl": {"model": "dvl_bottom_track", "options": options},
                 "depth": {"model": "depth"},
                 "position": {"model": "gnss_position"},
             },

@@ -22,8 +22,8 @@ from navlab.rotations import rot_x, rot_y, rot_z, rotvec2R, zyx2R
 from navlab.sensors.base import rng_factory, wrap_angle
 from navlab.sensors.compass import CompassParams, simulate_compass
 from navlab.sensors.depth import DepthParams, simulate_depth
-from navlab.sensors.dvl import DvlParams, simulate_dvl
-from navlab.sensors.dvl_water import DvlWaterParams, simulate_dvl_water
+from navlab.sensors.dvl_bottom_track import DvlParams, simulate_dvl_bottom_track
+from navlab.sensors.dvl_water_track import DvlWaterParams, simulate_dvl_water_track
 from navlab.sensors.gnss_heading import GnssHeadingParams, simulate_gnss_heading
 from navlab.sensors.gnss_position import GnssPositionParams, simulate_gnss_position
 from navlab.sensors.gnss_velocity import GnssVelocityParams, simulate_gnss_velocity
@@ -105,7 +105,7 @@ def test_gnss_position_lever_arm_against_pymap3d_and_cov():
     )
     l_N = zyx2R(yaw, pitch, roll) @ l_B
     ref = pymap3d.ned2ecef(*l_N, LAT, LON, 120.0, deg=False)
-    np.testing.assert_allclose(out.fields["p_EB_E"], np.tile(ref, (3, 1)), rtol=0, atol=1e-6)
+    np.testing.assert_allclose(out.fields["p_ES_E"], np.tile(ref, (3, 1)), rtol=0, atol=1e-6)
     assert out.kind == "gnss_position" and out.cov.shape == (3, 3, 3)
     np.testing.assert_array_equal(out.quality, 1)
     # reported covariance: variances along north/east/down (independent unit vectors) and
@@ -130,7 +130,7 @@ def test_gnss_position_white_noise_statistics_and_substream():
     tr = static_truth(np.arange(n) * 0.1)
     sig = np.array([0.5, 1.0, 2.0])
     out = simulate_gnss_position(tr, GnssPositionParams(sigma_N=sig), 11)
-    e_N = np.einsum("ij,ni->nj", ned_of(tr.n_EB_E[0]), out.fields["p_EB_E"] - tr.p_EB_E)
+    e_N = np.einsum("ij,ni->nj", ned_of(tr.n_EB_E[0]), out.fields["p_ES_E"] - tr.p_EB_E)
     for j in range(3):
         assert abs(e_N[:, j].mean()) < sig[j] * z_bound(n)
         assert chi2_ok(np.mean(e_N[:, j] ** 2), sig[j] ** 2, n)
@@ -154,7 +154,7 @@ def test_gnss_position_gauss_markov_part():
     phi = math.exp(-dt / tau)
     r1 = np.mean(g[1:, :2] * g[:-1, :2]) / np.mean(g[:, :2] ** 2)
     assert abs(r1 - phi) < 5 * math.sqrt((1 - phi**2) / (2 * n * dt / (2 * tau)))
-    e_N = np.einsum("ij,ni->nj", ned_of(tr.n_EB_E[0]), out.fields["p_EB_E"] - tr.p_EB_E)
+    e_N = np.einsum("ij,ni->nj", ned_of(tr.n_EB_E[0]), out.fields["p_ES_E"] - tr.p_EB_E)
     np.testing.assert_allclose(e_N, g, atol=1e-6)
 
 
@@ -167,13 +167,13 @@ def test_gnss_velocity_lever_arm_finite_difference():
     fd = (sensor_position(helix_truth(t + h), l_B) - sensor_position(helix_truth(t - h), l_B)) / (
         2 * h
     )
-    np.testing.assert_allclose(out.fields["v_EB_E"], fd, rtol=0, atol=1e-5)
+    np.testing.assert_allclose(out.fields["v_ES_E"], fd, rtol=0, atol=1e-5)
     # closed form: a static vehicle spinning at ω about z gives ω × l (in B)
     w = 0.3
     ts = static_truth(np.zeros(1))
     ts.omega_EB_B = np.array([[0.0, 0.0, w]])
     v = simulate_gnss_velocity(ts, GnssVelocityParams(p_BS_B=(1.0, 0.0, 0.0),
-                                                           sigma_N=0.0), 0).fields["v_EB_E"]
+                                                           sigma_N=0.0), 0).fields["v_ES_E"]
     np.testing.assert_allclose(ts.R_EB[0].T @ v[0], [0.0, w, 0.0], atol=1e-12)
 
 
@@ -186,9 +186,10 @@ def test_dvl_rotated_mount_closed_form():
     n = 5
     tr = static_truth(np.arange(n) * 1.0, depth=50.0)
     tr.v_EB_E = np.tile(tr.R_EB[0] @ [2.0, 0.0, 0.0], (n, 1))
-    out = simulate_dvl(tr, DvlParams(R_BS=rot_z(math.pi / 2), sigma=0.0), 0)
-    np.testing.assert_allclose(out.fields["v_S"], np.tile([0.0, -2.0, 0.0], (n, 1)), atol=1e-12)
-    assert out.kind == "dvl" and out.sigma.shape == (n, 3) and "altitude" not in out.fields
+    out = simulate_dvl_bottom_track(tr, DvlParams(R_BS=rot_z(math.pi / 2), sigma=0.0), 0)
+    np.testing.assert_allclose(out.fields["v_ES_S"], np.tile([0.0, -2.0, 0.0], (n, 1)), atol=1e-12)
+    assert out.kind == "dvl_bottom_track" and out.sigma.shape == (n, 3)
+    assert "altitude" not in out.fields
 
 
 def test_dvl_lever_arm_and_mount_finite_difference():
@@ -197,11 +198,11 @@ def test_dvl_lever_arm_and_mount_finite_difference():
     l_B = np.array([0.5, -0.3, 1.2])
     R_BS = zyx2R(0.7, -0.2, 0.4)
     tr = helix_truth(t, rate=0.3)
-    out = simulate_dvl(tr, DvlParams(p_BS_B=l_B, R_BS=R_BS, sigma=0.0), 0)
+    out = simulate_dvl_bottom_track(tr, DvlParams(p_BS_B=l_B, R_BS=R_BS, sigma=0.0), 0)
     v_E = (sensor_position(helix_truth(t + h, rate=0.3), l_B)
            - sensor_position(helix_truth(t - h, rate=0.3), l_B)) / (2 * h)
     R_SE = R_BS.T @ np.swapaxes(tr.R_EB, -1, -2)
-    np.testing.assert_allclose(out.fields["v_S"], np.einsum("nij,nj->ni", R_SE, v_E), atol=1e-5)
+    np.testing.assert_allclose(out.fields["v_ES_S"], np.einsum("nij,nj->ni", R_SE, v_E), atol=1e-5)
 
 
 def test_dvl_error_model_and_constants_statistics():
@@ -210,15 +211,15 @@ def test_dvl_error_model_and_constants_statistics():
     v_B = np.array([1.5, 0.2, -0.1])
     tr.v_EB_E = np.tile(tr.R_EB[0] @ v_B, (4, 1))
     prm = DvlParams(scale_sigma=0.01, bias_sigma=0.02, misalignment_sigma=0.03, sigma=0.0)
-    out = simulate_dvl(tr, prm, 4)
+    out = simulate_dvl_bottom_track(tr, prm, 4)
     te = out.true_errors
     ref = (np.eye(3) + np.diag(te["scale_factor"])) @ rotvec2R(te["misalignment"]) @ v_B
-    np.testing.assert_allclose(out.fields["v_S"], np.tile(ref + te["bias"], (4, 1)), atol=1e-12)
+    np.testing.assert_allclose(out.fields["v_ES_S"], np.tile(ref + te["bias"], (4, 1)), atol=1e-12)
     # across seeds, the constants have the configured σ
     K = 400
     draws = {k: [] for k in ("scale_factor", "bias", "misalignment")}
     for seed in range(K):
-        te = simulate_dvl(tr, prm, seed).true_errors
+        te = simulate_dvl_bottom_track(tr, prm, seed).true_errors
         for k in draws:
             draws[k].append(te[k])
     for k, s in (("scale_factor", 0.01), ("bias", 0.02), ("misalignment", 0.03)):
@@ -230,13 +231,13 @@ def test_dvl_white_noise_statistics_independent_of_other_processes():
     n = 20000
     tr = static_truth(np.arange(n) * 0.2, depth=40.0)
     sig = np.array([0.003, 0.004, 0.01])
-    out = simulate_dvl(tr, DvlParams(sigma=sig), 8)
-    e = out.fields["v_S"]
+    out = simulate_dvl_bottom_track(tr, DvlParams(sigma=sig), 8)
+    e = out.fields["v_ES_S"]
     for j in range(3):
         assert chi2_ok(np.mean(e[:, j] ** 2), sig[j] ** 2, n)
     np.testing.assert_allclose(out.sigma, np.tile(sig, (n, 1)))
     # adding the constant error processes leaves the white noise unchanged
-    out2 = simulate_dvl(tr, DvlParams(sigma=sig, bias_sigma=0.1, scale_sigma=0.01), 8)
+    out2 = simulate_dvl_bottom_track(tr, DvlParams(sigma=sig, bias_sigma=0.1, scale_sigma=0.01), 8)
     np.testing.assert_array_equal(out2.true_errors["white"], out.true_errors["white"])
 
 
@@ -249,35 +250,37 @@ def test_dvl_altitude_and_range_dropouts():
     tr = make_truth(t, p, R_EB, np.tile(-n_E, (t.size, 1)), np.zeros((t.size, 3)))
     l_B = np.array([0.0, 0.0, 0.5])  # DVL 0.5 m below B
     prm = DvlParams(p_BS_B=l_B, seabed=150.0, min_range=0.7, max_range=100.2, sigma=0.0)
-    out = simulate_dvl(tr, prm, 0)
+    out = simulate_dvl_bottom_track(tr, prm, 0)
     alt = 150.0 - (depth + 0.5)
     keep = (alt >= 0.7) & (alt <= 100.2)  # no sample on a limit
     np.testing.assert_array_equal(out.t, t[keep])
     np.testing.assert_allclose(out.fields["altitude"], alt[keep], atol=1e-6)
-    np.testing.assert_allclose(out.fields["v_S"], np.tile([0.0, 0.0, 1.0], (keep.sum(), 1)),
+    np.testing.assert_allclose(out.fields["v_ES_S"], np.tile([0.0, 0.0, 1.0], (keep.sum(), 1)),
                                atol=1e-9)
     # invalid="nan" keeps the rows, NaN values, quality 0
-    out_nan = simulate_dvl(tr, DvlParams(p_BS_B=l_B, seabed=150.0, min_range=0.7,
+    out_nan = simulate_dvl_bottom_track(tr, DvlParams(p_BS_B=l_B, seabed=150.0, min_range=0.7,
                                              max_range=100.2, sigma=0.0, invalid="nan"), 0)
     assert out_nan.t.size == t.size
-    assert np.all(np.isnan(out_nan.fields["v_S"][~keep])) and np.all(out_nan.quality[~keep] == 0)
-    np.testing.assert_array_equal(out_nan.fields["v_S"][keep], out.fields["v_S"])
+    assert np.all(np.isnan(out_nan.fields["v_ES_S"][~keep]))
+    assert np.all(out_nan.quality[~keep] == 0)
+    np.testing.assert_array_equal(out_nan.fields["v_ES_S"][keep], out.fields["v_ES_S"])
     # a callable seabed (sloping with depth is not needed: a function of position)
-    out_c = simulate_dvl(tr, DvlParams(p_BS_B=l_B, seabed=lambda n_E: np.full(len(n_E), 150.0),
-                                           min_range=0.7, max_range=100.2, sigma=0.0), 0)
+    out_c = simulate_dvl_bottom_track(
+        tr, DvlParams(p_BS_B=l_B, seabed=lambda n_E: np.full(len(n_E), 150.0), min_range=0.7,
+                      max_range=100.2, sigma=0.0), 0)
     np.testing.assert_array_equal(out_c.fields["altitude"], out.fields["altitude"])
 
 
 def test_dvl_bottom_lock_loss_probability():
     n, p = 20000, 0.3
     tr = static_truth(np.arange(n) * 0.2, depth=10.0)
-    out = simulate_dvl(tr, DvlParams(lock_loss_prob=p), 3)
+    out = simulate_dvl_bottom_track(tr, DvlParams(lock_loss_prob=p), 3)
     kept = out.t.size
     assert abs(kept - n * (1 - p)) < stats.norm.ppf(1 - P / 2) * math.sqrt(n * p * (1 - p))
     # the white noise of the kept samples is the same realisation as without lock loss
-    full = simulate_dvl(tr, DvlParams(), 3)
+    full = simulate_dvl_bottom_track(tr, DvlParams(), 3)
     sel = np.isin(full.t, out.t)
-    np.testing.assert_array_equal(full.fields["v_S"][sel], out.fields["v_S"])
+    np.testing.assert_array_equal(full.fields["v_ES_S"][sel], out.fields["v_ES_S"])
 
 
 def test_dvl_altitude_dependent_lock_loss():
@@ -293,7 +296,7 @@ def test_dvl_altitude_dependent_lock_loss():
     def p_loss(alt):
         return np.clip((alt - 100.0) / 200.0, 0.0, 1.0)  # 0.5 at 200 m, 0 at 100 m
 
-    out = simulate_dvl(tr, DvlParams(seabed=200.0, lock_loss_prob=p_loss), 6)
+    out = simulate_dvl_bottom_track(tr, DvlParams(seabed=200.0, lock_loss_prob=p_loss), 6)
     alt = 200.0 - depth
     expected = np.sum(1 - p_loss(alt))
     var = np.sum(p_loss(alt) * (1 - p_loss(alt)))
@@ -310,20 +313,20 @@ def test_dvl_water_track_current():
     n = 3
     tr = static_truth(np.arange(n) * 1.0, depth=20.0, yaw=math.pi / 2)  # heading east
     cur = np.array([0.5, 0.2, 0.0])  # v_EW_N
-    out = simulate_dvl_water(tr, DvlWaterParams(current_N=cur, sigma=0.0), 0)
+    out = simulate_dvl_water_track(tr, DvlWaterParams(current_N=cur, sigma=0.0), 0)
     # v_WS_N = −cur; in B (heading east): x_B = east, y_B = south
-    np.testing.assert_allclose(out.fields["v_S"], np.tile([-0.2, 0.5, 0.0], (n, 1)), atol=1e-12)
-    assert out.kind == "dvl_water"
+    np.testing.assert_allclose(out.fields["v_WS_S"], np.tile([-0.2, 0.5, 0.0], (n, 1)), atol=1e-12)
+    assert out.kind == "dvl_water_track"
     # a current field depending on (t, n_EB_E, z_EB), vectorised
 
     def field(t, n_E, z):
         return np.stack([0.01 * z, 0.001 * t, 0.0 * t], axis=-1)
 
-    out2 = simulate_dvl_water(tr, DvlWaterParams(current_N=field, sigma=0.0), 0)
+    out2 = simulate_dvl_water_track(tr, DvlWaterParams(current_N=field, sigma=0.0), 0)
     exp = np.stack([-0.001 * tr.t, 0.01 * 20.0 * np.ones(n), np.zeros(n)], axis=-1)
-    np.testing.assert_allclose(out2.fields["v_S"], exp, atol=1e-9)
-    with pytest.raises(ValueError, match="simulate_dvl_water"):
-        simulate_dvl(tr, DvlWaterParams(), 0)
+    np.testing.assert_allclose(out2.fields["v_WS_S"], exp, atol=1e-9)
+    with pytest.raises(ValueError, match="simulate_dvl_water_track"):
+        simulate_dvl_bottom_track(tr, DvlWaterParams(), 0)
 
 
 # ------------------------------------------------------------------------------------------
@@ -467,7 +470,7 @@ def test_usbl_normalised_errors_and_moving_ship():
     r = nv.delta(ship(t), n_E, 5.0, depth).distance  # independent slant range
     np.testing.assert_allclose(out.true_errors["slant_range"], r, rtol=1e-9)
     s = np.stack([np.hypot(0.5, 0.01 * r)] * 2 + [np.hypot(0.2, 0.005 * r)], axis=-1)
-    e_N = np.einsum("ij,ni->nj", nv.n_E2R_EN(n_E), out.fields["p_EB_E"] - p) / s
+    e_N = np.einsum("ij,ni->nj", nv.n_E2R_EN(n_E), out.fields["p_ES_E"] - p) / s
     for j in range(3):
         assert chi2_ok(np.mean(e_N[:, j] ** 2), 1.0, n)
 
@@ -534,20 +537,20 @@ def test_gnss_outages_drop_or_nan():
     np.testing.assert_array_equal(a.t, t[keep])
     np.testing.assert_array_equal(a.t_true, t[keep])
     b = simulate_gnss_position(tr, GnssPositionParams(), 1)
-    np.testing.assert_array_equal(a.fields["p_EB_E"], b.fields["p_EB_E"][keep])
+    np.testing.assert_array_equal(a.fields["p_ES_E"], b.fields["p_ES_E"][keep])
     assert a.cov.shape[0] == keep.sum() and a.true_errors["white_N"].shape[0] == keep.sum()
     c = simulate_gnss_position(tr, GnssPositionParams(outages=[(10.0, 20.0)], invalid="nan"),
                                  1)
-    assert c.t.size == t.size and np.all(np.isnan(c.fields["p_EB_E"][10:20]))
+    assert c.t.size == t.size and np.all(np.isnan(c.fields["p_ES_E"][10:20]))
     np.testing.assert_array_equal(c.quality, np.where((t >= 10) & (t < 20), 0, 1))
 
 
 SIMS = [
     (simulate_gnss_position, GnssPositionParams(gm_sigma_N=1.0)),
     (simulate_gnss_velocity, GnssVelocityParams()),
-    (simulate_dvl, DvlParams(bias_sigma=0.01, seabed=100.0, altitude_sigma=0.1,
+    (simulate_dvl_bottom_track, DvlParams(bias_sigma=0.01, seabed=100.0, altitude_sigma=0.1,
                                  lock_loss_prob=0.1)),
-    (simulate_dvl_water, DvlWaterParams(scale_sigma=0.01)),
+    (simulate_dvl_water_track, DvlWaterParams(scale_sigma=0.01)),
     (simulate_depth, DepthParams(bias_sigma=0.1)),
     (simulate_compass, CompassParams(gm_sigma=0.01, bias_sigma=0.02)),
     (simulate_gnss_heading, GnssHeadingParams(sigma=0.01)),
@@ -591,7 +594,7 @@ def test_simulate_driver_with_measurement_times():
     ref = mt.times(0.0, 10.0, sensor_rng(9, "gnss_velocity", "times"))
     np.testing.assert_array_equal(out.t_true, ref.t_true)
     np.testing.assert_array_equal(out.t, ref.t_stamp)
-    np.testing.assert_allclose(out.fields["v_EB_E"], np.tile([3.0, -2.0, 1.0], (len(out), 1)),
+    np.testing.assert_allclose(out.fields["v_ES_E"], np.tile([3.0, -2.0, 1.0], (len(out), 1)),
                                atol=1e-12)
 
 
@@ -601,16 +604,16 @@ def test_with_trajectory_simulator():
     truth = traj.truth(np.arange(0.0, 20.0, 1.0))
     l_B = np.array([1.0, 0.5, 0.2])
     R_BS = rot_x(0.1) @ rot_z(0.5)
-    out = simulate_dvl(truth, DvlParams(p_BS_B=l_B, R_BS=R_BS, sigma=0.0), 0)
+    out = simulate_dvl_bottom_track(truth, DvlParams(p_BS_B=l_B, R_BS=R_BS, sigma=0.0), 0)
     ref = R_BS.T @ (truth.v_EB_B + np.cross(truth.omega_EB_B, l_B)).T
-    np.testing.assert_allclose(out.fields["v_S"], ref.T, atol=1e-9)
+    np.testing.assert_allclose(out.fields["v_ES_S"], ref.T, atol=1e-9)
 
 
 def test_outputs_convert_to_validated_dataset_streams():
     tr = static_truth(np.arange(20) * 1.0, depth=30.0)
     extra = [
         (simulate_zupt, ZuptParams(rate_threshold=None)),
-        (simulate_dvl, DvlParams(seabed=100.0, lock_loss_prob=0.3, invalid="nan")),
+        (simulate_dvl_bottom_track, DvlParams(seabed=100.0, lock_loss_prob=0.3, invalid="nan")),
         (simulate_gnss_position, GnssPositionParams(outages=[(3.0, 5.0)], invalid="nan")),
     ]
     for sim, prm in SIMS + extra:

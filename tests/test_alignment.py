@@ -26,8 +26,8 @@ def _static_runs(rng, lat, rpy, runs, n, dt, sbg, sba, qg, qa):
         bg, ba = sbg * rng.standard_normal(3), sba * rng.standard_normal(3)
         dth = (w + bg) * dt + qg * np.sqrt(dt) * rng.standard_normal((n, 3))
         dv = (f + ba) * dt + qa * np.sqrt(dt) * rng.standard_normal((n, 3))
-        yield coarse_alignment(dt, dth, dv, lat, gyro_bias_sigma=sbg, acc_bias_sigma=sba,
-                               gyro_arw=qg, acc_vrw=qa), bg, ba
+        yield coarse_alignment(dt, dth, dv, lat, gyro_bias_sigma=sbg, accel_bias_sigma=sba,
+                               gyro_arw=qg, accel_vrw=qa), bg, ba
 
 
 def test_error_free_alignment_is_exact():
@@ -139,8 +139,8 @@ def test_vertical_accelerometer_scale_error_goes_into_the_bias_estimate():
     s = -235e-6
     f_meas = f * np.array([1.0, 1.0, 1.0 + s])
     al = coarse_alignment(0.05, np.tile(w * 0.05, (1200, 1)), np.tile(f_meas * 0.05, (1200, 1)),
-                          lat, gyro_bias_sigma=2.6e-8, acc_bias_sigma=3.1e-4,
-                          gyro_arw=5.8e-7, acc_vrw=4.2e-5)
+                          lat, gyro_bias_sigma=2.6e-8, accel_bias_sigma=3.1e-4,
+                          gyro_arw=5.8e-7, accel_vrw=4.2e-5)
     g = normal_gravity(lat)
     assert al.bias_a[2] == pytest.approx(-g * s, rel=1e-3)
     np.testing.assert_allclose(al.bias_a[:2], 0.0, atol=1e-9)
@@ -402,12 +402,12 @@ def test_valid_rows_follow_the_models_sample_rules(form):
     kw = ({"sigma": sig} if form == "sigma" else
           {"cov": sig[:, :, None] * sig[:, None, :] * np.eye(3) + 0.01})
     def stream(**err):  # duck-typed: navlab.data.Stream itself refuses NaN/negative σ
-        return SimpleNamespace(name="gnss", t=np.arange(n, dtype=float), fields={"p_EB_E": p},
+        return SimpleNamespace(name="gnss", t=np.arange(n, dtype=float), fields={"p_ES_E": p},
                                quality=q, sigma=err.get("sigma"), cov=err.get("cov"))
 
     s = stream(**kw)
-    t, z, R = _valid_rows(s, "p_EB_E")
-    ref = [(i, read_sample(s, i, "p_EB_E", 3)) for i in range(n)]
+    t, z, R = _valid_rows(s, "p_ES_E")
+    ref = [(i, read_sample(s, i, "p_ES_E", 3)) for i in range(n)]
     ref = [(i, g) for i, g in ref if g is not None]
     np.testing.assert_array_equal(t, [float(i) for i, _ in ref])
     np.testing.assert_array_equal(z, np.array([g[0] for _, g in ref]))
@@ -420,4 +420,4 @@ def test_valid_rows_follow_the_models_sample_rules(form):
         bad[9, 2, 2] = -1.0
     s2 = stream(**{form: bad})
     with pytest.raises(ValueError, match="sample 9"):
-        _valid_rows(s2, "p_EB_E")
+        _valid_rows(s2, "p_ES_E")

@@ -71,11 +71,11 @@ def full_dataset(n_imu: int = 200) -> nd.Dataset:
     sig = np.ones((ng, 3))
     sig[3, 2] = np.nan
     gnss = nd.Stream(
-        "gnss", "gnss_position", tg, {"p_EB_E": p, "n_sats": rng.integers(4, 12, ng)},
+        "gnss", "gnss_position", tg, {"p_ES_E": p, "n_sats": rng.integers(4, 12, ng)},
         sigma=sig, p_BS_B=np.array([0.0, 0.0, -1.5]),
     )
     A = rng.normal(size=(ng, 3, 3))
-    dvl = nd.Stream("dvl", "dvl", tg + 0.1, {"v_S": rng.normal(size=(ng, 3))},
+    dvl = nd.Stream("dvl", "dvl_bottom_track", tg + 0.1, {"v_ES_S": rng.normal(size=(ng, 3))},
                     cov=A @ np.swapaxes(A, 1, 2) * 1e-4)
     rngs = nd.Stream("lbl", "range", tg, {"range": rng.uniform(10, 900, ng),
                                           "transponder_id": np.arange(ng, dtype=np.int32) % 3})
@@ -140,7 +140,7 @@ def test_round_trip_every_type_bit_identical(tmp_path, compression):
         for k in a:
             assert_bitwise(a[k], b[k], f"{name}.{k}")
         assert_params_equal(s.params, q.params)
-    assert np.isnan(r.streams["gnss"].fields["p_EB_E"][3, 2])
+    assert np.isnan(r.streams["gnss"].fields["p_ES_E"][3, 2])
     for k, a in ds.truth.arrays.items():
         assert_bitwise(a, r.truth.arrays[k], k)
     assert_bitwise(ds.truth.t, r.truth.t)
@@ -439,9 +439,9 @@ BAD = {
                   "duplicates row 2"),
     "nan_imu": (lambda: _imu(fields={"dtheta": _with(np.zeros((10, 3)), (8, 1), np.nan)}),
                 "field 'dtheta', row 8", "NaN is allowed only"),
-    "inf_dvl": (lambda: nd.Stream("dvl", "dvl", np.arange(4.0),
-                                  {"v_S": _with(np.zeros((4, 3)), (2, 0), -np.inf)}),
-                "field 'v_S', row 2", "inf is never allowed"),
+    "inf_dvl": (lambda: nd.Stream("dvl", "dvl_bottom_track", np.arange(4.0),
+                                  {"v_ES_S": _with(np.zeros((4, 3)), (2, 0), -np.inf)}),
+                "field 'v_ES_S', row 2", "inf is never allowed"),
     "dt_zero": (lambda: _imu(fields={"dt": _with(np.full(10, 0.01), 5, 0.0)}),
                 "field 'dt', row 5", "> 0"),
     "shape": (lambda: _imu(fields={"dv": np.zeros((10, 2))}), "field 'dv'", "expected (N, 3)"),
@@ -478,10 +478,12 @@ BAD = {
         "field 'sigma', row 1", "non-finite"),
     "sigma_and_cov": (lambda: _imu(sigma=np.ones((10, 6)), cov=np.ones((10, 6, 6))),
                       "field 'sigma'", "either sigma or cov"),
-    "cov_asym": (lambda: nd.Stream("d", "dvl", np.arange(2.0), {"v_S": np.ones((2, 3))},
+    "cov_asym": (lambda: nd.Stream("d", "dvl_bottom_track", np.arange(2.0),
+                                   {"v_ES_S": np.ones((2, 3))},
                                    cov=np.array([np.eye(3), [[1, 0.1, 0], [0, 1, 0], [0, 0, 1]]])),
                  "field 'cov', row 1", "not symmetric"),
-    "cov_not_psd": (lambda: nd.Stream("d", "dvl", np.arange(2.0), {"v_S": np.ones((2, 3))},
+    "cov_not_psd": (lambda: nd.Stream("d", "dvl_bottom_track", np.arange(2.0),
+                                      {"v_ES_S": np.ones((2, 3))},
                                       cov=np.array([np.eye(3), [[1, 2, 0], [2, 1, 0],
                                                                 [0, 0, 1]]])),
                     "field 'cov', row 1", "positive semi-definite"),
@@ -517,16 +519,16 @@ def test_validation_errors_name_field_and_row(case):
 def test_nan_allowed_only_as_documented():
     # missing DVL component with NaN σ for that component is fine
     v = _with(np.ones((3, 3)), (1, 2), np.nan)
-    s = nd.Stream("dvl", "dvl", np.arange(3.0), {"v_S": v},
+    s = nd.Stream("dvl", "dvl_bottom_track", np.arange(3.0), {"v_ES_S": v},
                   sigma=_with(np.ones((3, 3)), (1, 2), np.nan))
-    assert np.isnan(s.fields["v_S"][1, 2])
+    assert np.isnan(s.fields["v_ES_S"][1, 2])
     # NaN covariance entries only in the rows/columns of the missing component
     C = np.tile(np.eye(3), (3, 1, 1))
     C[1, 2, :] = C[1, :, 2] = np.nan
-    nd.Stream("dvl", "dvl", np.arange(3.0), {"v_S": v}, cov=C)
+    nd.Stream("dvl", "dvl_bottom_track", np.arange(3.0), {"v_ES_S": v}, cov=C)
     C[1, 0, 0] = np.nan
     with pytest.raises(nd.DatasetError, match="field 'cov', row 1"):
-        nd.Stream("dvl", "dvl", np.arange(3.0), {"v_S": v}, cov=C)
+        nd.Stream("dvl", "dvl_bottom_track", np.arange(3.0), {"v_ES_S": v}, cov=C)
     # NaN in a generic measurement field is allowed, in a generic non-measurement field not
     nd.Stream("x", "generic", np.arange(2.0), {"a": np.array([1.0, np.nan])}, units={"a": "m"},
               sigma=np.ones((2, 1)), sigma_fields=("a",))
@@ -731,8 +733,8 @@ def test_summary_contents():
         "imu [imu]: 200 samples, 0.010 – 2.000 s (0:00:01.990, 100 Hz)",
         "dtheta(3) rad [S]",
         "gnss [gnss_position]: 8 samples",
-        "sigma(3) of p_EB_E",
-        "cov(3,3) of v_S",
+        "sigma(3) of p_ES_E",
+        "cov(3,3) of v_ES_S",
         "quality uint8",
         "p_BS_B = [0.5, -0.1, 0.2] m",
         "params: model='HG1700'",

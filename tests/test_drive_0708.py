@@ -76,7 +76,7 @@ def test_initial_state_is_antenna_minus_lever_arm(ds):
     n_B = nv.lat_lon2n_E(np.deg2rad(ini.lat_deg), np.deg2rad(ini.lon_deg))
     p_B = nv.n_EB_E2p_EB_E(n_B, depth=-ini.height_m)
     R_NB = zyx2R(*np.deg2rad([ini.yaw_deg, ini.pitch_deg, ini.roll_deg]))
-    p_BA_N = nv.n_E2R_EN(n_B).T @ (g.fields["p_EB_E"][i] - p_B)
+    p_BA_N = nv.n_E2R_EN(n_B).T @ (g.fields["p_ES_E"][i] - p_B)
     np.testing.assert_allclose(p_BA_N, R_NB @ d.P_BA_B, atol=1e-6)
     assert np.hypot(*ini.v_EB_N_mps[:2]) > 3.0  # the README's "moving > 3 m/s"
 

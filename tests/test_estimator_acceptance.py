@@ -44,7 +44,7 @@ def _dataset():
             "imu": {"rate": "100 Hz", "preset": "tactical"},
             "sensors": {
                 "dvl": {
-                    "kind": "dvl",
+                    "kind": "dvl_bottom_track",
                     "times": {"rate": "1 Hz"},
                     "errors": {"scale_sigma": "0.2 %", "bias_sigma": "1 mm/s", "sigma": "5 mm/s"},
                 },
@@ -66,8 +66,8 @@ def _dataset():
     # 41 m north-east at the fix (17σ of the 2.4 m horizontal σ), in ECEF via the local N frame
     from navlab import nvector as nv
 
-    n_E, _ = nv.p_EB_E2n_EB_E(fix.fields["p_EB_E"][k])
-    fix.fields["p_EB_E"][k] = fix.fields["p_EB_E"][k] + nv.n_E2R_EN(n_E) @ np.array(
+    n_E, _ = nv.p_EB_E2n_EB_E(fix.fields["p_ES_E"][k])
+    fix.fields["p_ES_E"][k] = fix.fields["p_ES_E"][k] + nv.n_E2R_EN(n_E) @ np.array(
         [29.0, 29.0, 0.0]
     )
     return ds, float(fix.t[k])
@@ -79,7 +79,7 @@ def _run(ds, gate_prob):
             "imu": {"stream": "imu", "spec": "tactical", "scale_factors": True},
             "streams": {
                 "dvl": {
-                    "model": "dvl",
+                    "model": "dvl_bottom_track",
                     "options": {"scale_sigma": [0.002] * 3, "bias_sigma": [0.001] * 3},
                 },
                 "depth": {"model": "depth"},
@@ -156,10 +156,10 @@ def paper_wild():
     fix = ds.streams["position"]
     k = int(np.argmin(np.abs(fix.t - PAPER_T_WILD)))
     assert fix.t[k] == PAPER_T_WILD and fix.t[k - 1] == 300.0 and fix.t[k + 1] == 1260.0
-    n_E, _ = nv.p_EB_E2n_EB_E(fix.fields["p_EB_E"][k])
+    n_E, _ = nv.p_EB_E2n_EB_E(fix.fields["p_ES_E"][k])
     R_EN = nv.n_E2R_EN(n_E)
     e_E = R_EN @ PAPER_WILD_N
-    fix.fields["p_EB_E"][k] = fix.fields["p_EB_E"][k] + e_E
+    fix.fields["p_ES_E"][k] = fix.fields["p_ES_E"][k] + e_E
     off = fig5.estimator_config(scn, gate_prob=None)
     return {
         "ds": ds, "clean": clean, "k": k, "e_E": e_E, "R_EN": R_EN,

@@ -388,8 +388,8 @@ def _shift(ds, k, d_N):
     from navlab import nvector as nv
 
     g = ds.streams["gnss"]
-    n_E, _ = nv.p_EB_E2n_EB_E(g.fields["p_EB_E"][k])
-    g.fields["p_EB_E"][k] = g.fields["p_EB_E"][k] + nv.n_E2R_EN(n_E) @ d_N
+    n_E, _ = nv.p_EB_E2n_EB_E(g.fields["p_ES_E"][k])
+    g.fields["p_ES_E"][k] = g.fields["p_ES_E"][k] + nv.n_E2R_EN(n_E) @ d_N
 
 
 def test_burst_of_wild_points_stays_rejected():

@@ -84,7 +84,7 @@ def test_longitude_out_of_range(tmp_path):
     _raises(lambda: read_pos(p), line=6, column="4 (longitude)", match="of lon")
 
 
-@pytest.mark.parametrize(("col", "label"), [(4, "height"), (2, "lat"), (6, "sigma_p_EB_N[1]")])
+@pytest.mark.parametrize(("col", "label"), [(4, "height"), (2, "lat"), (6, "sigma_p_ES_N[1]")])
 def test_1e300_is_not_a_plausible_value(tmp_path, col, label):
     rows = KF_GNSS.splitlines()
     tok = rows[2].split()
@@ -101,7 +101,7 @@ def test_sigma_must_be_positive(tmp_path, sigma):
     tok[5] = sigma
     rows[0] = " ".join(tok)
     p = _write(tmp_path, "neg.txt", "\n".join(rows) + "\n")
-    _raises(lambda: read_text(p, "kf_gins_gnss"), line=1, column="6 (sigma_p_EB_N[1])",
+    _raises(lambda: read_text(p, "kf_gins_gnss"), line=1, column="6 (sigma_p_ES_N[1])",
             match="σ must be positive")
     q = _write(tmp_path, "neg.pos", _pos_row(2, 9, sigma))  # sde of the third epoch
     _raises(lambda: read_pos(q), line=8, column="9 (sde)", match="σ must be positive")
@@ -151,9 +151,9 @@ def test_ecef_header_over_geodetic_numbers(tmp_path):
     _raises(lambda: read_pos(p), line=6, column="3 (x-ecef)",
             match="these look like geodetic lat/lon/height, not ECEF x/y/z")
     fmt = {"kind": "gnss_position", "delimiter": None, "time": {"column": 1},
-           "fields": {"p_EB_E": {"columns": [2, 3, 4]}}}
+           "fields": {"p_ES_E": {"columns": [2, 3, 4]}}}
     q = _write(tmp_path, "ecef.txt", "1 40.1 -105.1 1601.5\n2 40.1 -105.1 1601.6\n")
-    _raises(lambda: read_text(q, fmt), line=1, column="p_EB_E[0]", match="geodetic")
+    _raises(lambda: read_text(q, fmt), line=1, column="p_ES_E[0]", match="geodetic")
 
 
 @pytest.mark.parametrize(
@@ -336,23 +336,23 @@ def test_constant_sigma_for_a_format_without_sigma_columns(tmp_path):
     fmt = {"kind": "gnss_velocity", "delimiter": None, "time": {"column": 1},
            "fields": {"lat": {"columns": [2], "unit": "deg"},
                       "lon": {"columns": [3], "unit": "deg"},
-                      "v_EB_N": {"columns": [4, 5, 6]}}}
+                      "v_ES_N": {"columns": [4, 5, 6]}}}
     assert read_text(p, fmt)["stream"].cov is None  # no σ: the estimator must be given one
-    fmt["fields"]["sigma_v_EB_N"] = {"value": [5, 5, 10], "unit": "cm/s"}
+    fmt["fields"]["sigma_v_ES_N"] = {"value": [5, 5, 10], "unit": "cm/s"}
     s = read_text(p, fmt)["stream"]
     R_EN = _R_EN(40.0, -105.0)
     np.testing.assert_allclose(s.cov[3], R_EN @ np.diag([0.05, 0.05, 0.1]) ** 2 @ R_EN.T,
                                atol=1e-15)
-    fmt["fields"]["sigma_v_EB_N"] = {"value": 0.1}
+    fmt["fields"]["sigma_v_ES_N"] = {"value": 0.1}
     np.testing.assert_allclose(np.linalg.eigvalsh(read_text(p, fmt)["stream"].cov[0]),
                                [0.01] * 3)
-    fmt["fields"]["sigma_v_EB_N"] = {"value": -0.1}
-    with pytest.raises(ValidationError, match=r"fields\.sigma_v_EB_N\.value: σ must be positive"):
+    fmt["fields"]["sigma_v_ES_N"] = {"value": -0.1}
+    with pytest.raises(ValidationError, match=r"fields\.sigma_v_ES_N\.value: σ must be positive"):
         read_text(p, fmt)
-    fmt["fields"]["sigma_v_EB_N"] = {"value": [1, 2], "columns": [4, 5]}
+    fmt["fields"]["sigma_v_ES_N"] = {"value": [1, 2], "columns": [4, 5]}
     with pytest.raises(ValidationError, match="either columns or a constant value"):
         read_text(p, fmt)
-    g = read_nmea(_write(tmp_path, "s.nmea", NMEA), sigma_p_EB_N=(1.0, 1.0, 2.0))["gnss"]
+    g = read_nmea(_write(tmp_path, "s.nmea", NMEA), sigma_p_ES_N=(1.0, 1.0, 2.0))["gnss"]
     assert np.isclose(np.trace(g.cov[0]), 6.0) and np.isnan(g.cov[2]).all()
 
 

@@ -81,7 +81,7 @@ def test_kf_gins_gnss_position_and_covariance_against_pymap3d():
     s = read_kf_gins_gnss(DATA / "kfgins_gnss.txt")["gnss"]
     raw = np.loadtxt(DATA / "kfgins_gnss.txt")
     x, y, z = pymap3d.geodetic2ecef(raw[:, 1], raw[:, 2], raw[:, 3])
-    np.testing.assert_allclose(s.fields["p_EB_E"], np.c_[x, y, z], atol=1e-6, rtol=0)
+    np.testing.assert_allclose(s.fields["p_ES_E"], np.c_[x, y, z], atol=1e-6, rtol=0)
     for k in range(3):
         R = R_NED_E(math.radians(raw[k, 1]), math.radians(raw[k, 2]))
         C_ned = R @ s.cov[k] @ R.T
@@ -167,11 +167,11 @@ def test_time_unit_and_week_column(tmp_path):
                  "2375 1.5 1000 2000 6000\n")  # 43 km above the ellipsoid
     fmt = {"kind": "gnss_position", "name": "ecef", "delimiter": None,
            "time": {"column": 2, "week_column": 1},
-           "fields": {"p_EB_E": {"columns": [3, 4, 5], "unit": "km"}}}
+           "fields": {"p_ES_E": {"columns": [3, 4, 5], "unit": "km"}}}
     s = read_text(p, fmt)["ecef"]
     np.testing.assert_allclose(s.t, [604799.5, 604800.5, 604801.5])
     assert s.params["gps_week"] == 2374
-    np.testing.assert_allclose(s.fields["p_EB_E"][0], [1e6, 2e6, 6e6])
+    np.testing.assert_allclose(s.fields["p_ES_E"][0], [1e6, 2e6, 6e6])
 
 
 def test_generic_gnss_with_velocity_dvl_depth_heading(tmp_path):
@@ -182,8 +182,8 @@ def test_generic_gnss_with_velocity_dvl_depth_heading(tmp_path):
     fmt = {"kind": "gnss_position", "name": "gps", "time": {"column": 1},
            "fields": {"lat": {"columns": [2], "unit": "deg"}, "lon": {"columns": [3],
                                                                       "unit": "deg"},
-                      "height": {"columns": [4]}, "sigma_p_EB_N": {"columns": [5, 6, 7]},
-                      "v_EB_N": {"columns": [8, 9, 10]}, "quality": {"columns": [11]},
+                      "height": {"columns": [4]}, "sigma_p_ES_N": {"columns": [5, 6, 7]},
+                      "v_ES_N": {"columns": [8, 9, 10]}, "quality": {"columns": [11]},
                       "n_sats": {"columns": [12]}},
            "p_BS_B": [0.0, -0.05, 0.0]}
     r = read_text(p, fmt)
@@ -192,14 +192,14 @@ def test_generic_gnss_with_velocity_dvl_depth_heading(tmp_path):
     assert g.fields["n_sats"].dtype.kind == "i"
     np.testing.assert_allclose(g.p_BS_B, [0.0, -0.05, 0.0])
     R = R_NED_E(math.radians(lat), math.radians(lon))  # rows N,E,D in E
-    np.testing.assert_allclose(R @ v.fields["v_EB_E"][0], [1.0, 2.0, -0.5], atol=1e-12)
+    np.testing.assert_allclose(R @ v.fields["v_ES_E"][0], [1.0, 2.0, -0.5], atol=1e-12)
     # DVL with a flipped z axis, depth in cm, heading in degrees
     d = tmp_path / "dvl.txt"
     d.write_text("1.0 0.5 0.1 0.2 12.0 150 45\n2.0 0.6 0.1 -0.2 12.5 160 46\n")
-    dvl = read_text(d, {"kind": "dvl", "delimiter": None, "time": {"column": 1},
-                        "fields": {"v_S": {"columns": [2, 3, 4], "signs": [1, 1, -1]},
+    dvl = read_text(d, {"kind": "dvl_bottom_track", "delimiter": None, "time": {"column": 1},
+                        "fields": {"v_ES_S": {"columns": [2, 3, 4], "signs": [1, 1, -1]},
                                    "altitude": {"columns": [5]}}})["stream"]
-    np.testing.assert_allclose(dvl.fields["v_S"][1], [0.6, 0.1, 0.2])
+    np.testing.assert_allclose(dvl.fields["v_ES_S"][1], [0.6, 0.1, 0.2])
     dep = read_text(d, {"kind": "depth", "name": "depth", "delimiter": None,
                         "time": {"column": 1},
                         "fields": {"depth": {"columns": [6], "unit": "cm"}}})["depth"]
@@ -216,8 +216,8 @@ def test_format_validation_names_the_key():
             "omega_IS_S": {"columns": [2, 3, 4]},
             "f_IS_S": {"columns": [5, 6, 7], "unit": "deg/s"}}})
     with pytest.raises(ValidationError, match="needs 3 column"):
-        TextFormat.model_validate({"kind": "dvl", "time": {"column": 1},
-                                   "fields": {"v_S": {"columns": [2, 3]}}})
+        TextFormat.model_validate({"kind": "dvl_bottom_track", "time": {"column": 1},
+                                   "fields": {"v_ES_S": {"columns": [2, 3]}}})
     with pytest.raises(ValidationError, match="needs the fields"):
         TextFormat.model_validate({"kind": "gnss_position", "time": {"column": 1},
                                    "fields": {"lat": {"columns": [2]}}})
@@ -345,7 +345,7 @@ def test_rtklib_llh_sample_position_covariance_velocity():
            if not ln.startswith("%")]
     num = np.array([[float(x) for x in row[2:]] for row in raw])
     x, y, z = pymap3d.geodetic2ecef(num[:, 0], num[:, 1], num[:, 2])
-    np.testing.assert_allclose(g.fields["p_EB_E"], np.c_[x, y, z], atol=1e-6, rtol=0)
+    np.testing.assert_allclose(g.fields["p_ES_E"], np.c_[x, y, z], atol=1e-6, rtol=0)
     for k in range(3):
         sdn, sde, sdu, sdne, sdeu, sdun = num[k, 5:11]
         sq = lambda s: math.copysign(s * s, s)  # noqa: E731
@@ -354,7 +354,7 @@ def test_rtklib_llh_sample_position_covariance_velocity():
         R = R_ENU_E(math.radians(num[k, 0]), math.radians(num[k, 1]))
         np.testing.assert_allclose(R @ g.cov[k] @ R.T, C_enu, atol=1e-15)
         vn, ve, vu = num[k, 13:16]
-        np.testing.assert_allclose(R @ v.fields["v_EB_E"][k], [ve, vn, vu], atol=1e-12)
+        np.testing.assert_allclose(R @ v.fields["v_ES_E"][k], [ve, vn, vu], atol=1e-12)
         sdvn, sdve, sdvu, sdvne, sdveu, sdvun = num[k, 16:22]
         Cv = np.array([[sdve**2, sq(sdvne), sq(sdveu)], [sq(sdvne), sdvn**2, sq(sdvun)],
                        [sq(sdveu), sq(sdvun), sdvu**2]])
@@ -372,7 +372,7 @@ def test_rtklib_ecef_week_format_with_rollover():
     assert "gnss_velocity" not in r.streams
     np.testing.assert_allclose(g.t, [604799.0, 604800.0, 604801.0])
     assert g.params["gps_week"] == 2374
-    np.testing.assert_allclose(g.fields["p_EB_E"][0], [-1288398.0, -4721697.0, 4078625.0])
+    np.testing.assert_allclose(g.fields["p_ES_E"][0], [-1288398.0, -4721697.0, 4078625.0])
     C = g.cov[0]
     np.testing.assert_allclose(np.diag(C), [1e-4, 4e-4, 9e-4])
     np.testing.assert_allclose([C[0, 1], C[1, 2], C[2, 0]], [1e-4, -1e-4, 2.5e-5])
@@ -410,10 +410,10 @@ def test_rtklib_real_file_against_readme_and_reference():
     assert (g.quality[idx] == 1).all()
     x, y, z = pymap3d.geodetic2ecef(ref[:, 1], ref[:, 2], ref[:, 3])
     # same lat/lon/h digits as the .pos file: agreement to float rounding (measured 2e-9 m)
-    assert np.abs(g.fields["p_EB_E"][idx] - np.c_[x, y, z]).max() < 1e-6
+    assert np.abs(g.fields["p_ES_E"][idx] - np.c_[x, y, z]).max() < 1e-6
     R = np.stack([R_NED_E(math.radians(a), math.radians(b))
                   for a, b in ref[:, 1:3]])
-    v_ned = np.einsum("nij,nj->ni", R, v.fields["v_EB_E"][idx])
+    v_ned = np.einsum("nij,nj->ni", R, v.fields["v_ES_E"][idx])
     assert np.abs(v_ned - ref[:, 4:7]).max() < 1e-9  # vd = −vu
 
 
@@ -475,8 +475,8 @@ def test_nmea_gga_rmc_hdt_with_midnight_rollover():
     lat = 40 + 5.7976 / 60
     lon = -(105 + 8.8469 / 60)
     x, y, z = pymap3d.geodetic2ecef(lat, lon, 1622.9 - 21.4)
-    np.testing.assert_allclose(g.fields["p_EB_E"][0], [x, y, z], atol=1e-6)
-    assert np.isnan(g.fields["p_EB_E"][2]).all()
+    np.testing.assert_allclose(g.fields["p_ES_E"][0], [x, y, z], atol=1e-6)
+    assert np.isnan(g.fields["p_ES_E"][2]).all()
     np.testing.assert_allclose(rmc.fields["speed_over_ground"], [10.0 * 1852 / 3600])
     np.testing.assert_allclose(rmc.fields["course"], [math.radians(45.0)])
     np.testing.assert_allclose(hdt.t, [sow0])

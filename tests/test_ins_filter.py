@@ -36,7 +36,7 @@ from navlab.estimation.ins_filter import (
 from navlab.estimation.models.base import Linearization
 from navlab.ins import Compensation, NavState, apply_correction, nav_error
 from navlab.sensors.depth import DepthParams, simulate_depth
-from navlab.sensors.dvl import DvlParams, simulate_dvl
+from navlab.sensors.dvl_bottom_track import DvlParams, simulate_dvl_bottom_track
 from navlab.sensors.gnss_position import GnssPositionParams, simulate_gnss_position
 from navlab.sensors.imu import ImuErrorModel, ImuSpec, simulate_imu
 from navlab.sim.patterns import car, lawnmower, level_start
@@ -114,7 +114,7 @@ class _NumericModel:
 
 
 class GnssDouble(_NumericModel):
-    field = "p_EB_E"
+    field = "p_ES_E"
     depends = ("pos", "att")
 
     def h(self, nav, comp, ctx):
@@ -130,9 +130,9 @@ class DepthDouble(_NumericModel):
 
 
 class DvlDouble(_NumericModel):
-    """v_S = (1 + s) R_EBᵀ v_EB_E (lever arm and mounting zero)."""
+    """v_ES_S = (1 + s) R_EBᵀ v_EB_E (lever arm and mounting zero)."""
 
-    field = "v_S"
+    field = "v_ES_S"
     depends = ("vel", "att")
 
     def h(self, nav, comp, ctx):
@@ -236,11 +236,11 @@ def _auv_case(seed: int, smoother: bool = True):
     imu = _imu("auv", seed)
     idx = np.arange(0, truth.t.size, 100)
     # the double models one common scale factor: draw one and apply it to all axes
-    dvl_o = simulate_dvl(_Sub(truth, idx), DvlParams(name="dvl",
+    dvl_o = simulate_dvl_bottom_track(_Sub(truth, idx), DvlParams(name="dvl",
                                 sigma=(0.01, 0.01, 0.01)), seed)
     s_true = 0.003 * np.random.default_rng([seed, 11]).normal()
-    dvl_o.fields["v_S"] = dvl_o.fields["v_S"] + s_true * (dvl_o.fields["v_S"]
-                                                         - dvl_o.true_errors["v_S"])
+    dvl_o.fields["v_ES_S"] = dvl_o.fields["v_ES_S"] + s_true * (dvl_o.fields["v_ES_S"]
+                                                         - dvl_o.true_errors["v_ES_S"])
     dvl = dvl_o.to_stream()
     dep = simulate_depth(_Sub(truth, idx), DepthParams(name="depth", sigma=0.05),
                                 seed).to_stream()
@@ -292,7 +292,7 @@ def _perfect_imu(which="car"):
 
 
 def _tiny_model() -> ImuErrorModel:
-    return ImuErrorModel(gyro_arw=1e-7, acc_vrw=1e-5, gyro_bias_sigma=0.0, acc_bias_sigma=0.0)
+    return ImuErrorModel(gyro_arw=1e-7, accel_vrw=1e-5, gyro_bias_sigma=0.0, accel_bias_sigma=0.0)
 
 
 def test_error_free_exact_start_stays_on_truth_with_off_grid_measurements():
@@ -402,10 +402,10 @@ def test_scale_factor_states_estimated():
     model = ImuErrorModel.from_spec(spec, scale_factors=True)
     run = run_filter(imu, [g], [GnssDouble(g)], _init(truth, 12),
                      FilterConfig(output_rate_hz=1.0), imu_model=model)
-    assert "gyro_scale" in run.layout and "acc_scale" in run.layout
+    assert "gyro_scale" in run.layout and "accel_scale" in run.layout
     sm = smooth(run)
     for blk, true in (("gyro_scale", imu_o.truth.gyro_scale_factor),
-                      ("acc_scale", imu_o.truth.accel_scale_factor)):
+                      ("accel_scale", imu_o.truth.accel_scale_factor)):
         est = sm.epoch_est[blk][-1]
         sig = sm.result.block_sigma(blk)[-1]
         assert np.all(np.abs(est - true) < 3.5 * sig), (blk, est, true, sig)
@@ -444,7 +444,7 @@ def test_misalignment_states_estimated():
         assert run.layout.block("gyro_misalignment").n == 6
         sm = smooth(run)
         for blk, M in (("gyro_misalignment", imu_o.truth.gyro_misalignment),
-                       ("acc_misalignment", imu_o.truth.accel_misalignment)):
+                       ("accel_misalignment", imu_o.truth.accel_misalignment)):
             est = sm.epoch_est[blk][-1]
             sig = sm.result.block_sigma(blk)[-1]
             true = misalignment_angles(M)
@@ -487,7 +487,7 @@ def test_asynchronous_streams_merged_and_out_of_span_recorded():
     g2 = _gnss(truth, 4, every=70, name="gnss2")
     # one sample of g2 after the end of the IMU data
     g2 = Stream("gnss2", "gnss_position", np.append(g2.t, truth.t[-1] + 5.0),
-                fields={"p_EB_E": np.vstack([g2.fields["p_EB_E"], g2.fields["p_EB_E"][-1]])},
+                fields={"p_ES_E": np.vstack([g2.fields["p_ES_E"], g2.fields["p_ES_E"][-1]])},
                 cov=np.concatenate([g2.cov, g2.cov[-1:]]))
     run = run_filter(imu, [g1, g2], [GnssDouble(g1), GnssDouble(g2)], _init(truth, 3),
                      FilterConfig(output_rate_hz=2.0), imu_model=_imu_model())
@@ -507,7 +507,7 @@ def test_asynchronous_streams_merged_and_out_of_span_recorded():
 def test_outlier_rejected_and_recorded():
     _, truth, _ = _world("car")
     g = _gnss(truth, 5)
-    g.fields["p_EB_E"][40] += np.array([60.0, -40.0, 30.0])
+    g.fields["p_ES_E"][40] += np.array([60.0, -40.0, 30.0])
     run = run_filter(_imu("car", 5), [g], [GnssDouble(g)], _init(truth, 5),
                      FilterConfig(output_rate_hz=1.0, gate_prob=0.9999), imu_model=_imu_model())
     rej = run.kf.rejected
@@ -525,7 +525,7 @@ def test_gate_lockout_recovers_after_gate_recovery_s():
     _, truth, _ = _world("car")
     g = _gnss(truth, 6)
     jump = 60
-    g.fields["p_EB_E"][jump:] += np.array([30.0, -20.0, 10.0])
+    g.fields["p_ES_E"][jump:] += np.array([30.0, -20.0, 10.0])
 
     def run(recovery):
         return run_filter(_imu("car", 6), [g], [GnssDouble(g)], _init(truth, 6),
@@ -673,14 +673,14 @@ def test_imu_error_model_from_spec_units():
                    accel=dict(white=0.03, bias=1000.0, bias_instability=100.0, bias_tau=600))
     m = ImuErrorModel.from_spec(spec)
     assert m.gyro_arw == pytest.approx(0.1 * math.pi / 180 / 60)
-    assert m.acc_vrw == pytest.approx(0.03 / 60)
+    assert m.accel_vrw == pytest.approx(0.03 / 60)
     sg = to_si(1.0, "deg/h")
     sgm = to_si(0.3, "deg/h")
     assert m.gyro_bias_sigma == pytest.approx(math.hypot(sg, sgm))
     assert m.gyro_bias_model == "random_walk"
     assert m.gyro_bias_q == pytest.approx(math.sqrt(2 * sgm**2 / 600))
     gm = ImuErrorModel.from_spec(spec, "gauss_markov")
-    assert gm.acc_bias_tau == 600 and gm.acc_bias_model == "gauss_markov"
+    assert gm.accel_bias_tau == 600 and gm.accel_bias_model == "gauss_markov"
     cfg = parse_config({"imu": {"spec": {"gyro": {"white": "0.2 deg/sqrt(h)"}}}})
     assert cfg.imu.error_model().gyro_arw == pytest.approx(0.2 * math.pi / 180 / 60)
     assert cfg.imu.error_model().gyro_bias_model == "random_constant"
@@ -696,13 +696,13 @@ def test_misalignment_config_switch_and_errors():
     m = cfg.imu.error_model()
     assert m.misalignment and not parse_config({}).imu.error_model().misalignment
     assert m.gyro_mis_sigma == pytest.approx(100.0 / 3600.0 * math.pi / 180.0)
-    assert m.acc_mis_sigma == pytest.approx(100.0 / 3600.0 * math.pi / 180.0)
+    assert m.accel_mis_sigma == pytest.approx(100.0 / 3600.0 * math.pi / 180.0)
     _, truth, _ = _world("car")
     with pytest.raises(ValueError, match=r"imu\.misalignment: the spec's gyro_misalignment"):
         build_layout(_init(truth, 0), ImuErrorModel.from_spec(SPEC, misalignment=True), [])
     lay = build_layout(_init(truth, 0), m, [])
-    assert lay.block("acc_misalignment").n == 6
-    assert tuple(lay.names[-2:]) == ("gyro_misalignment", "acc_misalignment")
+    assert lay.block("accel_misalignment").n == 6
+    assert tuple(lay.names[-2:]) == ("gyro_misalignment", "accel_misalignment")
 
 
 # --------------------------------------------------------------------------- Monte Carlo
@@ -750,7 +750,8 @@ outputs: {result: out.h5, csv: out.csv}
     err = np.linalg.norm(back.smoother.p_EB_E - truth.p_EB_E[idx], axis=1)
     assert np.median(err) < 2.0
     with pytest.raises(KeyError, match=r"streams\.dvl"):
-        run_estimator(parse_config({"dataset": "car.h5", "streams": {"dvl": {"model": "dvl"}},
+        run_estimator(parse_config({"dataset": "car.h5",
+                                    "streams": {"dvl": {"model": "dvl_bottom_track"}},
                                     "init": {"mode": "truth"}}), base_dir=tmp_path)
 
 

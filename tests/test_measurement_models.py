@@ -33,8 +33,8 @@ from navlab.ins.strapdown import Compensation, NavState
 from navlab.rotations import rotvec2R, zyx2R
 from navlab.sensors.compass import CompassParams, simulate_compass
 from navlab.sensors.depth import DepthParams, simulate_depth
-from navlab.sensors.dvl import DvlParams, simulate_dvl
-from navlab.sensors.dvl_water import DvlWaterParams, simulate_dvl_water
+from navlab.sensors.dvl_bottom_track import DvlParams, simulate_dvl_bottom_track
+from navlab.sensors.dvl_water_track import DvlWaterParams, simulate_dvl_water_track
 from navlab.sensors.gnss_heading import GnssHeadingParams, simulate_gnss_heading
 from navlab.sensors.gnss_position import GnssPositionParams, simulate_gnss_position
 from navlab.sensors.gnss_velocity import GnssVelocityParams, simulate_gnss_velocity
@@ -46,8 +46,8 @@ from navlab.sim.trajectory import InitialState, Segment, Trajectory
 RNG = np.random.default_rng(20261214)
 OMEGA_RAW = np.array([0.3, -0.2, 0.45])  # raw gyro rate [rad/s] (large: lever-arm terms matter)
 EPS = {"pos": np.array([1e-8, 1e-8, 1e-3]), "vel": 1e-4, "att": 1e-7, "gyro_bias": 1e-6,
-       "acc_bias": 1e-4, "gyro_scale": 1e-6, "acc_scale": 1e-6, "gyro_misalignment": 1e-6,
-       "acc_misalignment": 1e-6}
+       "accel_bias": 1e-4, "gyro_scale": 1e-6, "accel_scale": 1e-6, "gyro_misalignment": 1e-6,
+       "accel_misalignment": 1e-6}
 EPS_OWN = 1e-6
 P_EO_E = None  # set per state (a transponder 800 m away)
 
@@ -101,11 +101,11 @@ def _one(kind, fields, k, **kw):
 def make_models(p_EO_E):
     """(model, stream) pairs with every own block enabled and non-trivial own estimates."""
     out = []
-    s = _one("gnss_position", {"p_EB_E": [[1.0, 2.0, 3.0]]}, 3)
+    s = _one("gnss_position", {"p_ES_E": [[1.0, 2.0, 3.0]]}, 3)
     out.append((GnssPosition(s), s))
-    s = _one("usbl", {"p_EB_E": [[1.0, 2.0, 3.0]]}, 3)
+    s = _one("usbl", {"p_ES_E": [[1.0, 2.0, 3.0]]}, 3)
     out.append((PositionFix(s), s))
-    s = _one("gnss_velocity", {"v_EB_E": [[1.0, 2.0, 3.0]]}, 3)
+    s = _one("gnss_velocity", {"v_ES_E": [[1.0, 2.0, 3.0]]}, 3)
     out.append((GnssVelocity(s, gyro_blocks=("gyro_bias", "gyro_scale")), s))
     s = _one("gnss_heading", {"heading": [0.3]}, 1)
     out.append((GnssHeading(s, bias_sigma=0.01), s))
@@ -122,9 +122,9 @@ def make_models(p_EO_E):
     dvl_kw = dict(scale_sigma=0.01, bias_sigma=0.01, misalignment_sigma=0.02,
                   scale0=[0.01, -0.02, 0.005], bias0=[0.01, 0.0, -0.02],
                   misalignment0=[0.02, -0.01, 0.03], gyro_blocks=("gyro_bias", "gyro_scale"))
-    s = _one("dvl", {"v_S": [[1.0, 0.0, 0.0]]}, 3)
+    s = _one("dvl_bottom_track", {"v_ES_S": [[1.0, 0.0, 0.0]]}, 3, name="dvl")
     out.append((DvlBottomTrack(s, **dvl_kw), s))
-    s = _one("dvl_water", {"v_S": [[1.0, 0.0, 0.0]]}, 3)
+    s = _one("dvl_water_track", {"v_WS_S": [[1.0, 0.0, 0.0]]}, 3, name="dvl_water")
     m = DvlWaterTrack(s, current_sigma=0.5, current_tau=3600.0, current0=[0.4, -0.3, 0.01],
                       **dvl_kw)
     out.append((m, s))
@@ -214,7 +214,7 @@ def test_jacobians_at_the_exact_pole():
 def test_finite_difference_check_detects_a_wrong_jacobian():
     """The check above can fail: drop the lever-arm attitude term of the GNSS position."""
     nav, comp = STATES[0]
-    s = _one("gnss_position", {"p_EB_E": [[1.0, 2.0, 3.0]]}, 3)
+    s = _one("gnss_position", {"p_ES_E": [[1.0, 2.0, 3.0]]}, 3)
     good = GnssPosition(s)
 
     class Broken(GnssPosition):
@@ -249,7 +249,7 @@ def test_models_satisfy_the_protocol_and_blocks_are_valid():
     np.testing.assert_allclose(np.diag(es.P0())[-3:], [0.25] * 3)
     np.testing.assert_allclose(np.diag(es.F())[-3:], -1.0 / 3600.0)  # Gauss–Markov current
     np.testing.assert_allclose(np.diag(es.Q())[-3:], 2 * 0.25 / 3600.0)
-    s = _one("dvl_water", {"v_S": [[1.0, 0.0, 0.0]]}, 3)
+    s = _one("dvl_water_track", {"v_WS_S": [[1.0, 0.0, 0.0]]}, 3, name="dvl_water")
     es = ErrorState(DvlWaterTrack(s, current_psd=0.01).blocks())  # default: horizontal σ
     np.testing.assert_allclose(np.diag(es.P0()), [0.25, 0.25, 0.0])
     np.testing.assert_allclose(np.diag(es.Q()), 1e-4)
@@ -292,31 +292,31 @@ def test_predictions_equal_noise_free_simulators(truth):
     # GNSS position / USBL
     out = _sim(simulate_gnss_position, tr, GnssPositionParams(sigma_N=0.0, **common))
     np.testing.assert_allclose(_predict_all(GnssPosition(out, sigma=1.0), tr, out),
-                               out.fields["p_EB_E"], atol=1e-6, rtol=0)
+                               out.fields["p_ES_E"], atol=1e-6, rtol=0)
     out = _sim(simulate_usbl, tr, UsblParams(sigma0_h=0, k_h=0, sigma0_v=0, k_v=0,
                                                   ship=(1.1, 0.18), **common))
     np.testing.assert_allclose(_predict_all(PositionFix(out, sigma=1.0), tr, out),
-                               out.fields["p_EB_E"], atol=1e-6, rtol=0)
+                               out.fields["p_ES_E"], atol=1e-6, rtol=0)
     # GNSS velocity
     out = _sim(simulate_gnss_velocity, tr, GnssVelocityParams(sigma_N=0.0, **common))
     np.testing.assert_allclose(_predict_all(GnssVelocity(out, sigma=0.1), tr, out),
-                               out.fields["v_EB_E"], atol=1e-9, rtol=0)
+                               out.fields["v_ES_E"], atol=1e-9, rtol=0)
     # DVL bottom track with scale, bias, misalignment set to the simulator's constants
     prm = DvlParams(scale_sigma=0.01, bias_sigma=0.02, misalignment_sigma=0.03, sigma=0.0,
                       **common)
-    out = _sim(simulate_dvl, tr, prm)
+    out = _sim(simulate_dvl_bottom_track, tr, prm)
     te = out.true_errors
     m = DvlBottomTrack(out, scale_sigma=0.01, bias_sigma=0.01, misalignment_sigma=0.01,
                        sigma=0.01)
     m.apply_feedback({"dvl.scale": te["scale_factor"], "dvl.bias": te["bias"],
                       "dvl.misalignment": te["misalignment"]})
-    np.testing.assert_allclose(_predict_all(m, tr, out), out.fields["v_S"], atol=1e-10, rtol=0)
-    assert np.abs(_predict_all(DvlBottomTrack(out), tr, out) - out.fields["v_S"]).max() > 1e-3
+    np.testing.assert_allclose(_predict_all(m, tr, out), out.fields["v_ES_S"], atol=1e-10, rtol=0)
+    assert np.abs(_predict_all(DvlBottomTrack(out), tr, out) - out.fields["v_ES_S"]).max() > 1e-3
     # DVL water track with a constant current
     cur = np.array([0.4, -0.25, 0.02])
-    out = _sim(simulate_dvl_water, tr, DvlWaterParams(sigma=0.0, current_N=cur, **common))
+    out = _sim(simulate_dvl_water_track, tr, DvlWaterParams(sigma=0.0, current_N=cur, **common))
     m = DvlWaterTrack(out, current0=cur)
-    np.testing.assert_allclose(_predict_all(m, tr, out), out.fields["v_S"], atol=1e-10, rtol=0)
+    np.testing.assert_allclose(_predict_all(m, tr, out), out.fields["v_WS_S"], atol=1e-10, rtol=0)
     # depth with scale, known and random bias
     out = _sim(simulate_depth, tr, DepthParams(sigma=0.0, bias=0.8, bias_sigma=0.3,
                                                    scale_sigma=0.01, **common))
@@ -356,7 +356,7 @@ def test_residuals_are_first_order_in_the_true_error(truth):
     noise-free measurement of the truth, and H·nav_error(truth, est) agree to first order."""
     tr = truth
     out = _sim(simulate_gnss_position, tr, GnssPositionParams(sigma_N=0.0, p_BS_B=LEVER))
-    out_v = _sim(simulate_dvl, tr, DvlParams(sigma=0.0, p_BS_B=LEVER, R_BS=R_MOUNT))
+    out_v = _sim(simulate_dvl_bottom_track, tr, DvlParams(sigma=0.0, p_BS_B=LEVER, R_BS=R_MOUNT))
     out_h = _sim(simulate_compass, tr, CompassParams(sigma=0.0, R_BS=R_MOUNT))
     models = [(GnssPosition(out, sigma=1.0), out), (DvlBottomTrack(out_v), out_v),
               (Compass(out_h), out_h)]
@@ -407,7 +407,7 @@ def test_invalid_samples_are_skipped():
     ctx = ctx_for(nav, comp)
     v = np.array([[1.0, 0, 0], [np.nan, 0, 0], [1.0, 0, 0], [1.0, 0, 0], [1.0, 0, 0]])
     sig = np.full((5, 3), 0.01)
-    s = stream("dvl", {"v_S": v}, n=5, sigma=sig, quality=np.array([1, 1, 0, 1, 2]))
+    s = stream("dvl_bottom_track", {"v_ES_S": v}, n=5, sigma=sig, quality=np.array([1, 1, 0, 1, 2]))
     s.sigma[3, 1] = np.nan  # (a duck-typed stream may carry NaN σ; Stream itself rejects it)
     m = DvlBottomTrack(s)
     assert [m.linearize(ctx, s, i) is None for i in range(5)] == [False, True, True, True,
@@ -435,7 +435,7 @@ def test_invalid_samples_are_skipped():
 def test_gnss_covariance_is_used_as_R():
     nav, comp = STATES[1]
     C = np.array([[4.0, 1.0, 0.0], [1.0, 3.0, 0.5], [0.0, 0.5, 2.0]])
-    s = stream("gnss_position", {"p_EB_E": [nav.p_EB_E()]}, cov=C[None])
+    s = stream("gnss_position", {"p_ES_E": [nav.p_EB_E()]}, cov=C[None])
     lin = GnssPosition(s).linearize(ctx_for(nav, comp), s, 0)
     np.testing.assert_array_equal(lin.R, C)
     np.testing.assert_allclose(lin.residual, 0.0, atol=1e-6)
@@ -443,8 +443,10 @@ def test_gnss_covariance_is_used_as_R():
 
 
 def test_bad_input_is_reported():
-    s = stream("dvl", {"v_S": [[1.0, 0, 0]]}, sigma=np.full((1, 3), 0.01))
-    with pytest.raises(ValueError, match=r"stream 'dvl' has kind 'dvl'.*gnss_position"):
+    s = stream("dvl_bottom_track", {"v_ES_S": [[1.0, 0, 0]]}, sigma=np.full((1, 3), 0.01),
+               name="dvl")
+    with pytest.raises(ValueError,
+                       match=r"stream 'dvl' has kind 'dvl_bottom_track'.*gnss_position"):
         GnssPosition(s)
     s2 = stream("zupt", {"v_EB_E": [[0.0, 0, 0]]})
     with pytest.raises(ValueError, match="neither sigma nor cov"):
@@ -454,8 +456,8 @@ def test_bad_input_is_reported():
     with pytest.raises(ValueError, match=r"'dvl\.bias' must be 3 finite"):
         m.apply_feedback({"dvl.bias": [1.0, 2.0]})
     with pytest.raises(ValueError, match="gyro_blocks"):
-        GnssVelocity(stream("gnss_velocity", {"v_EB_E": [[0.0, 0, 0]]},
-                            sigma=np.ones((1, 3))), gyro_blocks=("acc_bias",))
+        GnssVelocity(stream("gnss_velocity", {"v_ES_E": [[0.0, 0, 0]]},
+                            sigma=np.ones((1, 3))), gyro_blocks=("accel_bias",))
     r = stream("range", {"range": [10.0], "transponder_id": [1]}, sigma=np.ones((1, 1)))
     with pytest.raises(ValueError, match="no position for transponder 1"):
         Range(r)
@@ -479,7 +481,7 @@ def test_dvl_calibration_by_gauss_newton_is_statistically_consistent():
     sig = 0.003
     prm = DvlParams(scale_sigma=0.01, bias_sigma=0.01, misalignment_sigma=0.02, sigma=sig,
                       p_BS_B=(1.0, 0.3, 0.8), R_BS=zyx2R(0.785, 0.0, 0.0))
-    out = simulate_dvl(tr, prm, 11)
+    out = simulate_dvl_bottom_track(tr, prm, 11)
     te = out.true_errors
     m = DvlBottomTrack(out, scale_sigma=0.01, bias_sigma=0.01, misalignment_sigma=0.02)
     names = ["dvl.scale", "dvl.bias", "dvl.misalignment"]
@@ -532,7 +534,7 @@ def test_range_with_several_transponders():
 def test_gyro_coupling_only_on_request():
     nav, comp = STATES[0]
     ctx = ctx_for(nav, comp)
-    s = _one("gnss_velocity", {"v_EB_E": [[1.0, 2.0, 3.0]]}, 3)
+    s = _one("gnss_velocity", {"v_ES_E": [[1.0, 2.0, 3.0]]}, 3)
     assert set(GnssVelocity(s).linearize(ctx, s, 0).H) == {"vel", "att"}
     H = GnssVelocity(s, gyro_blocks=("gyro_bias",)).linearize(ctx, s, 0).H
     assert set(H) == {"vel", "att", "gyro_bias"}

@@ -62,10 +62,10 @@ def write_raw_files(ds, folder: Path) -> None:
     imu, g, gv = ds.streams["imu"], ds.streams["gnss"], ds.streams["gnss_velocity"]
     np.savetxt(folder / "imu.txt", np.column_stack([imu.t, imu.fields["dtheta"],
                                                     imu.fields["dv"]]), fmt="%.17g")
-    lat, lon, h, R_EN, sN = _geodetic(g.fields["p_EB_E"], g.cov)
+    lat, lon, h, R_EN, sN = _geodetic(g.fields["p_ES_E"], g.cov)
     np.savetxt(folder / "gnss.txt", np.column_stack([g.t, lat, lon, h, sN]), fmt="%.15g")
     assert np.array_equal(g.t, gv.t)
-    vN = np.einsum("nji,nj->ni", R_EN, gv.fields["v_EB_E"])
+    vN = np.einsum("nji,nj->ni", R_EN, gv.fields["v_ES_E"])
     svN = np.sqrt(np.einsum("nii->ni", np.einsum("nji,njk,nkl->nil", R_EN, gv.cov, R_EN)))
     np.savetxt(folder / "gnss_vel.csv", np.column_stack([gv.t, lat, lon, vN, svN]),
                fmt="%.15g", delimiter=",", header="t,lat,lon,vn,ve,vd,svn,sve,svd")
@@ -74,8 +74,8 @@ def write_raw_files(ds, folder: Path) -> None:
 VELOCITY_FORMAT = {
     "kind": "gnss_velocity", "delimiter": ",", "header_rows": 1, "time": {"column": 1},
     "fields": {"lat": {"columns": 2, "unit": "deg"}, "lon": {"columns": 3, "unit": "deg"},
-               "v_EB_N": {"columns": [4, 5, 6], "unit": "m/s"},
-               "sigma_v_EB_N": {"columns": [7, 8, 9], "unit": "m/s"}}}
+               "v_ES_N": {"columns": [4, 5, 6], "unit": "m/s"},
+               "sigma_v_ES_N": {"columns": [7, 8, 9], "unit": "m/s"}}}
 
 
 def car_config(noise_factor: float = 1.0, lever=LEVER, report: str | None = "report") -> dict:
@@ -424,8 +424,8 @@ def test_nmea_rtklib_and_dataset_inputs(car, tmp_path):
         np.testing.assert_array_equal(streams[name].t, s.t)
         for k, v in s.fields.items():
             np.testing.assert_array_equal(streams[name].fields[k], v)
-    np.testing.assert_array_equal(streams["gnss"].fields["p_EB_E"],
-                                  ds.streams["gnss"].fields["p_EB_E"])
+    np.testing.assert_array_equal(streams["gnss"].fields["p_ES_E"],
+                                  ds.streams["gnss"].fields["p_ES_E"])
     assert reports["imu"].n_in == ds.streams["imu"].n and not notes
 
 

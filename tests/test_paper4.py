@@ -15,7 +15,7 @@ from scipy import stats
 
 from navlab.estimation.models.dvl import DvlBottomTrack
 from navlab.rotations import rotvec2R
-from navlab.sensors.dvl import DvlParams, simulate_dvl
+from navlab.sensors.dvl_bottom_track import DvlParams, simulate_dvl_bottom_track
 
 _spec = importlib.util.spec_from_file_location(
     "paper4_figure5", Path(__file__).resolve().parents[1] / "benchmarks" / "paper4_figure5.py"
@@ -29,7 +29,7 @@ _spec.loader.exec_module(fig5)
 
 
 def _straight_truth(n: int, dt: float = 1.0, speed: float = 2.0):
-    """Truth double: eastward at 45° N, level, constant speed (what simulate_dvl reads)."""
+    """Truth double: eastward at 45° N, level, constant speed (what the DVL simulator reads)."""
     from navlab import nvector as nv
     from navlab.rotations import zyx2R
 
@@ -49,7 +49,7 @@ def test_gauss_markov_dvl_errors_have_the_stated_sigma_and_time_constant():
     p = DvlParams(scale_sigma=sig["scale_factor"], bias_sigma=sig["bias"],
                   misalignment_sigma=sig["misalignment"], scale_tau=tau, bias_tau=tau,
                   misalignment_tau=tau, sigma=0.0)
-    out = simulate_dvl(_straight_truth(n, dt), p, 3)
+    out = simulate_dvl_bottom_track(_straight_truth(n, dt), p, 3)
     phi = math.exp(-dt / tau)
     for key, s in sig.items():
         x = out.true_errors[key]
@@ -71,14 +71,14 @@ def test_dvl_measurement_is_the_documented_sum_of_its_error_processes():
     tr = _straight_truth(n)
     p = DvlParams(scale_sigma=0.01, bias_sigma=0.01, misalignment_sigma=0.02, scale_tau=30.0,
                   bias_tau=60.0, misalignment_tau=90.0, sigma=0.003)
-    out = simulate_dvl(tr, p, 11)
+    out = simulate_dvl_bottom_track(tr, p, 11)
     e = out.true_errors
     v_true_S = np.einsum("nji,nj->ni", tr.R_EB, tr.v_EB_E)  # R_BE v_EB_E (identity R_BS)
     rebuilt = (1 + e["scale_factor"]) * np.einsum("nij,nj->ni", rotvec2R(e["misalignment"]),
                                                   v_true_S) + e["bias"] + e["white"]
-    np.testing.assert_allclose(out.fields["v_S"], rebuilt, atol=1e-12)
+    np.testing.assert_allclose(out.fields["v_ES_S"], rebuilt, atol=1e-12)
     # without τ the processes stay random constants
-    out_c = simulate_dvl(tr, DvlParams(scale_sigma=0.01, bias_sigma=0.01), 11)
+    out_c = simulate_dvl_bottom_track(tr, DvlParams(scale_sigma=0.01, bias_sigma=0.01), 11)
     assert out_c.true_errors["scale_factor"].shape == (3,)
     assert out_c.true_errors["bias"].shape == (3,)
 
@@ -96,8 +96,8 @@ def test_bad_dvl_time_constant_names_the_field(field):
 def _dvl_stream(n: int = 3):
     from navlab.data.stream import Stream
 
-    return Stream(name="dvl", kind="dvl", t=np.arange(n, dtype=float),
-                  fields={"v_S": np.tile([2.0, 0.0, 0.0], (n, 1))},
+    return Stream(name="dvl", kind="dvl_bottom_track", t=np.arange(n, dtype=float),
+                  fields={"v_ES_S": np.tile([2.0, 0.0, 0.0], (n, 1))},
                   sigma=np.full((n, 3), 0.005))
 
 

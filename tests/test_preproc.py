@@ -129,12 +129,12 @@ def test_time_offset_mounting_and_lever_arm():
 def test_apply_mounting_rotates_dvl_covariance():
     R = zyx2R(0.3, -0.2, 0.1)
     sig = np.array([[0.01, 0.02, 0.03], [0.02, 0.02, 0.05]])
-    s = Stream("dvl", "dvl", [0.0, 1.0], {"v_S": np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])},
-               sigma=sig, R_BS=R)
+    v = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    s = Stream("dvl", "dvl_bottom_track", [0.0, 1.0], {"v_ES_S": v}, sigma=sig, R_BS=R)
     s2, _ = apply_mounting(s)
     for k in range(2):
         np.testing.assert_allclose(s2.cov[k], R @ np.diag(sig[k] ** 2) @ R.T, atol=1e-15)
-        np.testing.assert_allclose(s2.fields["v_S"][k], R @ s.fields["v_S"][k])
+        np.testing.assert_allclose(s2.fields["v_ES_S"][k], R @ s.fields["v_ES_S"][k])
 
 
 # ----------------------------------------------------------------------------- wild points
@@ -176,7 +176,7 @@ def test_wild_points_flagged_not_deleted():
     p_bad = p.copy()
     p_bad[bad] += jumps  # R_EN ≈ const over the area: jumps in E axes are fine here
     q = np.where(rng.uniform(size=t.size) < 0.1, 2, 1)
-    s = Stream("gnss", "gnss_position", t, {"p_EB_E": p_bad}, quality=q,
+    s = Stream("gnss", "gnss_position", t, {"p_ES_E": p_bad}, quality=q,
                sigma=np.full((t.size, 3), 0.01))
     out, rep = detect_wild_points(s)
     assert set(bad) <= set(rep.rows)
@@ -185,12 +185,12 @@ def test_wild_points_flagged_not_deleted():
     assert (out.quality[rep.rows] == 0).all()
     others = np.setdiff1d(np.arange(t.size), rep.rows)
     np.testing.assert_array_equal(out.quality[others], q[others])
-    np.testing.assert_array_equal(out.fields["p_EB_E"], p_bad)  # nothing changed or lost
+    np.testing.assert_array_equal(out.fields["p_ES_E"], p_bad)  # nothing changed or lost
     np.testing.assert_array_equal(rep.quality_before, q[rep.rows])
     assert rep.scale.max() < 0.05  # robust scale ≈ noise × fit inflation, not the outliers
     _printable(rep)
     # clean data: nothing flagged
-    _, rep0 = detect_wild_points(Stream("g", "gnss_position", t, {"p_EB_E": p}))
+    _, rep0 = detect_wild_points(Stream("g", "gnss_position", t, {"p_ES_E": p}))
     assert rep0.n_flagged == 0
 
 
@@ -200,8 +200,8 @@ def test_wild_points_on_drive_0708_rtk():
     """The RTK file has no wild points: its position increments agree with the independent
     Doppler velocities to < 0.2 m at every epoch. Injected jumps of 0.3–2 m are all found."""
     r = read_pos(SHARED / "original" / "gnss_1934_sf.pos")
-    g, v = r["gnss"], r["gnss_velocity"].fields["v_EB_E"]
-    p = g.fields["p_EB_E"]
+    g, v = r["gnss"], r["gnss_velocity"].fields["v_ES_E"]
+    p = g.fields["p_ES_E"]
     res = np.diff(p, axis=0) - 0.5 * (v[1:] + v[:-1]) * np.diff(g.t)[:, None]
     assert np.linalg.norm(res, axis=1).max() < 0.2
     _, rep = detect_wild_points(g)
@@ -212,7 +212,7 @@ def test_wild_points_on_drive_0708_rtk():
     jump *= rng.uniform(0.3, 2.0, (8, 1)) / np.linalg.norm(jump, axis=1, keepdims=True)
     p2 = p.copy()
     p2[rows] += jump
-    g2 = Stream("gnss", "gnss_position", g.t, {"p_EB_E": p2}, cov=g.cov, quality=g.quality)
+    g2 = Stream("gnss", "gnss_position", g.t, {"p_ES_E": p2}, cov=g.cov, quality=g.quality)
     _, rep2 = detect_wild_points(g2)
     assert set(rows) <= set(rep2.rows) and rep2.n_flagged <= rows.size + 2, rep2.rows
 
@@ -300,7 +300,7 @@ def test_static_thresholds_have_the_stated_false_alarm_rate():
 def test_static_detection_on_drive_0708_against_gnss_speed():
     imu = read_text(SHARED / "imu_raw_sensor_frame.csv", "drive_0708_imu")["imu"]
     gv = read_pos(SHARED / "original" / "gnss_1934_sf.pos")["gnss_velocity"]
-    speed = np.linalg.norm(gv.fields["v_EB_E"], axis=1)
+    speed = np.linalg.norm(gv.fields["v_ES_E"], axis=1)
     t0 = imu.t[0]
     # noise level measured on the first 30 s (README: static for the first ≈ 40 s)
     iv, _, rep = detect_static(imu, reference=(t0, t0 + 30.0), factor=1.5, merge_gap=1.0)

@@ -54,8 +54,8 @@ def synthetic_run(seed=11, M=600, dt=0.5):
         sols.append(solution_from_truth(
             t, dp_N=rng.normal(0, s[0], (M, 3)), dv_N=rng.normal(0, s[1], (M, 3)),
             drpy=rng.normal(0, s[2], (M, 3)), sig=s,
-            sensors={"acc_bias": np.column_stack([est, est, est])},
-            sigma_sensors={"acc_bias": np.full((M, 3), 2e-5 * f)}))
+            sensors={"accel_bias": np.column_stack([est, est, est])},
+            sigma_sensors={"accel_bias": np.full((M, 3), 2e-5 * f)}))
     inn = {"gnss": _innovations(rng, 300, 3, 1.5, n_out=3), "depth": _innovations(rng, 200, 1,
                                                                                    0.1)}
     rej = [(inn["gnss"]["t"][i], "gnss", inn["gnss"]["nis"][i]) for i in range(300)
@@ -63,15 +63,15 @@ def synthetic_run(seed=11, M=600, dt=0.5):
     res = Result(sols[0], sols[1], inn,
                  {"t": np.array([r[0] for r in rej]), "stream": [r[1] for r in rej],
                   "nis": np.array([r[2] for r in rej])},
-                 {"gnss": np.array([0.5, 0.0, -1.0])}, {"acc_bias": ["x", "y", "z"]},
+                 {"gnss": np.array([0.5, 0.0, -1.0])}, {"accel_bias": ["x", "y", "z"]},
                  "config: synthetic", "ab" * 32)
     tt = np.arange(0.0, 302.0, 0.1)
     truth = _truth_series(tt)
-    truth.sensor_errors = {"imu": Series(tt, {"acc_bias": np.full((tt.size, 3), 1e-4)},
-                                         units={"acc_bias": "m/s^2"}, name="errors.imu")}
+    truth.sensor_errors = {"imu": Series(tt, {"accel_bias": np.full((tt.size, 3), 1e-4)},
+                                         units={"accel_bias": "m/s^2"}, name="errors.imu")}
     tg = np.arange(1.0, 300.0, 1.0)
     pg = circle_truth(tg)["p_EB_E"] + rng.normal(0, 1.0, (tg.size, 3))
-    gnss = Stream("gnss", "gnss_position", tg, {"p_EB_E": pg}, sigma=np.ones((tg.size, 3)))
+    gnss = Stream("gnss", "gnss_position", tg, {"p_ES_E": pg}, sigma=np.ones((tg.size, 3)))
     imu = Stream("imu", "imu", tt[1:], {"dtheta": np.zeros((tt.size - 1, 3)),
                                         "dv": np.zeros((tt.size - 1, 3)),
                                         "dt": np.full(tt.size - 1, 0.1)})
@@ -163,7 +163,7 @@ def test_reference_stream_errors(run):
     """Scoring against a position stream (σ 1 m noise): RMS per axis ≈ √(σ_sol² + 1)."""
     res, ds = run
     g = ds.streams["gnss"]
-    g0 = Stream("gnss0", "gnss_position", g.t, {"p_EB_E": g.fields["p_EB_E"]},
+    g0 = Stream("gnss0", "gnss_position", g.t, {"p_ES_E": g.fields["p_ES_E"]},
                 sigma=np.ones((g.t.size, 3)))
     err = reference_errors(res.smoother, g0)
     n = err.t.size
@@ -199,7 +199,7 @@ def test_report_files_and_page(report):
     page.feed(report.index.read_text())
     expected = {"track.png", "position.png", "velocity.png", "attitude.png", "sigma.png",
                 "error_position.png", "error_velocity.png", "error_attitude.png",
-                "sensor_acc_bias.png", "innovations_gnss.png", "innovations_depth.png"}
+                "sensor_accel_bias.png", "innovations_gnss.png", "innovations_depth.png"}
     assert set(page.imgs) == expected
     assert {p.name for p in report.plots} == expected
     for f in expected:
@@ -207,7 +207,7 @@ def test_report_files_and_page(report):
     assert not any(re.match(r"[a-z]+://|//", u) for u in page.links), page.links
     assert "script" not in page.tags and "link" not in page.tags
     text = report.index.read_text()
-    assert "synthetic run" in text and "acc_bias" in text
+    assert "synthetic run" in text and "accel_bias" in text
 
 
 def test_report_without_truth_or_smoother(run, tmp_path):

@@ -32,7 +32,7 @@ EXACT_HEADER = ("time_s,lat_deg,lon_deg,height_m,vel_n_mps,vel_e_mps,vel_d_mps,r
 def _run():
     _, truth, _ = _world("car")
     g = _gnss(truth, 21, lever=(0.5, -0.3, -1.2))
-    g.fields["p_EB_E"][30] += 80.0  # an outlier for the rejected list
+    g.fields["p_ES_E"][30] += 80.0  # an outlier for the rejected list
     m = GnssDouble(g, lever=g.p_BS_B)
     run = run_filter(_imu("car", 21), [g], [m], _init(truth, 21),
                      FilterConfig(output_rate_hz=5.0, gate_prob=0.9999), imu_model=_imu_model())
@@ -104,7 +104,7 @@ def test_result_round_trip_hdf5(tmp_path):
         for k in ("t", "n_EB_E", "z_EB", "lat", "lon", "height", "v_EB_N", "roll", "pitch",
                   "yaw", "omega_IB_B", "sigma_p_EB_N", "sigma_v_EB_N", "sigma_rpy"):
             assert np.array_equal(getattr(a, k), getattr(b, k)), (which, k)
-        assert a.sensors.keys() == b.sensors.keys() == {"gyro_bias", "acc_bias"}
+        assert a.sensors.keys() == b.sensors.keys() == {"gyro_bias", "accel_bias"}
         for k in a.sensors:
             assert np.array_equal(a.sensors[k], b.sensors[k])
             assert np.array_equal(a.sigma_sensors[k], b.sigma_sensors[k])

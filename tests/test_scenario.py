@@ -32,7 +32,7 @@ BASE = {
     "imu": {"rate": "100 Hz", "preset": "tactical"},
     "sensors": {
         "dvl": {
-            "kind": "dvl",
+            "kind": "dvl_bottom_track",
             "times": {"rate": "2 Hz"},
             "lever_arm": {"value": [0.5, 0, 0.2], "unit": "m"},
             "errors": {"scale_sigma": "0.2 %", "bias_sigma": "1 mm/s", "sigma": "5 mm/s"},
@@ -213,7 +213,7 @@ def test_same_seed_bit_identical_and_new_sensor_changes_nothing_else(tmp_path, m
     assert (tmp_path / "a.h5").read_bytes() == (tmp_path / "b.h5").read_bytes()
     # another seed changes the noise
     c = simulate(parse_scenario(with_change("seed", 6))).dataset
-    assert not np.array_equal(c.streams["dvl"].fields["v_S"], a.streams["dvl"].fields["v_S"])
+    assert not np.array_equal(c.streams["dvl"].fields["v_ES_S"], a.streams["dvl"].fields["v_ES_S"])
     # adding a sensor leaves every other stream bit-identical
     more = with_change("sensors.compass", {"kind": "compass", "times": {"rate": "1 Hz"}})
     d = simulate(parse_scenario(more)).dataset

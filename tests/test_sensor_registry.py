@@ -234,11 +234,11 @@ def test_registry_errors_name_what_is_known():
 
 
 def test_for_params_finds_the_kind_of_a_parameter_object():
-    from navlab.sensors.dvl import DvlParams
-    from navlab.sensors.dvl_water import DvlWaterParams
+    from navlab.sensors.dvl_bottom_track import DvlParams
+    from navlab.sensors.dvl_water_track import DvlWaterParams
 
-    assert sensors.for_params(DvlParams()).kind == "dvl"
-    assert sensors.for_params(DvlWaterParams()).kind == "dvl_water"  # exact type, not MRO
+    assert sensors.for_params(DvlParams()).kind == "dvl_bottom_track"
+    assert sensors.for_params(DvlWaterParams()).kind == "dvl_water_track"  # exact type, not MRO
     with pytest.raises(TypeError, match="no sensor kind has the parameter class BaroParams"):
         sensors.for_params(BaroParams())
 
@@ -280,7 +280,7 @@ def test_transponder_position_from_lat_lon_depth():
 
 
 def test_truth_keys_map_blocks_to_the_simulators_true_errors():
-    kinds = {"imu": "imu", "dvl": "dvl", "depth": "depth", "compass": "compass",
+    kinds = {"imu": "imu", "dvl": "dvl_bottom_track", "depth": "depth", "compass": "compass",
              "gnss": "gnss_position"}
     assert sensors.truth_key("dvl.scale", kinds) == ("dvl", "scale_factor")
     assert sensors.truth_key("dvl.misalignment", kinds) == ("dvl", "misalignment")

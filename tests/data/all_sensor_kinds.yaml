@@ -31,7 +31,7 @@ sensors:
     mounting_rpy: [0 deg, 0 deg, 90 deg]
     errors: {baseline_length: 1.5 m, sigma_angle_per_m: 0.005}
   dvl:
-    kind: dvl
+    kind: dvl_bottom_track
     times: {rate: 2 Hz}
     lever_arm: {value: [0.8, 0, 0.3], unit: m}
     mounting_rpy: [0 deg, 0 deg, 45 deg]
@@ -39,7 +39,7 @@ sensors:
              seabed: 60 m, altitude_sigma: 0.1 m, max_range: 100 m, lock_loss_prob: 0.05,
              bias_tau: 600 s, invalid: nan}
   dvl_water:
-    kind: dvl_water
+    kind: dvl_water_track
     times: {rate: 1 Hz}
     lever_arm: {value: [0.5, 0, 0.3], unit: m}
     errors: {sigma: 1 cm/s, scale_sigma: 0.5 %, current_N: {value: [0.2, -0.1, 0], unit: m/s}}

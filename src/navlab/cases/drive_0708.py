@@ -128,7 +128,7 @@ def zupt_stream(imu: Stream, gnss_velocity: Stream, *, static_s: float = 30.0,
     _, z, rep = npp.detect_static(imu, reference=(t0, t0 + static_s), factor=1.5,
                                   merge_gap=1.0, sigma_v=sigma_v)
     tg = np.asarray(gnss_velocity.t, dtype=float)
-    speed = np.linalg.norm(np.asarray(gnss_velocity.fields["v_EB_E"], dtype=float), axis=1)
+    speed = np.linalg.norm(np.asarray(gnss_velocity.fields["v_ES_E"], dtype=float), axis=1)
     j = np.clip(np.searchsorted(tg, z.t), 1, tg.size - 1)
     j = np.where(np.abs(tg[j - 1] - z.t) <= np.abs(tg[j] - z.t), j - 1, j)
     near = np.abs(tg[j] - z.t) <= max_gap
@@ -154,13 +154,13 @@ def initial_state(ds: Dataset, t0: float, roll: float, pitch: float, yaw: float
     velocity term (≤ 2 cm/s at 20 °/s) is neglected."""
     g, gv = ds.streams["gnss"], ds.streams["gnss_velocity"]
     i, j = _sample_at(g, t0), _sample_at(gv, t0)
-    p_EA_E = np.asarray(g.fields["p_EB_E"][i], dtype=float)
+    p_EA_E = np.asarray(g.fields["p_ES_E"][i], dtype=float)
     n_EA_E, _ = nv.p_EB_E2n_EB_E(p_EA_E)
     R_EN = nv.n_E2R_EN(n_EA_E)
     p_EB_E = p_EA_E - R_EN @ zyx2R(yaw, pitch, roll) @ np.asarray(g.p_BS_B, dtype=float)
     n_EB_E, z_EB = nv.p_EB_E2n_EB_E(p_EB_E)
     lat, lon = nv.n_E2lat_lon(n_EB_E)
-    v_EB_N = nv.n_E2R_EN(n_EB_E).T @ np.asarray(gv.fields["v_EB_E"][j], dtype=float)
+    v_EB_N = nv.n_E2R_EN(n_EB_E).T @ np.asarray(gv.fields["v_ES_E"][j], dtype=float)
     return {"lat_deg": float(np.rad2deg(lat)), "lon_deg": float(np.rad2deg(lon)),
             "height_m": float(-z_EB), "v_EB_N_mps": [float(v) for v in v_EB_N]}
 
@@ -205,14 +205,14 @@ def estimate(ds: Dataset, cfg: EstimatorConfig, text: str = "") -> Any:
 
 def read_reference(root: str | Path | None = None) -> Stream:
     """The RTK-fixed antenna positions of ``reference_rtk_fix.csv`` as a ``gnss_position``
-    stream (``p_EB_E`` ECEF [m], lever arm ``P_BA_B``)."""
+    stream (``p_ES_E`` ECEF [m], lever arm ``P_BA_B``)."""
     path = _root(root) / "reference_rtk_fix.csv"
     a = np.loadtxt(path, delimiter=",", comments="#", ndmin=2)
     if a.shape[1] != 7 or not np.all(np.isfinite(a)):
         raise ValueError(f"{path}: expected 7 finite columns sow,lat,lon,h,vn,ve,vd")
     n_E = nv.lat_lon2n_E(np.deg2rad(a[:, 1]), np.deg2rad(a[:, 2]))
     p = nv.n_EB_E2p_EB_E(n_E, depth=-a[:, 3])
-    return Stream("reference", "gnss_position", a[:, 0], {"p_EB_E": p},
+    return Stream("reference", "gnss_position", a[:, 0], {"p_ES_E": p},
                   sigma=np.full((len(a), 3), 0.01), p_BS_B=P_BA_B.copy(),
                   params={"source": str(path)})
 

@@ -9,7 +9,7 @@ imu:
          accel: {white: 0.03, bias: 1000.0, bias_random_walk: 300.0}}
 streams:
   dvl:
-    model: dvl
+    model: dvl_bottom_track
     options: {scale_sigma: [0.003, 0.003, 0.003], bias_sigma: [0.002, 0.002, 0.002],
               misalignment_sigma: [0.001745, 0.001745, 0.001745]}
   depth: {model: depth}

@@ -42,7 +42,9 @@ __all__ = [
 
 FORMAT_NAME = "navlab"
 #: Incremented on any incompatible change of the on-disk layout (docs/dataset_format.md).
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+#: versions this navlab reads (older ones through navlab.data.migrate, for datasets and results)
+READABLE_VERSIONS = (1, 2)
 FILE_KINDS = ("dataset", "result")
 _HEADER_KEYS = ("format", "format_version", "kind", "navlab_version")
 
@@ -321,7 +323,7 @@ def check_header(f: h5py.File, path: str | Path, kind: str | None = None) -> dic
     header = {k: decode_attr(a[k]) for k in _HEADER_KEYS if k in a}
     version = header.get("format_version")
     writer = header.get("navlab_version", "unknown")
-    if version != FORMAT_VERSION:
+    if version not in READABLE_VERSIONS:
         if isinstance(version, int) and version > FORMAT_VERSION:
             todo = "upgrade navlab (pip install -U navlab) to read it"
         else:
@@ -331,7 +333,8 @@ def check_header(f: h5py.File, path: str | Path, kind: str | None = None) -> dic
             )
         raise FormatVersionError(
             f"navlab format version {version} (written by navlab {writer}), but navlab "
-            f"{navlab.__version__} reads format version {FORMAT_VERSION}: {todo}",
+            f"{navlab.__version__} reads format versions "
+            f"{', '.join(map(str, READABLE_VERSIONS))}: {todo}",
             file=path,
         )
     file_kind = header.get("kind")

@@ -39,6 +39,7 @@ from navlab.data.container import (
 )
 from navlab.data.dataset import RESERVED_GROUPS, Dataset, Provenance, utc_now
 from navlab.data.errors import DatasetError, FormatError
+from navlab.data.migrate import migrate
 from navlab.data.series import Series, Truth
 from navlab.data.stream import Stream, time_rows
 
@@ -309,6 +310,7 @@ def _stream_from_node(name: str, node: Node, t0, t1, lazy: bool, path: Path,
 def _dataset_from_node(root: Node, header: dict[str, Any], path: Path, *,
                        t0=None, t1=None, streams: Iterable[str] | None = None,
                        truth: bool = True, lazy: bool = False, validate: bool = True) -> Dataset:
+    root = migrate(root, header.get("format_version"), path)
     try:
         snode = _need(root, "streams", "the file", path)
         names = list(snode.children)

@@ -32,7 +32,6 @@ _NAMED: dict[str, tuple[str, str]] = {
     "dt": ("s", ""),
     "dtheta": ("rad", "S"),
     "dv": ("m/s", "S"),
-    "v_S": ("m/s", "S"),
     "lat": ("rad", ""),
     "lon": ("rad", ""),
     "height": ("m", ""),
@@ -110,7 +109,8 @@ class KindSpec:
     """A sensor kind: required and optional fields and the fields σ/covariance refer to.
 
     ``open=True`` accepts any extra field (the ``generic`` kind); otherwise an unknown field is
-    an error (it catches typos such as ``dtehta``).
+    an error (it catches typos such as ``dtehta``). ``renamed``: former field names → present
+    ones, for the error message.
     """
 
     name: str
@@ -119,6 +119,7 @@ class KindSpec:
     optional: tuple[FieldSpec, ...] = ()
     measurement: tuple[str, ...] = ()
     open: bool = False
+    renamed: dict[str, str] = field(default_factory=dict, compare=False)
     specs: dict[str, FieldSpec] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -159,7 +160,9 @@ def get_kind(name: str) -> KindSpec:
         return GENERIC
     try:
         return sensors.get(name).stream
-    except KeyError:
+    except KeyError as e:
+        if sensors.renamed_kind(name):
+            raise KeyError(e.args[0]) from None
         raise KeyError(
             f"unknown stream kind {name!r}; known kinds: {', '.join(sorted(kinds()))} "
             "(use 'generic' or navlab.sensors.register)"

@@ -100,6 +100,10 @@ class Stream:
                 raise DatasetError("'t' is the time axis, not a field", stream=name, field="t")
             fields[fname] = check_rows(a, n, fname, name)
         self.fields = fields
+        old = [f for f in fields if f in spec.renamed and f not in spec.specs]
+        if old:
+            raise DatasetError(f"field {old[0]!r} of kind '{spec.name}' is now called "
+                               f"{spec.renamed[old[0]]!r}", stream=name, field=old[0])
         missing = [f for f in spec.required_names if f not in fields]
         if missing:
             raise DatasetError(

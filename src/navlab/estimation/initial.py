@@ -57,7 +57,7 @@ class FilterInit:
     tilt about east, heading); ``P_att`` optionally the full attitude covariance in N [rad²];
     ``comp``: initial IMU compensation (default zero); ``P_align`` optionally the joint
     covariance (9, 9) of ``[δψ (N), δb_g (B), δb_a (B)]`` from an alignment
-    (:attr:`navlab.ins.Alignment.P`): it replaces the ``att``, ``gyro_bias`` and ``acc_bias``
+    (:attr:`navlab.ins.Alignment.P`): it replaces the ``att``, ``gyro_bias`` and ``accel_bias``
     blocks of the initial covariance and their cross-covariances (:meth:`P0`)."""
 
     nav: NavState
@@ -83,7 +83,7 @@ class FilterInit:
                              f"{A.shape}")
         R_LN = self.nav.R_NL.T
         parts = [(nm, i, R_LN if nm == "att" else np.eye(3))
-                 for i, nm in enumerate(("att", "gyro_bias", "acc_bias")) if nm in layout]
+                 for i, nm in enumerate(("att", "gyro_bias", "accel_bias")) if nm in layout]
         for na, ia, Ta in parts:
             for nb, ib, Tb in parts:
                 P[layout.slice(na), layout.slice(nb)] = \
@@ -151,11 +151,11 @@ def init_from_config(cfg: InitConfig, imu_stream: Any, imu_model: ImuErrorModel,
                          f"[{t_start}, {t_start + cfg.alignment_s}] s")
     al = coarse_alignment(dt[sel], dth[sel], dv[sel], lat, cfg.height_m,
                           gyro_bias_sigma=imu_model.gyro_bias_sigma,
-                          acc_bias_sigma=imu_model.acc_bias_sigma, gyro_arw=imu_model.gyro_arw,
-                          acc_vrw=imu_model.acc_vrw, gyro_bias_q=imu_model.gyro_bias_q,
-                          acc_bias_q=imu_model.acc_bias_q,
-                          acc_scale_sigma=imu_model.acc_scale_sigma,
-                          acc_mis_sigma=imu_model.acc_mis_sigma,
+                          accel_bias_sigma=imu_model.accel_bias_sigma, gyro_arw=imu_model.gyro_arw,
+                          accel_vrw=imu_model.accel_vrw, gyro_bias_q=imu_model.gyro_bias_q,
+                          accel_bias_q=imu_model.accel_bias_q,
+                          accel_scale_sigma=imu_model.accel_scale_sigma,
+                          accel_mis_sigma=imu_model.accel_mis_sigma,
                           yaw=None if cfg.yaw_deg is None else deg(cfg.yaw_deg),
                           sigma_yaw=None if cfg.sigma_yaw_deg is None else deg(cfg.sigma_yaw_deg))
     t_al = float(t[sel][-1])
@@ -244,7 +244,7 @@ def _auto_init(cfg: InitConfig, t: Array, dt: Array, dth: Array, dv: Array,
         raise ValueError("init.mode 'auto': no init.lat_deg/lon_deg and no gnss_position stream "
                          "to take the initial position from")
     else:
-        tp, pE, CpE = _valid_rows(gpos, "p_EB_E")
+        tp, pE, CpE = _valid_rows(gpos, "p_ES_E")
         if not np.any(tp >= t_s - 1.0):
             raise ValueError(f"init.mode 'auto': stream {gpos.name!r} has no valid position "
                              f"after t = {t_s:.3f} s; give init.lat_deg/lon_deg/height_m")
@@ -256,7 +256,7 @@ def _auto_init(cfg: InitConfig, t: Array, dt: Array, dth: Array, dv: Array,
     t_e, why = t_s + cfg.alignment_s, f"init.alignment_s = {cfg.alignment_s} s"
     tv = np.zeros(0)
     if gvel is not None:
-        tv, vE, CvE = _valid_rows(gvel, "v_EB_E")
+        tv, vE, CvE = _valid_rows(gvel, "v_ES_E")
         # horizontal speed, above the threshold and 4σ of the receiver's own velocity noise
         vN0 = np.einsum("ij,kj->ki", R_EN0.T, vE)
         CN0 = np.einsum("ij,kjl,lm->kim", R_EN0.T, CvE, R_EN0)
@@ -286,10 +286,10 @@ def _auto_init(cfg: InitConfig, t: Array, dt: Array, dth: Array, dv: Array,
         n_A, z_A = nv.p_EB_E2n_EB_E(pE[j])
         lat, lon = (float(a) for a in nv.n_E2lat_lon(n_A))
         h = float(-z_A)
-    common = {"gyro_bias_sigma": imu.gyro_bias_sigma, "acc_bias_sigma": imu.acc_bias_sigma,
-              "gyro_arw": imu.gyro_arw, "acc_vrw": imu.acc_vrw,
-              "gyro_bias_q": imu.gyro_bias_q, "acc_bias_q": imu.acc_bias_q,
-              "acc_scale_sigma": imu.acc_scale_sigma, "acc_mis_sigma": imu.acc_mis_sigma}
+    common = {"gyro_bias_sigma": imu.gyro_bias_sigma, "accel_bias_sigma": imu.accel_bias_sigma,
+              "gyro_arw": imu.gyro_arw, "accel_vrw": imu.accel_vrw,
+              "gyro_bias_q": imu.gyro_bias_q, "accel_bias_q": imu.accel_bias_q,
+              "accel_scale_sigma": imu.accel_scale_sigma, "accel_mis_sigma": imu.accel_mis_sigma}
     W = (dt[sel], dth[sel], dv[sel], lat, h)
     info: dict[str, Any] = {"mode": "auto", "window_s": [t_s, t_e], "window_end": why}
     # ---- heading: gyrocompassing; else the better of a heading stream and the GNSS course
@@ -419,7 +419,7 @@ def _auto_init(cfg: InitConfig, t: Array, dt: Array, dth: Array, dv: Array,
     var_bD = float(r_D @ al.P[3:6, 3:6] @ r_D)
     R_BN = R_NB.T
     P[3:6, 3:6] = R_BN @ np.diag([imu.gyro_bias_sigma**2] * 2 + [var_bD]) @ R_NB
-    P[6:, 6:] = np.diag(al.acc_bias_prior_var)
+    P[6:, 6:] = np.diag(al.accel_bias_prior_var)
     # a heading the filter re-observes itself (gyrocompassing through ZUPTs, a heading or GNSS
     # velocity stream it processes) starts from 3σ, so it is not counted twice
     P[2, 2] = (3.0 * al.sigma_yaw) ** 2 if reobserved else al.sigma_yaw**2

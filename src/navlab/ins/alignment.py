@@ -62,7 +62,7 @@ class Alignment:
     bias_g: Array
     bias_a: Array
     P: Array
-    acc_bias_prior_var: Array
+    accel_bias_prior_var: Array
     """Prior variance [m²/s⁴] per body axis of the accelerometer error at rest: bias plus
     the scale-factor and misalignment errors times the static specific force."""
 
@@ -98,13 +98,13 @@ def coarse_alignment(
     height: float = 0.0,
     *,
     gyro_bias_sigma: float = 0.0,
-    acc_bias_sigma: float = 0.0,
+    accel_bias_sigma: float = 0.0,
     gyro_arw: float = 0.0,
-    acc_vrw: float = 0.0,
+    accel_vrw: float = 0.0,
     gyro_bias_q: float = 0.0,
-    acc_bias_q: float = 0.0,
-    acc_scale_sigma: float = 0.0,
-    acc_mis_sigma: float = 0.0,
+    accel_bias_q: float = 0.0,
+    accel_scale_sigma: float = 0.0,
+    accel_mis_sigma: float = 0.0,
     yaw: float | None = None,
     sigma_yaw: float | None = None,
     max_sigma_yaw: float = np.deg2rad(10.0),
@@ -117,7 +117,7 @@ def coarse_alignment(
     ``lat`` [rad] and ``height`` [m] of the site; sensor σ in SI (biases [rad/s], [m/s²],
     ARW [rad/√s], VRW [m/s/√s], bias random-walk root-PSDs ``*_bias_q`` [rad/s/√s],
     [m/s²/√s]: the bias at the window's end differs from its mean by σ² = q²T/3, added to
-    the bias covariance). ``acc_scale_sigma`` [-] and ``acc_mis_sigma`` [rad] (each of the six
+    the bias covariance). ``accel_scale_sigma`` [-] and ``accel_mis_sigma`` [rad] (each of the six
     misalignment angles): at rest they act as a bias ``(S + M) f̄`` (a vertical
     ``s_z·g``, a horizontal ``m·g``), so they widen the accelerometer-bias prior and the tilt σ
     (the estimated "bias" then holds them). ``yaw``/``sigma_yaw``: an external heading (a
@@ -145,7 +145,8 @@ def coarse_alignment(
     f = dv.sum(axis=0) / T
     w = dtheta.sum(axis=0) / T
     g = float(normal_gravity(lat, height))
-    sigma_f = np.hypot(acc_bias_sigma, acc_vrw / np.sqrt(T)) + acc_scale_sigma * np.linalg.norm(f)
+    sigma_f = (np.hypot(accel_bias_sigma, accel_vrw / np.sqrt(T))
+               + accel_scale_sigma * np.linalg.norm(f))
     if abs(np.linalg.norm(f) - g) > static_tolerance + 5.0 * sigma_f:
         raise ValueError(f"coarse_alignment: |mean f_IB_B| = {np.linalg.norm(f):.4f} m/s² but "
                          f"gravity is {g:.4f} m/s²: the vehicle is not static")
@@ -169,7 +170,7 @@ def coarse_alignment(
     H[3:6, :3] = skew(w_N)          # ω_N × δψ
     H[3:6, 3:6] = np.eye(3)
     # noise floors for noise-free input: levelling stays with the accelerometers
-    r = [max(acc_vrw**2 / T, (1e-9 * g) ** 2)] * 3 + \
+    r = [max(accel_vrw**2 / T, (1e-9 * g) ** 2)] * 3 + \
         [max(gyro_arw**2 / T, (1e-6 * omega_ie) ** 2)] * 3
     if yaw is not None:
         H[6, 2] = 1.0
@@ -177,7 +178,8 @@ def coarse_alignment(
     # square-root information least squares (whitened rows; bias components with σ = 0 are
     # known and dropped): stable from diffuse priors to noise-free data
     fb2 = f**2
-    var_a = acc_bias_sigma**2 + acc_scale_sigma**2 * fb2 + acc_mis_sigma**2 * (fb2.sum() - fb2)
+    var_a = (accel_bias_sigma**2 + accel_scale_sigma**2 * fb2
+             + accel_mis_sigma**2 * (fb2.sum() - fb2))
     # the accelerometer prior is diagonal in B; in N components it is R̂_NB diag R̂_BN
     sd_prior = np.array([_DIFFUSE] * 3 + [gyro_bias_sigma] * 3 + [0.0] * 3)
     act = np.flatnonzero(sd_prior > 0)
@@ -211,7 +213,7 @@ def coarse_alignment(
     P = Tm @ P_N @ Tm.T
     idx = np.arange(3)
     P[3 + idx, 3 + idx] += gyro_bias_q**2 * T / 3.0
-    P[6 + idx, 6 + idx] += acc_bias_q**2 * T / 3.0
+    P[6 + idx, 6 + idx] += accel_bias_q**2 * T / 3.0
     P = 0.5 * (P + P.T)
     sy = float(np.sqrt(P[2, 2]))
     use_gyro = yaw is None

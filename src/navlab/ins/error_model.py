@@ -9,9 +9,9 @@ sign conventions in ``docs/navigation_equations.md``), blocks of 3 keyed by name
 ``vel``        ``δv = R_LE v_EB_E,true − v_EB_L`` [m/s].
 ``att``        ``δψ``: ``R_EB,true = R_EL exp(S(δψ)) R_LB`` [rad] (Earth-referenced attitude
                error; the tilt relative to the true local level is ``δψ − δθ``).
-``gyro_bias``  ``δb_g = b_g,true − b_g,est`` [rad/s];  ``acc_bias`` ``δb_a`` [m/s²].
-``gyro_scale`` ``δs_g`` [-];  ``acc_scale`` ``δs_a`` [-] (optional).
-``gyro_misalignment`` / ``acc_misalignment`` (6 each, optional): ``δm = m_true − m_est`` [rad] of
+``gyro_bias``  ``δb_g = b_g,true − b_g,est`` [rad/s];  ``accel_bias`` ``δb_a`` [m/s²].
+``gyro_scale`` ``δs_g`` [-];  ``accel_scale`` ``δs_a`` [-] (optional).
+``gyro_misalignment`` / ``accel_misalignment`` (6 each, optional): ``δm = m_true − m_est`` [rad] of
                the six off-diagonal elements of M (order
                :data:`~navlab.ins.strapdown.MISALIGNMENT_INDEX`, as in
                :func:`navlab.sim.errors.misalignment_matrix`).
@@ -19,8 +19,8 @@ sign conventions in ``docs/navigation_equations.md``), blocks of 3 keyed by name
 The IMU model is ``raw = (I + S + M) true + b``; with the compensation
 ``(I + S + M)⁻¹(raw − b)`` the compensated rate errs by ``A⁻¹(δb + diag(ω) δs + δM ω)``.
 
-Dynamics: ``d(δx)/dt = F δx + G w`` with white noises ``gyro_arw`` [rad/√s], ``acc_vrw``
-[m/s/√s] (and ``gyro_bias_rw``, ``acc_bias_rw`` for random-walk/Gauss–Markov biases).
+Dynamics: ``d(δx)/dt = F δx + G w`` with white noises ``gyro_arw`` [rad/√s], ``accel_vrw``
+[m/s/√s] (and ``gyro_bias_rw``, ``accel_bias_rw`` for random-walk/Gauss–Markov biases).
 Blocks are plain numpy arrays in dicts keyed ``(row_block, col_block)``; absent = zero.
 """
 
@@ -47,13 +47,13 @@ from .strapdown import (
 
 Array = NDArray[np.float64]
 
-BLOCK_SIZES = {"pos": 3, "vel": 3, "att": 3, "gyro_bias": 3, "acc_bias": 3, "gyro_scale": 3,
-               "acc_scale": 3, "gyro_misalignment": 6, "acc_misalignment": 6}
+BLOCK_SIZES = {"pos": 3, "vel": 3, "att": 3, "gyro_bias": 3, "accel_bias": 3, "gyro_scale": 3,
+               "accel_scale": 3, "gyro_misalignment": 6, "accel_misalignment": 6}
 CORE_BLOCKS = ("pos", "vel", "att")
-IMU_BLOCKS = ("gyro_bias", "acc_bias")
-SCALE_BLOCKS = ("gyro_scale", "acc_scale")
-MISALIGNMENT_BLOCKS = ("gyro_misalignment", "acc_misalignment")
-NOISES = {"gyro_arw": 3, "acc_vrw": 3, "gyro_bias_rw": 3, "acc_bias_rw": 3}
+IMU_BLOCKS = ("gyro_bias", "accel_bias")
+SCALE_BLOCKS = ("gyro_scale", "accel_scale")
+MISALIGNMENT_BLOCKS = ("gyro_misalignment", "accel_misalignment")
+NOISES = {"gyro_arw": 3, "accel_vrw": 3, "gyro_bias_rw": 3, "accel_bias_rw": 3}
 
 __all__ = [
     "BLOCK_SIZES",
@@ -169,7 +169,7 @@ def F_ins(
     scale_factors: bool = False,
     misalignment: bool = False,
     gyro_bias_tau: float | None = None,
-    acc_bias_tau: float | None = None,
+    accel_bias_tau: float | None = None,
     ellipsoid: Ellipsoid = WGS84,
     omega_ie: float = OMEGA_IE,
 ) -> dict[tuple[str, str], Array]:
@@ -178,8 +178,8 @@ def F_ins(
     ``f_IB_B`` [m/s²], ``omega_IB_B`` [rad/s]: compensated IMU values; or ``mean`` from
     :func:`~navlab.ins.strapdown.propagate` (attitude-dependent blocks then use the means over
     the chunk). ``*_bias_tau`` [s]: first-order Gauss–Markov biases (None: random constant or
-    random walk). ``scale_factors`` adds the ``gyro_scale``/``acc_scale`` columns,
-    ``misalignment`` the ``gyro_misalignment``/``acc_misalignment`` columns (3×6).
+    random walk). ``scale_factors`` adds the ``gyro_scale``/``accel_scale`` columns,
+    ``misalignment`` the ``gyro_misalignment``/``accel_misalignment`` columns (3×6).
     """
     comp, R, f_L, Pf, Pw = _inputs(nav, f_IB_B, omega_IB_B, comp, mean)
     a, e2 = ellipsoid.a, ellipsoid.e2
@@ -209,7 +209,7 @@ def F_ins(
     F["vel", "vel"] = -skew(2.0 * w_ie + rho)
     F["vel", "att"] = -skew(f_L)
     F["att", "att"] = -skew(w_ie + rho)
-    for row, key, P in (("vel", "acc", Pf), ("att", "gyro", Pw)):
+    for row, key, P in (("vel", "accel", Pf), ("att", "gyro", Pw)):
         b, sc, mi = _imu_columns(R, P, comp.inverse(key[0]), scale_factors, misalignment)
         F[row, f"{key}_bias"] = b
         if scale_factors:
@@ -218,8 +218,8 @@ def F_ins(
             F[row, f"{key}_misalignment"] = mi
     if gyro_bias_tau is not None:
         F["gyro_bias", "gyro_bias"] = -np.eye(3) / _positive("gyro_bias_tau", gyro_bias_tau)
-    if acc_bias_tau is not None:
-        F["acc_bias", "acc_bias"] = -np.eye(3) / _positive("acc_bias_tau", acc_bias_tau)
+    if accel_bias_tau is not None:
+        F["accel_bias", "accel_bias"] = -np.eye(3) / _positive("accel_bias_tau", accel_bias_tau)
     return F
 
 
@@ -236,22 +236,22 @@ def G_ins(
     comp = Compensation() if comp is None else comp
     R = nav.R_LB if mean is None else mean.R_LB
     return {
-        ("vel", "acc_vrw"): -R @ comp.inverse("a"),
+        ("vel", "accel_vrw"): -R @ comp.inverse("a"),
         ("att", "gyro_arw"): -R @ comp.inverse("g"),
         ("gyro_bias", "gyro_bias_rw"): np.eye(3),
-        ("acc_bias", "acc_bias_rw"): np.eye(3),
+        ("accel_bias", "accel_bias_rw"): np.eye(3),
     }
 
 
 def Q_ins(
-    gyro_arw: ArrayLike, acc_vrw: ArrayLike, gyro_bias_rw: ArrayLike = 0.0,
-    acc_bias_rw: ArrayLike = 0.0,
+    gyro_arw: ArrayLike, accel_vrw: ArrayLike, gyro_bias_rw: ArrayLike = 0.0,
+    accel_bias_rw: ArrayLike = 0.0,
 ) -> dict[str, Array]:
     """White-noise PSDs (3×3, diagonal) from root-PSDs in SI: ARW [rad/√s], VRW [m/s/√s],
     bias driving noise [rad/s/√s], [m/s²/√s] (for Gauss–Markov: ``√(2σ²/τ)``)."""
     out = {}
-    for name, q in (("gyro_arw", gyro_arw), ("acc_vrw", acc_vrw),
-                    ("gyro_bias_rw", gyro_bias_rw), ("acc_bias_rw", acc_bias_rw)):
+    for name, q in (("gyro_arw", gyro_arw), ("accel_vrw", accel_vrw),
+                    ("gyro_bias_rw", gyro_bias_rw), ("accel_bias_rw", accel_bias_rw)):
         q = np.broadcast_to(np.asarray(q, dtype=float), (3,))
         if np.any(q < 0) or not np.all(np.isfinite(q)):
             raise ValueError(f"Q_ins: {name} must be finite and ≥ 0, got {q}")
@@ -264,15 +264,15 @@ def Q_state(
     comp: Compensation | None = None,
     *,
     gyro_arw: ArrayLike,
-    acc_vrw: ArrayLike,
+    accel_vrw: ArrayLike,
     gyro_bias_rw: ArrayLike = 0.0,
-    acc_bias_rw: ArrayLike = 0.0,
+    accel_bias_rw: ArrayLike = 0.0,
     mean: Accumulated | None = None,
 ) -> dict[tuple[str, str], Array]:
     """State-space white-noise PSD blocks ``(G Q Gᵀ)[(row, col)]`` [unit²/s], for filters that
     take a PSD per error-state block (root-PSDs in SI as in :func:`Q_ins`)."""
     G = G_ins(nav, comp, mean=mean)
-    Q = Q_ins(gyro_arw, acc_vrw, gyro_bias_rw, acc_bias_rw)
+    Q = Q_ins(gyro_arw, accel_vrw, gyro_bias_rw, accel_bias_rw)
     out: dict[tuple[str, str], Array] = {}
     for (r1, n1), G1 in G.items():
         for (r2, n2), G2 in G.items():
@@ -350,13 +350,13 @@ def apply_correction(
     new = NavState._trusted(nav.t, R_EL, z, v, R_LB, nav.prev_dtheta.copy(), nav.prev_dv.copy(),
                             nav.prev_dt)
     mis = {}
-    for key, blk in (("g", "gyro_misalignment"), ("a", "acc_misalignment")):
+    for key, blk in (("g", "gyro_misalignment"), ("a", "accel_misalignment")):
         M = getattr(comp, f"mis_{key}")
         mis[key] = M + misalignment_from_angles(get[blk]) if blk in get else M.copy()
     c = Compensation._checked(comp.bias_g + get.get("gyro_bias", z3),
-                              comp.bias_a + get.get("acc_bias", z3),
+                              comp.bias_a + get.get("accel_bias", z3),
                               comp.scale_g + get.get("gyro_scale", z3),
-                              comp.scale_a + get.get("acc_scale", z3), mis["g"], mis["a"])
+                              comp.scale_a + get.get("accel_scale", z3), mis["g"], mis["a"])
     return new, c
 
 
@@ -412,8 +412,8 @@ def reset_jacobian(dx: dict[str, ArrayLike]) -> dict[str, Array]:
 # --------------------------------------------------------------------------- compiled F and Q
 
 #: order of the block offsets handed to :func:`_ins_FQ_kernel` (−1 = block not in the layout)
-FQ_BLOCKS = ("pos", "vel", "att", "gyro_bias", "acc_bias", "gyro_scale", "acc_scale",
-             "gyro_misalignment", "acc_misalignment")
+FQ_BLOCKS = ("pos", "vel", "att", "gyro_bias", "accel_bias", "gyro_scale", "accel_scale",
+             "gyro_misalignment", "accel_misalignment")
 
 
 @numba.njit(cache=True)
@@ -580,9 +580,9 @@ class InsFQ:
 
     def __init__(self, offsets: dict[str, int], *, scale_factors: bool = False,
                  misalignment: bool = False, gyro_bias_tau: float | None = None,
-                 acc_bias_tau: float | None = None, gyro_arw: ArrayLike = 0.0,
-                 acc_vrw: ArrayLike = 0.0, gyro_bias_rw: ArrayLike = 0.0,
-                 acc_bias_rw: ArrayLike = 0.0, ellipsoid: Ellipsoid = WGS84,
+                 accel_bias_tau: float | None = None, gyro_arw: ArrayLike = 0.0,
+                 accel_vrw: ArrayLike = 0.0, gyro_bias_rw: ArrayLike = 0.0,
+                 accel_bias_rw: ArrayLike = 0.0, ellipsoid: Ellipsoid = WGS84,
                  omega_ie: float = OMEGA_IE) -> None:
         unknown = set(offsets) - set(FQ_BLOCKS)
         if unknown:
@@ -590,8 +590,9 @@ class InsFQ:
         self.off = np.array([int(offsets.get(b, -1)) for b in FQ_BLOCKS], dtype=np.int64)
         self.flags = np.array([int(scale_factors), int(misalignment)], dtype=np.int64)
         self.tau = np.array([-1.0 if t is None else _positive(nm, t) for nm, t in
-                             (("gyro_bias_tau", gyro_bias_tau), ("acc_bias_tau", acc_bias_tau))])
-        Qn = Q_ins(gyro_arw, acc_vrw, gyro_bias_rw, acc_bias_rw)
+                             (("gyro_bias_tau", gyro_bias_tau),
+                              ("accel_bias_tau", accel_bias_tau))])
+        Qn = Q_ins(gyro_arw, accel_vrw, gyro_bias_rw, accel_bias_rw)
         self.q2 = np.ascontiguousarray(np.stack([np.diag(Qn[k]) for k in NOISES]))
         self.a, self.e2, self.omega_ie = float(ellipsoid.a), float(ellipsoid.e2), float(omega_ie)
 

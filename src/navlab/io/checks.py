@@ -7,7 +7,7 @@ negative σ or an ECEF header over geodetic numbers are caught where they are, i
 wrapped by the trigonometry into a plausible position thousands of kilometres away.
 
 Ranges (SI, per component) are keyed by source-field name (:data:`DEFAULT_LIMITS`); σ fields
-(``sigma_*``) must be > 0 and no larger than their quantity's range; ECEF positions ``p_EB_E``
+(``sigma_*``) must be > 0 and no larger than their quantity's range; ECEF positions ``p_ES_E``
 are checked through their ellipsoidal height. A format overrides any range with ``limits``
 (e.g. ``omega_IS_S: "4000 deg/s"`` for a gyro with a wider range, ``height: ["-1 km",
 "2000 km"]`` for a spacecraft); see :func:`parse_limit`.
@@ -35,13 +35,14 @@ DEFAULT_LIMITS: dict[str, Limits] = {
     "lat": (-90 * DEG, 90 * DEG),
     "lon": (-180 * DEG, 360 * DEG),
     "height": (-12e3, 1e6),              # ellipsoidal [m]: deepest trench … low orbit
-    "p_EB_E": (-12e3, 1e6),              # checked as the ellipsoidal height of the point
+    "p_ES_E": (-12e3, 1e6),              # checked as the ellipsoidal height of the point
     "omega_IS_S": (-2000 * DEG, 2000 * DEG),  # gyro range of common MEMS IMUs
     "f_IS_S": (-16 * G0, 16 * G0),       # accelerometer range of common MEMS IMUs
     "dt": (0.0, 1e4),
-    "v_EB_N": (-1e4, 1e4),
-    "v_EB_E": (-1e4, 1e4),
-    "v_S": (-100.0, 100.0),              # DVL: velocity over the bottom / water
+    "v_ES_N": (-1e4, 1e4),
+    "v_ES_E": (-1e4, 1e4),
+    "v_ES_S": (-100.0, 100.0),           # DVL: velocity over the bottom
+    "v_WS_S": (-100.0, 100.0),           # DVL: velocity through the water
     "altitude": (0.0, 1e4),
     "depth": (-1e3, 12e3),               # positive down [m]
     "pressure": (0.0, 2e8),              # [Pa]
@@ -59,9 +60,9 @@ DEFAULT_LIMITS: dict[str, Limits] = {
 MAX_ABS_TIME = 1e10
 _POSITIVE = {"dt"}
 _FIXED = {"lat", "lon"}  # no override: a latitude beyond ±90° is never right
-_SIGMA_OF = {"sigma_p_EB_N": "p", "sigma_p_EB_E": "p", "sigma_v_EB_N": "v_EB_N",
-             "sigma_v_EB_E": "v_EB_E", "sigma_v_S": "v_S", "sigma_depth": "depth",
-             "sigma_heading": "heading"}
+_SIGMA_OF = {"sigma_p_ES_N": "p", "sigma_p_ES_E": "p", "sigma_v_ES_N": "v_ES_N",
+             "sigma_v_ES_E": "v_ES_E", "sigma_v_ES_S": "v_ES_S", "sigma_v_WS_S": "v_WS_S",
+             "sigma_depth": "depth", "sigma_heading": "heading"}
 _SIGMA_MAX = {"p": 1e7}
 #: units the messages show ranges in
 _NATURAL = {"angular_rate": "deg/s", "angle": "deg", "acceleration": "g"}
@@ -130,7 +131,7 @@ def find_problem(name: str, a_si: np.ndarray, unit: str,
     if lim is None or len(a_si) == 0:
         return None
     lo, hi = lim
-    if name == "p_EB_E":
+    if name == "p_ES_E":
         got = _ecef_problem(np.asarray(a_si, dtype=float), lo, hi)
         return None if got is None else (got[0], got[1], got[2] + hint)
     sigma = name in _SIGMA_OF
@@ -188,7 +189,7 @@ def _ecef_problem(p: np.ndarray, lo: float, hi: float) -> tuple[int, int, str] |
     at = f"at height {_fmt(h[r])} m" if np.isfinite(h[r]) else "not near the Earth's surface"
     why = (f"ECEF position {np.array2string(p[r], precision=6)} m is {at} "
            f"({_fmt(norm / 1e3)} km from the Earth's centre), outside [{_fmt(lo)}, "
-           f"{_fmt(hi)}] m of p_EB_E")
+           f"{_fmt(hi)}] m of p_ES_E")
     if norm < 1e6:
         why += "; these look like geodetic lat/lon/height, not ECEF x/y/z"
     return r, 0, why

@@ -178,7 +178,11 @@ class TextFormat(BaseModel):
         from navlab import sensors
 
         allowed = source_fields(self.kind)
+        renamed = sensors.get(self.kind).renamed
         for name, fm in self.fields.items():
+            if name not in allowed and name in renamed:
+                raise ValueError(f"fields.{name}: this source field of kind {self.kind!r} is now "
+                                 f"called {renamed[name]!r}")
             if name not in allowed:
                 raise ValueError(f"fields.{name}: not a source field of kind {self.kind!r} "
                                  f"(allowed: {', '.join(allowed)})")

@@ -36,7 +36,7 @@ FORMATS: dict[str, dict[str, Any]] = {
         "fields": {"lat": {"columns": [2], "unit": "deg"},
                    "lon": {"columns": [3], "unit": "deg"},
                    "height": {"columns": [4], "unit": "m"},
-                   "sigma_p_EB_N": {"columns": [5, 6, 7], "unit": "m"}},
+                   "sigma_p_ES_N": {"columns": [5, 6, 7], "unit": "m"}},
     },
     # drive_0708 convenience IMU file: '# ...' header, sow, acc xyz [m/s²], gyr xyz [rad/s]
     "drive_0708_imu": {

@@ -1,10 +1,10 @@
 """NMEA 0183 logs (GGA, RMC, HDT) via ``pynmea2``.
 
-- GGA → ``gnss_position`` stream ``<name>``: ``p_EB_E`` from latitude, longitude and ellipsoidal
+- GGA → ``gnss_position`` stream ``<name>``: ``p_ES_E`` from latitude, longitude and ellipsoidal
   height = altitude above MSL + geoid separation (field 11; ``geoid_separation=`` if the
   receiver leaves it empty), ``n_sats``, ``hdop``, ``quality`` = the NMEA fix quality (0 invalid,
   1 GPS, 2 DGPS, 4 RTK fixed, 5 RTK float, …). Epochs without a fix are kept with NaN position
-  and quality 0. GGA has no σ: ``sigma_p_EB_N=(σN, σE, σD)`` [m] gives every fix that constant
+  and quality 0. GGA has no σ: ``sigma_p_ES_N=(σN, σE, σD)`` [m] gives every fix that constant
   north/east/down σ (a covariance in E).
 - RMC → ``generic`` stream ``<name>_rmc``: ``speed_over_ground`` [m/s] and ``course`` [rad]
   (true); its date also dates the GGA times.
@@ -131,7 +131,7 @@ def read_nmea(path: str | Path, *, name: str = "gnss", date: _dt.date | None = N
               heading_kind: str = "gnss_heading", check: bool = True,
               time_policy: str | tuple[str, ...] = "error",
               bad_lines: Literal["skip", "error"] = "skip", max_bad_fraction: float = 0.05,
-              sigma_p_EB_N: tuple[float, float, float] | None = None) -> ImportResult:
+              sigma_p_ES_N: tuple[float, float, float] | None = None) -> ImportResult:
     """Read an NMEA log (see the module doc)."""
     path = Path(path)
     src = read_source_text(path, strict=False)
@@ -181,14 +181,14 @@ def read_nmea(path: str | Path, *, name: str = "gnss", date: _dt.date | None = N
     return _streams(path, msgs, ignored, repairs, name=name, date=date,
                     leap_seconds_utc=leap_seconds_utc, geoid_separation=geoid_separation,
                     heading_kind=heading_kind, time_policy=time_policy,
-                    sigma_p_EB_N=sigma_p_EB_N)
+                    sigma_p_ES_N=sigma_p_ES_N)
 
 
 def _streams(path: Path, msgs: list[tuple[int, Any]], ignored: Counter[str],
              repairs: list[str], *, name: str, date: _dt.date | None,
              leap_seconds_utc: int | None, geoid_separation: float | None, heading_kind: str,
              time_policy: str | tuple[str, ...],
-             sigma_p_EB_N: tuple[float, float, float] | None) -> ImportResult:
+             sigma_p_ES_N: tuple[float, float, float] | None) -> ImportResult:
     day = date
     if day is None:
         for ln, m in msgs:
@@ -284,15 +284,15 @@ def _streams(path: Path, msgs: list[tuple[int, Any]], ignored: Counter[str],
             repairs.append(msg)
             log.warning("%s: %s", path, msg)
         q[nofix] = 0
-        fields = {"p_EB_E": p, "n_sats": ns.astype(np.int64)}
+        fields = {"p_ES_E": p, "n_sats": ns.astype(np.int64)}
         if np.isfinite(hd).all():
             fields["hdop"] = hd
         cov = None
-        if sigma_p_EB_N is not None:
-            s = np.asarray(sigma_p_EB_N, dtype=float)
+        if sigma_p_ES_N is not None:
+            s = np.asarray(sigma_p_ES_N, dtype=float)
             if s.shape != (3,) or not (np.isfinite(s).all() and (s > 0).all()):
-                raise ValueError(f"sigma_p_EB_N: expected 3 positive σ [m], got "
-                                 f"{sigma_p_EB_N!r}")
+                raise ValueError(f"sigma_p_ES_N: expected 3 positive σ [m], got "
+                                 f"{sigma_p_ES_N!r}")
             with np.errstate(invalid="ignore"):
                 cov = cov_N2E(R_EN_from_lat_lon(lat * DEG, lon * DEG),
                               np.broadcast_to(np.diag(s**2), (len(t), 3, 3)))

@@ -11,7 +11,7 @@ Covariance: RTKLIB writes each off-diagonal element ``c`` as ``sign(c)·sqrt(|c|
 (``sdn sde sdu sdne sdeu sdun``); navlab rotates it to E: ``C_E = R_EN C_NED R_ENᵀ``. ECEF
 output gives ``sdx sdy sdz sdxy sdyz sdzx`` directly in E.
 
-Output: stream ``<name>`` (kind ``gnss_position``: ``p_EB_E``, ``n_sats``, ``cov``, ``quality``
+Output: stream ``<name>`` (kind ``gnss_position``: ``p_ES_E``, ``n_sats``, ``cov``, ``quality``
 = RTKLIB Q: 1 fix, 2 float, 3 SBAS, 4 DGPS, 5 single, 6 PPP), ``<name>_velocity``
 (``gnss_velocity``) when velocities are present, and ``<name>_status`` (kind ``generic``:
 ``age`` [s], ``ratio`` [1]). Time ``t`` = GPST seconds since the start of GPS week
@@ -218,18 +218,18 @@ def read_pos(path: str | Path, *, name: str = "gnss", time_policy: str | tuple[s
         p_EB_E = lat_lon_height2p_EB_E(lat, lon, c("height", check="height")[:, 0])
         R_EN = R_EN_from_lat_lon(lat, lon)
     else:
-        p_EB_E = c(*_XYZ, check="p_EB_E")
+        p_EB_E = c(*_XYZ, check="p_ES_E")
         R_EN = n_E2R_EN(p_EB_E2n_EB_E(p_EB_E)[0])
-    fields: dict[str, np.ndarray] = {"p_EB_E": p_EB_E}
+    fields: dict[str, np.ndarray] = {"p_ES_E": p_EB_E}
     if "ns" in col:
         fields["n_sats"] = counts("ns", 1000, "ns (number of satellites)")
     cov = None
     if geo and "sdn" in col:
-        C_ENU = _cov(c("sde", "sdn", "sdu", check="sigma_p_EB_N"), c("sdne", "sdun", "sdeu"))
+        C_ENU = _cov(c("sde", "sdn", "sdu", check="sigma_p_ES_N"), c("sdne", "sdun", "sdeu"))
         _check_psd(C_ENU, ("sdn", "sde", "sdu", "sdne", "sdeu", "sdun"), path, line_of, where)
         cov = cov_N2E(R_EN, _enu2ned_cov(C_ENU))
     elif not geo and "sdx" in col:
-        cov = _cov(c("sdx", "sdy", "sdz", check="sigma_p_EB_E"), c("sdxy", "sdyz", "sdzx"))
+        cov = _cov(c("sdx", "sdy", "sdz", check="sigma_p_ES_E"), c("sdxy", "sdyz", "sdzx"))
         _check_psd(cov, ("sdx", "sdy", "sdz", "sdxy", "sdyz", "sdzx"), path, line_of, where)
     vel = _velocity(c, v, col, geo, R_EN, q, path, kept_lines, repairs)
     st = {k: c(k, check="age" if k == "age" else "ratio", unit="s" if k == "age" else "1")[:, 0]
@@ -246,7 +246,7 @@ def read_pos(path: str | Path, *, name: str = "gnss", time_policy: str | tuple[s
 
     add(name, "gnss_position", t, fields, cov=cov, quality=q)
     if vel is not None:
-        vf = {"v_EB_E": vel[0], **({"n_sats": fields["n_sats"]} if "n_sats" in fields else {})}
+        vf = {"v_ES_E": vel[0], **({"n_sats": fields["n_sats"]} if "n_sats" in fields else {})}
         add(f"{name}_velocity", "gnss_velocity", t, vf, cov=vel[1], quality=vel[2])
     if st:
         add(f"{name}_status", "generic", t, st, units={k: "s" if k == "age" else "1" for k in st})
@@ -256,7 +256,7 @@ def read_pos(path: str | Path, *, name: str = "gnss", time_policy: str | tuple[s
 def _velocity(c: Any, v: np.ndarray, col: dict[str, int], geo: bool, R_EN: np.ndarray,
               q: np.ndarray, path: Path, lines: np.ndarray, repairs: list[str]
               ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray] | None:
-    """``(v_EB_E, cov or None, quality)`` of the velocity columns, or None without them.
+    """``(v_ES_E, cov or None, quality)`` of the velocity columns, or None without them.
 
     RTKLIB writes velocity σ 0 where it did not estimate a velocity (no dynamics model): such
     epochs keep their row with quality 0 (unusable) — a logged repair; any other σ ≤ 0 is an
@@ -264,8 +264,8 @@ def _velocity(c: Any, v: np.ndarray, col: dict[str, int], geo: bool, R_EN: np.nd
     vel = ("vn", "ve", "vu") if geo else ("vx", "vy", "vz")
     if vel[0] not in col:
         return None
-    v_E = (vec_N2E(R_EN, _enu2ned(c("ve", "vn", "vu", check="v_EB_N", unit="m/s"))) if geo
-           else c(*vel, check="v_EB_E", unit="m/s"))
+    v_E = (vec_N2E(R_EN, _enu2ned(c("ve", "vn", "vu", check="v_ES_N", unit="m/s"))) if geo
+           else c(*vel, check="v_ES_E", unit="m/s"))
     sd = ("sdve", "sdvn", "sdvu") if geo else ("sdvx", "sdvy", "sdvz")
     off = ("sdvne", "sdvun", "sdveu") if geo else ("sdvxy", "sdvyz", "sdvzx")
     quality = q.copy()
@@ -280,7 +280,7 @@ def _velocity(c: Any, v: np.ndarray, col: dict[str, int], geo: bool, R_EN: np.nd
         repairs.append(msg)
         log.warning("%s: %s", path, msg)
         d = np.where(none[:, None], 1.0, d)  # a placeholder, never used (quality 0)
-    check_field("sigma_v_EB_N", d, unit="m/s", path=path, line=lambda r: int(lines[r]),
+    check_field("sigma_v_ES_N", d, unit="m/s", path=path, line=lambda r: int(lines[r]),
                 column=lambda j: f"{col[sd[j]] + _NTIME + 1} ({sd[j]})")
     C = _cov(d, o)
     keys = (*sd, *off)

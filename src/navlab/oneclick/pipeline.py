@@ -74,11 +74,11 @@ def initial_position(ip: InitPositionConfig, streams: dict[str, Stream], t0: flo
             raise OneClickError(f"{key}: no stream {name!r}; streams: "
                                 f"{', '.join(sorted(streams))}")
     g = streams[ip.stream]
-    if "p_EB_E" not in g.fields:
+    if "p_ES_E" not in g.fields:
         raise OneClickError(f"init_position.stream: {ip.stream!r} (kind {g.kind!r}) has no "
-                            "ECEF position p_EB_E")
-    i = _nearest(g, "p_EB_E", t0, ip.max_dt_s, "init_position.stream")
-    p_ES_E = np.asarray(g.fields["p_EB_E"][i], dtype=float)
+                            "ECEF position p_ES_E")
+    i = _nearest(g, "p_ES_E", t0, ip.max_dt_s, "init_position.stream")
+    p_ES_E = np.asarray(g.fields["p_ES_E"][i], dtype=float)
     n_ES_E, _ = nv.p_EB_E2n_EB_E(p_ES_E)
     p_EB_E = p_ES_E - nv.n_E2R_EN(n_ES_E) @ zyx2R(yaw, pitch, roll) @ np.asarray(g.p_BS_B)
     n_EB_E, z_EB = nv.p_EB_E2n_EB_E(p_EB_E)
@@ -87,8 +87,8 @@ def initial_position(ip: InitPositionConfig, streams: dict[str, Stream], t0: flo
                            "height_m": float(-z_EB)}
     if ip.velocity_stream is not None:
         v = streams[ip.velocity_stream]
-        j = _nearest(v, "v_EB_E", t0, ip.max_dt_s, "init_position.velocity_stream")
-        v_N = nv.n_E2R_EN(n_EB_E).T @ np.asarray(v.fields["v_EB_E"][j], dtype=float)
+        j = _nearest(v, "v_ES_E", t0, ip.max_dt_s, "init_position.velocity_stream")
+        v_N = nv.n_E2R_EN(n_EB_E).T @ np.asarray(v.fields["v_ES_E"][j], dtype=float)
         out["v_EB_N_mps"] = tuple(float(x) for x in v_N)
     return out
 

@@ -22,7 +22,7 @@ from navlab.plots.style import COLORS, new_figure, save
 from navlab.rotations import R2zyx
 
 MAX_LINE_POINTS = 20000
-_POSITION_FIELDS = ("p_ES_E", "p_EB_E")
+_POSITION_FIELDS = ("p_ES_E",)
 _COMP_STYLES = ("-", "--", ":")
 REJECTED_COLOR = "tab:orange"
 

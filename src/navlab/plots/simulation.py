@@ -18,7 +18,7 @@ from navlab.plots.style import COLORS, new_figure, save
 from navlab.rotations import R2zyx
 
 # the stream field that holds an ECEF position of the measured point (gnss_position, usbl)
-_POSITION_FIELD = "p_EB_E"
+_POSITION_FIELD = "p_ES_E"
 
 
 def _north_east_down(n_E0, z0, n_E, z):
@@ -100,8 +100,8 @@ def plot_sensor_errors(
         if name == "imu":
             if "gyro_bias" in arrays:
                 panels.append((series.t, np.rad2deg(arrays["gyro_bias"]) * 3600, "gyro bias [°/h]"))
-            if "acc_bias" in arrays:
-                panels.append((series.t, arrays["acc_bias"] / 9.80665e-6, "accel bias [µg]"))
+            if "accel_bias" in arrays:
+                panels.append((series.t, arrays["accel_bias"] / 9.80665e-6, "accel bias [µg]"))
             continue
         for key, v in arrays.items():  # the measured − true error of the stream's output fields
             if streams is None or (name in streams and key in streams[name].fields):

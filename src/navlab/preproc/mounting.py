@@ -18,7 +18,7 @@ from navlab.preproc.report import Report
 __all__ = ["MountingReport", "apply_mounting", "set_mounting", "shift_time"]
 
 #: fields rotated by apply_mounting (per-sample vectors in S)
-_S_VECTORS = ("dtheta", "dv", "v_S")
+_S_VECTORS = ("dtheta", "dv", "v_ES_S", "v_WS_S")
 
 
 @dataclass
@@ -67,9 +67,9 @@ def set_mounting(stream: Stream, *, R_BS: Any = None, p_BS_B: Any = None
 
 
 def apply_mounting(stream: Stream) -> tuple[Stream, MountingReport]:
-    """Rotate the S-frame vector fields (``dtheta``, ``dv``, ``v_S``) and σ/cov into B with the
-    stream's ``R_BS``; the result has ``R_BS = I`` (S coincides with B) and the applied matrix
-    in ``params['R_BS_applied']`` (composed with any applied before)."""
+    """Rotate the S-frame vector fields (``dtheta``, ``dv``, ``v_ES_S``, ``v_WS_S``) and σ/cov
+    into B with the stream's ``R_BS``; the result has ``R_BS = I`` (S coincides with B) and the
+    applied matrix in ``params['R_BS_applied']`` (composed with any applied before)."""
     R = np.asarray(stream.R_BS, dtype=float)
     s = _copy(stream, R_BS=np.eye(3))
     rotated = []

@@ -11,8 +11,9 @@ when any component exceeds ``threshold`` robust σ. Only candidates that are the
 their neighbourhood are flagged per pass (a wild point inflates its neighbours' innovations),
 then the fits are redone without them, until nothing new is flagged. Only first-pass
 candidates can be flagged later: a gap left by a flagged sample widens its neighbours' fits,
-and their larger model error must not cascade into flagging good data. ``p_EB_E`` is tested in
-local north/east/down about the mean position so horizontal and vertical get their own scales.
+and their larger model error must not cascade into flagging good data. An ECEF position
+(``p_ES_E``) is tested in local north/east/down about the mean position so horizontal and
+vertical get their own scales.
 
 Flagged samples get ``quality = 0`` (invalid); nothing is deleted. The previous quality
 values and the flagged rows are kept in the report and ``params['wild_points']``.
@@ -186,7 +187,7 @@ def detect_wild_points(
     frame = stream.frames.get(field, "")
     finite = np.isfinite(x).all(axis=1)
     sig = _field_sigma(stream, field, x.shape[1])
-    if field == "p_EB_E" and finite.any():
+    if field.startswith("p_") and frame == "E" and finite.any():  # an ECEF position
         n0, _ = p_EB_E2n_EB_E(x[finite].mean(axis=0))
         R_EN = n_E2R_EN(n0)
         x = (x - x[finite].mean(axis=0)) @ R_EN  # rows: R_ENᵀ (p − p̄) = NED

@@ -94,12 +94,12 @@ def truth_errors(sol, truth) -> NavErrors:
 
 def reference_errors(sol, stream, p_BS_B=None, name: str = "reference") -> NavErrors:
     """Position errors of ``sol`` (at the stream's sensor point, lever arm ``p_BS_B``, default
-    the stream's own) against a position stream (``p_EB_E`` or ``p_ES_E`` field, ECEF [m]),
+    the stream's own) against a position stream (``p_ES_E`` field, ECEF [m]),
     at the stream samples inside the solution span (solution interpolated linearly to them).
     ``sigma_p`` is the solution's σ (the reference's own error is not included)."""
-    field = next((f for f in ("p_ES_E", "p_EB_E") if f in stream.fields), None)
+    field = "p_ES_E" if "p_ES_E" in stream.fields else None
     if field is None:
-        raise KeyError(f"reference stream {stream.name!r} has no p_ES_E or p_EB_E field")
+        raise KeyError(f"reference stream {stream.name!r} has no p_ES_E field")
     lev = stream.p_BS_B if p_BS_B is None else p_BS_B
     track = point_track(sol, lev)
     p_ref = np.asarray(stream.fields[field], dtype=float)

@@ -13,7 +13,7 @@ imu:
   preset: tactical
 sensors:
   dvl:
-    kind: dvl
+    kind: dvl_bottom_track
     times: {rate: 2 Hz}
     lever_arm: {value: [0.8, 0, 0.3], unit: m}
     errors: {scale_sigma: 0.3 %, bias_sigma: 2 mm/s, misalignment_sigma: 0.1 deg, sigma: 6 mm/s,

@@ -21,7 +21,7 @@ imu:
   accel: {white: 0.03, bias: 1000.0, bias_random_walk: 300.0}
 sensors:
   dvl:
-    kind: dvl
+    kind: dvl_bottom_track
     times: {rate: 1 Hz}
     lever_arm: {value: [0.8, 0, 0.3], unit: m}
     errors: {scale_sigma: 0.3 %, bias_sigma: 2 mm/s, misalignment_sigma: 0.1 deg, sigma: 1 cm/s}

@@ -13,7 +13,7 @@ imu:
   preset: navigation
 sensors:
   dvl:
-    kind: dvl
+    kind: dvl_bottom_track
     times: {rate: 1 Hz}
     lever_arm: {value: [0.5, 0, 0.4], unit: m}
     # RDI WHN-600 "±0.2 % o.s. ± 1 mm/s", 1σ, "two independent varying components" (Paper VI

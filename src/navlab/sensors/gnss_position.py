@@ -2,7 +2,7 @@
 
 Simulator: white + Gauss–Markov NED errors at the antenna, covariance of the white part.
 Model: :class:`navlab.estimation.models.gnss.GnssPosition`. Text importer: geodetic
-``lat``/``lon``/``height`` or ECEF ``p_EB_E``, σ in NED or E, optionally the velocity columns
+``lat``/``lon``/``height`` or ECEF ``p_ES_E``, σ in NED or E, optionally the velocity columns
 (a second stream ``<name>_velocity`` of kind ``gnss_velocity``).
 """
 
@@ -33,7 +33,7 @@ from navlab.sensors.base import (
     truth_arrays,
     white,
 )
-from navlab.sensors.gnss_velocity import IMPORT_VELOCITY, import_velocity
+from navlab.sensors.gnss_velocity import IMPORT_VELOCITY, RENAMED_VELOCITY, import_velocity
 
 __all__ = [
     "KIND",
@@ -70,7 +70,7 @@ def simulate_gnss_position(
 ) -> SensorOutput:
     """GNSS antenna position ``p_ES_E = p_EB_E + R_EB p_BS_B`` + NED errors (white + GM).
 
-    Kind ``gnss_position``, field ``p_EB_E`` (the antenna position, ECEF) [m]; ``cov`` (N,3,3)
+    Kind ``gnss_position``, field ``p_ES_E`` (the antenna position, ECEF) [m]; ``cov`` (N,3,3)
     in E of the white part (× ``report_factor²``). Sub-streams ``white``, ``gauss_markov``.
     """
     who = "simulate_gnss_position"
@@ -91,9 +91,9 @@ def simulate_gnss_position(
         "gnss_position",
         t,
         ts,
-        {"p_EB_E": p_ES_E + err_E},
+        {"p_ES_E": p_ES_E + err_E},
         np.ones(t.size, bool),
-        errors={"p_EB_E": err_E, "white_N": e_w, "gauss_markov_N": e_gm},
+        errors={"p_ES_E": err_E, "white_N": e_w, "gauss_markov_N": e_gm},
         cov=cov,
         quality=int(params.quality),
     )
@@ -105,26 +105,26 @@ def import_position(src: Any) -> dict[str, Any]:
     from navlab.io.geodetic import R_EN_from_lat_lon, cov_N2E, lat_lon_height2p_EB_E
 
     geo = src.has("lat") and src.has("lon")
-    p_EB_E = (lat_lon_height2p_EB_E(src.get("lat"), src.get("lon"), src.get("height")) if geo
-              else src.get("p_EB_E"))
+    p_ES_E = (lat_lon_height2p_EB_E(src.get("lat"), src.get("lon"), src.get("height")) if geo
+              else src.get("p_ES_E"))
     cache: dict[str, np.ndarray] = {}
 
     def R_EN() -> np.ndarray:
         if "R_EN" not in cache:
             cache["R_EN"] = (R_EN_from_lat_lon(src.get("lat"), src.get("lon")) if geo
-                             else nv.n_E2R_EN(nv.p_EB_E2n_EB_E(p_EB_E)[0]))
+                             else nv.n_E2R_EN(nv.p_EB_E2n_EB_E(p_ES_E)[0]))
         return cache["R_EN"]
 
     extras = {k: (src.get_int(k) if k == "n_sats" else src.get(k))
               for k in ("n_sats", "hdop", "pdop") if src.has(k)}
     sigma = cov = None
-    if src.has("sigma_p_EB_N"):
-        s = src.get("sigma_p_EB_N")
+    if src.has("sigma_p_ES_N"):
+        s = src.get("sigma_p_ES_N")
         cov = cov_N2E(R_EN(), np.einsum("ni,ij->nij", s**2, np.eye(3)))
-    elif src.has("sigma_p_EB_E"):
-        sigma = src.get("sigma_p_EB_E")
-    out = {src.name: src.stream({"p_EB_E": p_EB_E, **extras}, sigma=sigma, cov=cov)}
-    if src.has("v_EB_N") or src.has("v_EB_E"):
+    elif src.has("sigma_p_ES_E"):
+        sigma = src.get("sigma_p_ES_E")
+    out = {src.name: src.stream({"p_ES_E": p_ES_E, **extras}, sigma=sigma, cov=cov)}
+    if src.has("v_ES_N") or src.has("v_ES_E"):
         vname = f"{src.name}_velocity"
         out[vname] = import_velocity(src, vname, R_EN)
     return out
@@ -132,16 +132,18 @@ def import_position(src: Any) -> dict[str, Any]:
 
 KIND = SensorKind(
     "gnss_position",
-    "GNSS antenna position p_EB_E in ECEF (antenna at lever arm p_BS_B)",
-    required=(FieldSpec("p_EB_E", (3,), nan_ok=True),),
+    "GNSS antenna position p_ES_E in ECEF (antenna at lever arm p_BS_B)",
+    required=(FieldSpec("p_ES_E", (3,), nan_ok=True),),
     optional=(FieldSpec("n_sats", dtype="i"), FieldSpec("hdop"), FieldSpec("pdop")),
-    measurement=("p_EB_E",),
+    measurement=("p_ES_E",),
     params=GnssPositionParams,
     simulate=simulate_gnss_position,
     model="navlab.estimation.models.gnss:GnssPosition",
-    import_fields={"lat": 1, "lon": 1, "height": 1, "p_EB_E": 3, "sigma_p_EB_N": 3,
-                   "sigma_p_EB_E": 3, **IMPORT_VELOCITY, "hdop": 1, "pdop": 1},
-    import_required=(("lat", "lon", "height"), ("p_EB_E",)),
+    import_fields={"lat": 1, "lon": 1, "height": 1, "p_ES_E": 3, "sigma_p_ES_N": 3,
+                   "sigma_p_ES_E": 3, **IMPORT_VELOCITY, "hdop": 1, "pdop": 1},
+    import_required=(("lat", "lon", "height"), ("p_ES_E",)),
     import_stream=import_position,
     position_fix=True,
+    renamed={"p_EB_E": "p_ES_E", "sigma_p_EB_N": "sigma_p_ES_N", "sigma_p_EB_E": "sigma_p_ES_E",
+             **RENAMED_VELOCITY},
 )

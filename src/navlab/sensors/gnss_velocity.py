@@ -1,7 +1,7 @@
 """GNSS antenna velocity, kind ``gnss_velocity``: the antenna's velocity relative to E, in E.
 
 Simulator: white NED noise at the antenna. Model:
-:class:`navlab.estimation.models.gnss.GnssVelocity`. Text importer: ``v_EB_E``, or ``v_EB_N``
+:class:`navlab.estimation.models.gnss.GnssVelocity`. Text importer: ``v_ES_E``, or ``v_ES_N``
 with ``lat``/``lon``; σ in NED or E.
 """
 
@@ -37,6 +37,7 @@ from navlab.sensors.base import (
 __all__ = [
     "IMPORT_VELOCITY",
     "KIND",
+    "RENAMED_VELOCITY",
     "GnssVelocityParams",
     "import_velocity",
     "simulate_gnss_velocity",
@@ -62,7 +63,7 @@ def simulate_gnss_velocity(
 ) -> SensorOutput:
     """GNSS antenna velocity ``v_ES_E = v_EB_E + R_EB (ω_EB_B × p_BS_B)`` + white NED noise.
 
-    Kind ``gnss_velocity``, field ``v_EB_E`` (the antenna's velocity, in E) [m/s]; ``cov``
+    Kind ``gnss_velocity``, field ``v_ES_E`` (the antenna's velocity, in E) [m/s]; ``cov``
     (N,3,3) in E. Sub-stream ``white``.
     """
     who = "simulate_gnss_velocity"
@@ -82,16 +83,20 @@ def simulate_gnss_velocity(
         "gnss_velocity",
         t,
         ts,
-        {"v_EB_E": v_ES_E + err_E},
+        {"v_ES_E": v_ES_E + err_E},
         np.ones(t.size, bool),
-        errors={"v_EB_E": err_E, "white_N": e_w},
+        errors={"v_ES_E": err_E, "white_N": e_w},
         cov=cov,
     )
 
 
 #: the velocity source fields (also of a ``gnss_position`` file with velocity columns)
-IMPORT_VELOCITY = {"v_EB_N": 3, "v_EB_E": 3, "sigma_v_EB_N": 3, "sigma_v_EB_E": 3,
+IMPORT_VELOCITY = {"v_ES_N": 3, "v_ES_E": 3, "sigma_v_ES_N": 3, "sigma_v_ES_E": 3,
                    "n_sats": 1, "quality": 1}
+
+#: former source-field names (format version 1): the velocity is the antenna S's, not B's
+RENAMED_VELOCITY = {"v_EB_E": "v_ES_E", "v_EB_N": "v_ES_N", "sigma_v_EB_N": "sigma_v_ES_N",
+                    "sigma_v_EB_E": "sigma_v_ES_E"}
 
 
 def import_velocity(src: Any, name: str, R_EN: Callable[[], np.ndarray]) -> Any:
@@ -99,15 +104,15 @@ def import_velocity(src: Any, name: str, R_EN: Callable[[], np.ndarray]) -> Any:
     velocities and σ to E."""
     from navlab.io.geodetic import cov_N2E, vec_N2E
 
-    v = vec_N2E(R_EN(), src.get("v_EB_N")) if src.has("v_EB_N") else src.get("v_EB_E")
+    v = vec_N2E(R_EN(), src.get("v_ES_N")) if src.has("v_ES_N") else src.get("v_ES_E")
     sigma = cov = None
-    if src.has("sigma_v_EB_N"):
-        s = src.get("sigma_v_EB_N")
+    if src.has("sigma_v_ES_N"):
+        s = src.get("sigma_v_ES_N")
         cov = cov_N2E(R_EN(), np.einsum("ni,ij->nij", s**2, np.eye(3)))
-    elif src.has("sigma_v_EB_E"):
-        sigma = src.get("sigma_v_EB_E")
+    elif src.has("sigma_v_ES_E"):
+        sigma = src.get("sigma_v_ES_E")
     vx = {"n_sats": src.get_int("n_sats")} if src.has("n_sats") else {}
-    return src.stream({"v_EB_E": v, **vx}, name=name, kind="gnss_velocity", sigma=sigma,
+    return src.stream({"v_ES_E": v, **vx}, name=name, kind="gnss_velocity", sigma=sigma,
                       cov=cov)
 
 
@@ -123,14 +128,15 @@ def _import(src: Any) -> dict[str, Any]:
 
 KIND = SensorKind(
     "gnss_velocity",
-    "GNSS antenna velocity v_EB_E relative to E, decomposed in E",
-    required=(FieldSpec("v_EB_E", (3,), nan_ok=True),),
+    "GNSS antenna velocity v_ES_E relative to E, decomposed in E",
+    required=(FieldSpec("v_ES_E", (3,), nan_ok=True),),
     optional=(FieldSpec("n_sats", dtype="i"),),
-    measurement=("v_EB_E",),
+    measurement=("v_ES_E",),
     params=GnssVelocityParams,
     simulate=simulate_gnss_velocity,
     model="navlab.estimation.models.gnss:GnssVelocity",
     import_fields={"lat": 1, "lon": 1, **IMPORT_VELOCITY},
-    import_required=(("v_EB_E",), ("v_EB_N", "lat", "lon")),
+    import_required=(("v_ES_E",), ("v_ES_N", "lat", "lon")),
     import_stream=_import,
+    renamed=RENAMED_VELOCITY,
 )

@@ -403,15 +403,15 @@ def imu_error_series(imu: ImuOutput, rows: slice | NDArray[np.int64]) -> Any:
     tr = imu.truth
     return Series(
         imu.t[rows],
-        {"gyro_bias": tr.gyro_bias[rows], "acc_bias": tr.accel_bias[rows]},
+        {"gyro_bias": tr.gyro_bias[rows], "accel_bias": tr.accel_bias[rows]},
         attrs={
             "gyro_scale": tr.gyro_scale_factor,
-            "acc_scale": tr.accel_scale_factor,
+            "accel_scale": tr.accel_scale_factor,
             "gyro_matrix": tr.gyro_matrix,
-            "acc_matrix": tr.accel_matrix,
+            "accel_matrix": tr.accel_matrix,
         },
-        units={"gyro_bias": "rad/s", "acc_bias": "m/s^2"},
-        frames={"gyro_bias": "S", "acc_bias": "S"},
+        units={"gyro_bias": "rad/s", "accel_bias": "m/s^2"},
+        frames={"gyro_bias": "S", "accel_bias": "S"},
         name="errors.imu",
     )
 
@@ -424,7 +424,7 @@ def imu_error_series(imu: ImuOutput, rows: slice | NDArray[np.int64]) -> Any:
 class ImuErrorModel:
     """The filter's IMU error model in SI, per axis.
 
-    ``gyro_arw`` [rad/√s], ``acc_vrw`` [m/s/√s] white-noise root-PSDs; ``*_bias_sigma`` initial
+    ``gyro_arw`` [rad/√s], ``accel_vrw`` [m/s/√s] white-noise root-PSDs; ``*_bias_sigma`` initial
     σ of the bias states [rad/s], [m/s²]; ``*_bias_model`` ``random_constant``,
     ``random_walk`` (driving root-PSD ``*_bias_q``) or ``gauss_markov`` (``*_bias_tau`` [s],
     driving root-PSD ``*_bias_q = √(2σ²/τ)``); ``*_scale_sigma`` [-] initial σ of the
@@ -433,21 +433,21 @@ class ImuErrorModel:
     """
 
     gyro_arw: float
-    acc_vrw: float
+    accel_vrw: float
     gyro_bias_sigma: float
-    acc_bias_sigma: float
+    accel_bias_sigma: float
     gyro_bias_model: str = "random_constant"
-    acc_bias_model: str = "random_constant"
+    accel_bias_model: str = "random_constant"
     gyro_bias_q: float = 0.0
-    acc_bias_q: float = 0.0
+    accel_bias_q: float = 0.0
     gyro_bias_tau: float | None = None
-    acc_bias_tau: float | None = None
+    accel_bias_tau: float | None = None
     scale_factors: bool = False
     gyro_scale_sigma: float = 0.0
-    acc_scale_sigma: float = 0.0
+    accel_scale_sigma: float = 0.0
     misalignment: bool = False
     gyro_mis_sigma: float = 0.0
-    acc_mis_sigma: float = 0.0
+    accel_mis_sigma: float = 0.0
 
     @classmethod
     def from_spec(cls, spec: ImuSpec, bias_model: str = "auto", scale_factors: bool = False,
@@ -463,14 +463,14 @@ class ImuErrorModel:
         """
         g, a = spec.gyro.to_si(), spec.accel.to_si()
         out: dict[str, Any] = {"gyro_arw": g.white * noise_factor,
-                               "acc_vrw": a.white * noise_factor,
+                               "accel_vrw": a.white * noise_factor,
                                "scale_factors": scale_factors,
                                "gyro_scale_sigma": g.scale_factor,
-                               "acc_scale_sigma": a.scale_factor,
+                               "accel_scale_sigma": a.scale_factor,
                                "misalignment": misalignment,
                                "gyro_mis_sigma": g.misalignment,
-                               "acc_mis_sigma": a.misalignment}
-        for key, tr in (("gyro", g), ("acc", a)):
+                               "accel_mis_sigma": a.misalignment}
+        for key, tr in (("gyro", g), ("accel", a)):
             out[f"{key}_bias_sigma"] = math.hypot(tr.bias, tr.bias_instability)
             gm_q2 = units.gauss_markov_psd(tr.bias_instability, tr.bias_tau) \
                 if tr.bias_instability > 0 else 0.0
@@ -565,6 +565,6 @@ KIND = SensorKind(
                    "temperature": 1},
     import_required=(("omega_IS_S", "f_IS_S"), ("dtheta", "dv")),
     import_stream=import_imu,
-    truth_keys={"gyro_bias": "gyro_bias", "acc_bias": "acc_bias", "gyro_scale": "gyro_scale",
-                "acc_scale": "acc_scale"},
+    truth_keys={"gyro_bias": "gyro_bias", "accel_bias": "accel_bias", "gyro_scale": "gyro_scale",
+                "accel_scale": "accel_scale"},
 )

@@ -91,7 +91,7 @@ def simulate_usbl(
 ) -> SensorOutput:
     """USBL position of the transponder S, ``p_ES_E`` + NED errors with slant-range-dependent σ.
 
-    Kind ``usbl``, field ``p_EB_E`` (the transponder position, ECEF) [m]; ``cov`` (N,3,3) in E
+    Kind ``usbl``, field ``p_ES_E`` (the transponder position, ECEF) [m]; ``cov`` (N,3,3) in E
     (white part, × ``report_factor²``). ``true_errors`` also holds ``slant_range`` (N,) [m].
     Sub-streams ``white``, ``gauss_markov``.
     """
@@ -118,20 +118,21 @@ def simulate_usbl(
         "usbl",
         t,
         ts,
-        {"p_EB_E": p_ES_E + err_E},
+        {"p_ES_E": p_ES_E + err_E},
         np.ones(n, bool),
-        errors={"p_EB_E": err_E, "white_N": e_w, "gauss_markov_N": e_gm, "slant_range": r},
+        errors={"p_ES_E": err_E, "white_N": e_w, "gauss_markov_N": e_gm, "slant_range": r},
         cov=cov_N_to_E(R_EN, sig_N * params.report_factor),
     )
 
 
 KIND = SensorKind(
     "usbl",
-    "USBL/LBL position fix of the vehicle transponder, p_EB_E in ECEF",
-    required=(FieldSpec("p_EB_E", (3,), nan_ok=True),),
-    measurement=("p_EB_E",),
+    "USBL/LBL position fix of the vehicle transponder, p_ES_E in ECEF",
+    required=(FieldSpec("p_ES_E", (3,), nan_ok=True),),
+    measurement=("p_ES_E",),
     params=UsblParams,
     simulate=simulate_usbl,
     model="navlab.estimation.models.position_fix:PositionFix",
     position_fix=True,
+    renamed={"p_EB_E": "p_ES_E"},
 )

@@ -362,6 +362,9 @@ class SensorSpec(_Model):
                            if isinstance(s.params, type) and issubclass(s.params, SensorParams)
                            and s.simulate is not None)
         if kind not in simulated:
+            new = sensors.renamed_kind(kind)
+            if new:
+                raise ValueError(f"kind {kind!r} is now called {new!r}: write kind: {new}")
             hint = " (the IMU is the 'imu' section)" if kind == "imu" else ""
             raise ValueError(f"unknown aiding-sensor kind {kind!r}{hint}; kinds: "
                              f"{', '.join(simulated)}")

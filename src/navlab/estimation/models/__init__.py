@@ -56,6 +56,10 @@ def get_model(name: str) -> Callable[..., Any]:
         return _REGISTRY[name]
     known = sensors.kinds()
     if name not in known or known[name].model is None:
+        new = sensors.renamed_kind(name)
+        if new:
+            raise KeyError(f"measurement model {name!r} is now called {new!r}: write model: "
+                           f"{new}")
         raise KeyError(f"unknown measurement model {name!r}; known models: "
                        f"{', '.join(model_names())}")
     return known[name].model_factory()

@@ -5,8 +5,8 @@ filter loop and the loop knows nothing about the sensor: adding a sensor type to
 own module in :mod:`navlab.estimation.models`.
 
 Error-state conventions are those of :mod:`navlab.ins.error_model` ("true − estimated", blocks
-``pos``, ``vel``, ``att``, ``gyro_bias``, ``acc_bias``, …): the Jacobian ``H[block]`` of a model is
-``∂h/∂δx_block`` where the true state is ``apply_correction(nav_est, comp_est, δx)``. A model may
+``pos``, ``vel``, ``att``, ``gyro_bias``, ``accel_bias``, …): the Jacobian ``H[block]`` of a model
+is ``∂h/∂δx_block`` where the true state is ``apply_correction(nav_est, comp_est, δx)``. A model may
 contribute its own error-state blocks (e.g. ``"<stream>.scale"`` for a DVL scale factor); it keeps
 their current *estimates* itself and receives their feedback through :meth:`apply_feedback`.
 A model whose nominal estimates change between its updates (a decaying Gauss–Markov error) also

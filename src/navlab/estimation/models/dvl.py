@@ -1,9 +1,9 @@
 """Doppler velocity log: bottom track and water track with lever arm, misalignment, scale factor,
 bias and sea-current states.
 
-Bottom track (kind ``dvl``): ``v_meas = (I + diag(ŝ)) R̂_mis R_SB u_B + b̂``,
+Bottom track (kind ``dvl_bottom_track``): ``v_meas = (I + diag(ŝ)) R̂_mis R_SB u_B + b̂``,
 ``u_B = v_EB_B + ω_EB_B × p_BS_B = R_BE v_ES_E`` (the sensor point's velocity over ground, in B).
-Water track (kind ``dvl_water``): ``u_B = R_BE (v_ES_E − R_EN ĉ_N)`` with the sea current
+Water track (kind ``dvl_water_track``): ``u_B = R_BE (v_ES_E − R_EN ĉ_N)`` with the sea current
 ``ĉ_N = v_EW_N`` (in N at B) as a state block.
 
 Own blocks (each enabled by its σ; random constant, random walk with ``*_psd``, or first-order
@@ -46,7 +46,7 @@ _XYZ = ("x", "y", "z")
 
 
 class DvlBottomTrack(ModelBase):
-    """DVL bottom-track velocity ``v_ES_S`` (field ``v_S``, σ (N,3)).
+    """DVL bottom-track velocity ``v_ES_S`` (field ``v_ES_S``, σ (N,3)).
 
     ``scale_sigma``, ``bias_sigma`` [m/s], ``misalignment_sigma`` [rad]: initial σ (3,) of the
     own blocks (``None``: block not estimated, its estimate stays at the initial value);
@@ -60,8 +60,8 @@ class DvlBottomTrack(ModelBase):
     ``sigma`` (3,) [m/s] overrides the stream's σ.
     """
 
-    kinds: tuple[str, ...] = ("dvl",)
-    field = "v_S"
+    kinds: tuple[str, ...] = ("dvl_bottom_track",)
+    field = "v_ES_S"
     size = 3
 
     def __init__(self, stream: Any, *, scale_sigma: ArrayLike | None = None,
@@ -191,7 +191,7 @@ class DvlBottomTrack(ModelBase):
 
 
 class DvlWaterTrack(DvlBottomTrack):
-    """DVL water-track velocity ``v_WS_S`` (kind ``dvl_water``) with the sea current
+    """DVL water-track velocity ``v_WS_S`` (kind ``dvl_water_track``) with the sea current
     ``v_EW_N`` (north, east, down, in N at B) as block ``"<current_name>.v_EW_N"``.
 
     ``current_sigma`` (3,) [m/s]: initial σ (stationary σ with ``current_tau`` [s] for a
@@ -199,7 +199,8 @@ class DvlWaterTrack(DvlBottomTrack):
     ``current0``: initial estimate. Other options as :class:`DvlBottomTrack`.
     """
 
-    kinds = ("dvl_water",)
+    kinds = ("dvl_water_track",)
+    field = "v_WS_S"
 
     def __init__(self, stream: Any, *, current_sigma: ArrayLike = (0.5, 0.5, 0.0),
                  current_psd: ArrayLike = 0.0, current_tau: float | None = None,

@@ -30,7 +30,7 @@ __all__ = ["GnssHeading", "GnssPosition", "GnssVelocity"]
 
 
 class GnssPosition(PositionFix):
-    """GNSS antenna position (kind ``gnss_position``, field ``p_EB_E`` = antenna in ECEF).
+    """GNSS antenna position (kind ``gnss_position``, field ``p_ES_E`` = antenna in ECEF).
 
     Options as :class:`~.position_fix.PositionFix` (``sigma`` override [m], ``min_quality`` —
     the fix flag, e.g. 4 to accept RTK fixes only —, ``ellipsoid``)."""
@@ -39,7 +39,7 @@ class GnssPosition(PositionFix):
 
 
 class GnssVelocity(ModelBase):
-    """GNSS antenna velocity (kind ``gnss_velocity``, field ``v_EB_E`` = ``v_ES_E`` in E).
+    """GNSS antenna velocity (kind ``gnss_velocity``, field ``v_ES_E``, in E).
 
     ``gyro_blocks``: the IMU blocks whose coupling through the lever-arm term ``ω × l`` goes
     into H (subset of ``("gyro_bias", "gyro_scale")``; default none — name only blocks the
@@ -48,7 +48,7 @@ class GnssVelocity(ModelBase):
     """
 
     kinds = ("gnss_velocity",)
-    field = "v_EB_E"
+    field = "v_ES_E"
     size = 3
 
     def __init__(self, stream: Any, *, gyro_blocks: Sequence[str] = (),

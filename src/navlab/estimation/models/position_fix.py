@@ -26,14 +26,14 @@ __all__ = ["PositionFix", "read_sample"]
 class PositionFix(ModelBase):
     """Position fix of the body point S: ``p_ES_E = p_EB_E + R_EB p_BS_B`` (ECEF, kind ``usbl``).
 
-    ``stream``: the fix stream (field ``p_EB_E``, ``cov`` (N,3,3) in E or ``sigma`` (N,3),
+    ``stream``: the fix stream (field ``p_ES_E``, ``cov`` (N,3,3) in E or ``sigma`` (N,3),
     mounting ``p_BS_B``); ``sigma`` (3,) [m] overrides the stream's uncertainty (then
     ``R = diag(σ²)`` in E); ``min_quality``: samples with lower ``quality`` are skipped;
     ``ellipsoid``: the Earth model of the navigation equations. No own blocks.
     """
 
     kinds: tuple[str, ...] = ("usbl",)
-    field = "p_EB_E"
+    field = "p_ES_E"
     size = 3
 
     def __init__(self, stream: Any, *, sigma: ArrayLike | None = None, min_quality: int = 1,

@@ -1,10 +1,11 @@
-"""Doppler velocity log, bottom track, kind ``dvl``: the sensor's velocity over ground, in S.
+"""Doppler velocity log, bottom track, kind ``dvl_bottom_track``: the sensor's velocity over
+ground, ``v_ES_S``.
 
 Simulator: scale factor, bias and misalignment (random constants or Gauss–Markov), white noise,
 altitude over a seabed and bottom-lock dropouts. Model:
-:class:`navlab.estimation.models.dvl.DvlBottomTrack`. Text importer: ``v_S``, ``sigma_v_S``,
-``altitude``. :func:`dvl_velocity` is the simulator of both tracks (water track:
-:mod:`navlab.sensors.dvl_water`).
+:class:`navlab.estimation.models.dvl.DvlBottomTrack`. Text importer: ``v_ES_S``,
+``sigma_v_ES_S``, ``altitude``. :func:`dvl_velocity` is the simulator of both tracks (water
+track: :mod:`navlab.sensors.dvl_water_track`).
 """
 
 from __future__ import annotations
@@ -49,7 +50,7 @@ __all__ = [
     "DvlParams",
     "Seabed",
     "dvl_velocity",
-    "simulate_dvl",
+    "simulate_dvl_bottom_track",
 ]
 
 
@@ -123,9 +124,9 @@ def dvl_velocity(
     kind: str,
     water: bool,
 ) -> SensorOutput:
-    """The DVL simulator of both tracks: bottom track (``water=False``, velocity over ground)
-    or water track (``water=True``: relative to the current ``params.current_N``); the stream
-    gets ``kind``."""
+    """The DVL simulator of both tracks: bottom track (``water=False``: ``v_ES_S``, over ground)
+    or water track (``water=True``: ``v_WS_S``, relative to the current ``params.current_N``);
+    the stream gets ``kind``."""
     tr = truth_arrays(truth, ("p_EB_E", "n_EB_E", "z_EB", "R_EB", "v_EB_E", "omega_EB_B"), who)
     t = tr["t"]
     n = t.size
@@ -170,8 +171,9 @@ def dvl_velocity(
         R_mis = rotvec2R(theta)
         v_mis = v_true_S @ R_mis.T if theta.ndim == 1 else np.einsum("nij,nj->ni", R_mis, v_true_S)
         v_meas = (1.0 + s) * v_mis + b + w
-    values = {"v_S": v_meas}
-    errors |= {"v_S": v_meas - v_true_S, "white": w}
+    field = "v_WS_S" if water else "v_ES_S"
+    values = {field: v_meas}
+    errors |= {field: v_meas - v_true_S, "white": w}
     valid = np.ones(n, dtype=bool)
     p_loss: Any = params.lock_loss_prob
     if params.seabed is not None:
@@ -209,36 +211,38 @@ def dvl_velocity(
     )
 
 
-def simulate_dvl(
+def simulate_dvl_bottom_track(
     truth: Any, params: DvlParams, rng: int | RngFactory, t_stamp: ArrayLike | None = None
 ) -> SensorOutput:
     """DVL bottom track ``v_ES_S = R_SB (v_EB_B + ω_EB_B × p_BS_B)`` with scale factor, bias,
     misalignment and white noise; altitude and bottom-lock dropouts (see :class:`DvlParams`).
 
-    Kind ``dvl``, fields ``v_S`` [m/s] and (with ``seabed``) ``altitude`` [m]; ``sigma`` (N,3).
-    Sub-streams ``scale_factor``, ``bias``, ``misalignment``, ``white``, ``altitude_white``,
-    ``lock_loss``. ``true_errors``: ``v_S``, ``white``, ``altitude`` (N,…) and the constants
-    ``scale_factor``, ``bias``, ``misalignment`` (3,).
+    Kind ``dvl_bottom_track``, fields ``v_ES_S`` [m/s] and (with ``seabed``) ``altitude`` [m];
+    ``sigma`` (N,3). Sub-streams ``scale_factor``, ``bias``, ``misalignment``, ``white``,
+    ``altitude_white``, ``lock_loss``. ``true_errors``: ``v_ES_S``, ``white``, ``altitude``
+    (N,…) and the constants ``scale_factor``, ``bias``, ``misalignment`` (3,).
     """
-    check_params(params, DvlParams, "simulate_dvl")
+    who = "simulate_dvl_bottom_track"
+    check_params(params, DvlParams, who)
     if "current_N" in {f.name for f in fields(params)}:
-        raise ValueError(f"simulate_dvl: got {type(params).__name__}; use simulate_dvl_water")
-    return dvl_velocity(truth, params, rng, t_stamp, "simulate_dvl", "dvl", water=False)
+        raise ValueError(f"{who}: got {type(params).__name__}; use simulate_dvl_water_track")
+    return dvl_velocity(truth, params, rng, t_stamp, who, "dvl_bottom_track", water=False)
 
 
 #: the DVL's error blocks in the estimator → the simulator's true-error keys
 DVL_TRUTH_KEYS = {"scale": "scale_factor", "bias": "bias", "misalignment": "misalignment"}
 
 KIND = SensorKind(
-    "dvl",
-    "Doppler velocity log: velocity of the sensor relative to the bottom, in S (v_ES_S)",
-    required=(FieldSpec("v_S", (3,), nan_ok=True),),
+    "dvl_bottom_track",
+    "Doppler velocity log, bottom track: velocity of the sensor relative to the bottom (E), in S",
+    required=(FieldSpec("v_ES_S", (3,), nan_ok=True),),
     optional=(FieldSpec("altitude", nan_ok=True),),
-    measurement=("v_S",),
+    measurement=("v_ES_S",),
     params=DvlParams,
-    simulate=simulate_dvl,
+    simulate=simulate_dvl_bottom_track,
     model="navlab.estimation.models.dvl:DvlBottomTrack",
-    import_fields={"v_S": 3, "sigma_v_S": 3, "altitude": 1, "quality": 1},
-    import_required=(("v_S",),),
+    import_fields={"v_ES_S": 3, "sigma_v_ES_S": 3, "altitude": 1, "quality": 1},
+    import_required=(("v_ES_S",),),
     truth_keys=DVL_TRUTH_KEYS,
+    renamed={"v_S": "v_ES_S", "sigma_v_S": "sigma_v_ES_S"},
 )

@@ -1,9 +1,9 @@
-"""Doppler velocity log, water track, kind ``dvl_water``: the sensor's velocity relative to the
-water, in S.
+"""Doppler velocity log, water track, kind ``dvl_water_track``: the sensor's velocity relative
+to the water, ``v_WS_S``.
 
-Simulator: the DVL error model of :mod:`navlab.sensors.dvl` relative to a sea current. Model:
-:class:`navlab.estimation.models.dvl.DvlWaterTrack` (estimates the current). Text importer:
-``v_S``, ``sigma_v_S``, ``altitude``.
+Simulator: the DVL error model of :mod:`navlab.sensors.dvl_bottom_track` relative to a sea
+current. Model: :class:`navlab.estimation.models.dvl.DvlWaterTrack` (estimates the current).
+Text importer: ``v_WS_S``, ``sigma_v_WS_S``, ``altitude``.
 """
 
 from __future__ import annotations
@@ -16,12 +16,12 @@ from numpy.typing import ArrayLike
 from navlab.data.kinds import FieldSpec
 from navlab.sensors import SensorKind
 from navlab.sensors.base import RngFactory, SensorOutput, check_params, quantity
-from navlab.sensors.dvl import DVL_TRUTH_KEYS, Current, DvlParams, dvl_velocity
+from navlab.sensors.dvl_bottom_track import DVL_TRUTH_KEYS, Current, DvlParams, dvl_velocity
 
 __all__ = [
     "KIND",
     "DvlWaterParams",
-    "simulate_dvl_water",
+    "simulate_dvl_water_track",
 ]
 
 
@@ -41,29 +41,29 @@ class DvlWaterParams(DvlParams):
             self._vectors("current_N")
 
 
-def simulate_dvl_water(
+def simulate_dvl_water_track(
     truth: Any, params: DvlWaterParams, rng: int | RngFactory, t_stamp: ArrayLike | None = None
 ) -> SensorOutput:
     """DVL water track ``v_WS_S = R_SB R_BE (v_ES_E − R_EN v_EW_N)`` with the DVL error model.
 
-    Kind ``dvl_water``, field ``v_S`` (= v_WS_S) [m/s] (+ ``altitude``); ``sigma`` (N,3).
+    Kind ``dvl_water_track``, field ``v_WS_S`` [m/s] (+ ``altitude``); ``sigma`` (N,3).
     """
-    check_params(params, DvlWaterParams, "simulate_dvl_water")
-    return dvl_velocity(truth, params, rng, t_stamp, "simulate_dvl_water",
-                        "dvl_water", water=True)
+    who = "simulate_dvl_water_track"
+    check_params(params, DvlWaterParams, who)
+    return dvl_velocity(truth, params, rng, t_stamp, who, "dvl_water_track", water=True)
 
 
 KIND = SensorKind(
-    "dvl_water",
-    "Doppler velocity log, water track: velocity of the sensor relative to the water, in S"
-    " (v_WS_S)",
-    required=(FieldSpec("v_S", (3,), nan_ok=True),),
+    "dvl_water_track",
+    "Doppler velocity log, water track: velocity of the sensor relative to the water (W), in S",
+    required=(FieldSpec("v_WS_S", (3,), nan_ok=True),),
     optional=(FieldSpec("altitude", nan_ok=True),),
-    measurement=("v_S",),
+    measurement=("v_WS_S",),
     params=DvlWaterParams,
-    simulate=simulate_dvl_water,
+    simulate=simulate_dvl_water_track,
     model="navlab.estimation.models.dvl:DvlWaterTrack",
-    import_fields={"v_S": 3, "sigma_v_S": 3, "altitude": 1, "quality": 1},
-    import_required=(("v_S",),),
+    import_fields={"v_WS_S": 3, "sigma_v_WS_S": 3, "altitude": 1, "quality": 1},
+    import_required=(("v_WS_S",),),
     truth_keys=DVL_TRUTH_KEYS,
+    renamed={"v_S": "v_WS_S", "sigma_v_S": "sigma_v_WS_S"},
 )
