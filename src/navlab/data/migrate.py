@@ -11,7 +11,7 @@ Format version 2 names a stream's sensor point in its fields and spells the acce
 - ``acc_*`` → ``accel_*``: the IMU's true errors (``acc_bias``, ``acc_scale``,
   ``acc_matrix``) and a result's error blocks (``acc_bias``, ``acc_scale``,
   ``acc_misalignment``: arrays ``x_…``/``sd_…``, ``sensor_blocks``/``sensor_keys``, the
-  ``blocks`` and ``block_names`` of its meta).
+  ``blocks`` and ``block_names`` of its meta; ``meta['alignment']['acc_bias_mg']``).
 
 :func:`migrate` applies them to the tree of a version-1 file when it is read (in memory: the
 file is not changed; writing the dataset again gives a version-2 file) and logs what it renamed
@@ -123,6 +123,10 @@ def migrate(root: Node, version: int, path: str | Path) -> Node:
         ma = dict(meta.attrs)
         if "block_names" in ma:
             ma["block_names"] = _names(ma["block_names"], V1_ACCEL)
+        al = mc.get("alignment")
+        if isinstance(al, Node):
+            mg = {"acc_bias_mg": "accel_bias_mg"}
+            mc["alignment"] = Node(_renamed(al.children, mg), _renamed(al.attrs, mg))
         children["meta"] = Node(mc, ma)
     if done:
         log.warning("file '%s' has navlab format version 1; read with the renames of format "

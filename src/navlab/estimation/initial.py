@@ -434,7 +434,7 @@ def alignment_summary(init: FilterInit) -> dict[str, Any]:
     report): ``init.info`` (``mode``, ``window_s``, ``heading_source``, …; ``mode`` ``given``
     when empty), the initial ``t_s``, ``roll_deg``/``pitch_deg``/``yaw_deg`` of ``R_NB``,
     their σ ``sigma_att_deg`` (N frame), ``sigma_pos_m``, ``sigma_vel_mps`` (N-E-D) and the
-    bias estimates ``gyro_bias_dph`` [°/h] and ``acc_bias_mg`` [mg] (sensor axes)."""
+    bias estimates ``gyro_bias_dph`` [°/h] and ``accel_bias_mg`` [mg] (sensor axes)."""
     rpy = [float(np.rad2deg(a)) for a in init.nav.roll_pitch_yaw]
     out: dict[str, Any] = {"mode": "given", **init.info}
     out.update({"t_s": float(init.nav.t), "roll_deg": rpy[0], "pitch_deg": rpy[1],
@@ -444,7 +444,7 @@ def alignment_summary(init: FilterInit) -> dict[str, Any]:
                 "sigma_vel_mps": np.broadcast_to(np.asarray(init.sigma_vel_N, dtype=float),
                                                  (3,)).copy(),
                 "gyro_bias_dph": from_si(np.asarray(init.comp.bias_g, dtype=float), "deg/h"),
-                "acc_bias_mg": from_si(np.asarray(init.comp.bias_a, dtype=float), "mg")})
+                "accel_bias_mg": from_si(np.asarray(init.comp.bias_a, dtype=float), "mg")})
     return out
 
 

@@ -82,9 +82,9 @@ def _alignment(a: dict[str, Any]) -> str:
             ["σ position N, E, D [m]", vec("sigma_pos_m")],
             ["σ velocity N, E, D [m/s]", vec("sigma_vel_mps")],
             ["gyro bias x, y, z [deg/h]", vec("gyro_bias_dph")],
-            ["accelerometer bias x, y, z [mg]", vec("acc_bias_mg")]]
+            ["accelerometer bias x, y, z [mg]", vec("accel_bias_mg")]]
     shown = {"mode", "window_s", "heading_source", "t_s", "roll_deg", "pitch_deg", "yaw_deg",
-             "sigma_att_deg", "sigma_pos_m", "sigma_vel_mps", "gyro_bias_dph", "acc_bias_mg"}
+             "sigma_att_deg", "sigma_pos_m", "sigma_vel_mps", "gyro_bias_dph", "accel_bias_mg"}
     rows += [[_e(k.replace("_", " ")), _e(v)] for k, v in a.items() if k not in shown]
     return _table(["item", "value"], rows, left=2)
 
