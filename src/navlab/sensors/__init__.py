@@ -125,6 +125,7 @@ class SensorKind:
 
 
 _KINDS: dict[str, SensorKind] = {}
+_MODULE_KIND: dict[str, str] = {}  # shipped module → its kind
 _ALL_LOADED = False
 
 
@@ -151,6 +152,7 @@ def unregister(kind: str) -> SensorKind:
 def _load(module: str) -> None:
     mod = importlib.import_module(f"{__name__}.{module}")
     kind = mod.KIND
+    _MODULE_KIND[module] = kind.kind
     _KINDS.setdefault(kind.kind, kind)
 
 
@@ -185,9 +187,12 @@ def renamed_kind(kind: str) -> str | None:
 
 
 def kinds() -> dict[str, SensorKind]:
-    """All registered kinds, name → :class:`SensorKind` (shipped ones first, in order)."""
+    """All registered kinds, name → :class:`SensorKind` (shipped ones first, in the order of
+    :data:`SHIPPED`, then the others as registered)."""
     _load_all()
-    return dict(_KINDS)
+    shipped = {_MODULE_KIND[m]: _KINDS[_MODULE_KIND[m]] for m in SHIPPED
+               if _MODULE_KIND.get(m) in _KINDS}
+    return shipped | _KINDS
 
 
 def for_params(params: Any) -> SensorKind:
