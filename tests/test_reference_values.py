@@ -111,11 +111,11 @@ def mc_car_gnss_step(seed: int, t_step: float = 150.0):
 
     ds, cfg = mc_car_gnss(seed)
     g = ds.streams["gnss"]
-    p = np.array(g.fields["p_EB_E"], dtype=float)
+    p = np.array(g.fields["p_ES_E"], dtype=float)
     k = np.asarray(g.t) >= t_step
     R_EN = nv.n_E2R_EN(nv.p_EB_E2n_EB_E(p[k])[0])
     p[k] += R_EN @ np.array([25.0, -15.0, 0.0])
-    g.fields["p_EB_E"] = p
+    g.fields["p_ES_E"] = p
     return ds, cfg
 
 
@@ -158,8 +158,8 @@ def drive_0708_late(offset: float, duration: float):
     t0 = float(gv.t[j])
     i = int(np.argmin(np.abs(g.t - t0)))
     assert abs(float(g.t[i]) - t0) < 1e-6
-    R_EN = nv.n_E2R_EN(nv.p_EB_E2n_EB_E(np.asarray(g.fields["p_EB_E"][i], dtype=float))[0])
-    v_N = R_EN.T @ np.asarray(gv.fields["v_EB_E"][j], dtype=float)
+    R_EN = nv.n_E2R_EN(nv.p_EB_E2n_EB_E(np.asarray(g.fields["p_ES_E"][i], dtype=float))[0])
+    v_N = R_EN.T @ np.asarray(gv.fields["v_ES_E"][j], dtype=float)
     yaw, pitch = np.arctan2(v_N[1], v_N[0]), np.arctan2(-v_N[2], np.hypot(v_N[0], v_N[1]))
     ds = ds.slice(None, t0 + duration)
     return ds, d.load_config(ds, init={"t0_s": t0, "yaw_deg": float(np.rad2deg(yaw)),
@@ -363,8 +363,16 @@ def reference_path(name: str) -> Path:
 
 
 def load_reference(name: str) -> dict[str, np.ndarray]:
+    """The stored values, block names in the present spelling (the references were made before
+    the accelerometer's blocks were renamed ``acc_*`` → ``accel_*``, navlab.data.migrate)."""
+    from navlab.data.migrate import V1_ACCEL
+
+    def key(k: str) -> str:
+        *head, last = k.split(".")
+        return ".".join([*head, V1_ACCEL.get(last, last)])
+
     with np.load(reference_path(name)) as z:
-        return {k: z[k] for k in z.files}
+        return {key(k): z[k] for k in z.files}
 
 
 # --------------------------------------------------------------------------- tests
