@@ -307,9 +307,9 @@ def test_plot_functions_return_figures(run):
 
     plt.close(fig)
     fig = rp.plot_attitude(res, ds.truth)
-    # the truth yaw curve is the truth's own (deg), drawn first on the yaw axis
+    # the truth yaw curve is the truth's own (deg, unwrapped), drawn first on the yaw axis
     yaw, _, _ = R2zyx(ds.truth.R_NB)
-    np.testing.assert_allclose(fig.axes[2].lines[0].get_ydata(), np.rad2deg(yaw))
+    np.testing.assert_allclose(fig.axes[2].lines[0].get_ydata(), np.rad2deg(np.unwrap(yaw)))
     plt.close(fig)
     with pytest.raises(ValueError, match="quantity"):
         rp.plot_errors({}, "speed")

@@ -1,34 +1,56 @@
-"""Plots of an estimator result in NavLab colours: black truth, blue measurements, green filter,
-red smoother (magenta is kept for the free-inertial solution).
+"""Plots of an estimator result in NavLab colours: black truth, blue measurements, magenta the
+navigation equations alone (pure INS), green filter, red smoother; a withheld reference stream
+is drawn as open grey circles.
 
 Every function takes a :class:`~navlab.estimation.result.Result` (or errors computed by
 :mod:`navlab.report.errors`), draws one figure, saves it as PNG when ``path`` is given and
-returns the path (or the open figure). Horizontal positions are north/east metres from the first
-filter sample (exact, :func:`navlab.nvector.delta`); angles are shown in degrees. Lines with more
-than ``MAX_LINE_POINTS`` samples are drawn decimated (plots only; statistics use every sample);
-rejected measurements are always all marked.
+returns the path (or, without ``path``, the open pyplot figure). Conventions on every figure:
+
+* time in seconds from the start (``time``: a :class:`~navlab.plots.lines.TimeAxis`; default
+  the first filter sample) with the start epoch in the axis label;
+* axis labels with component names and units; angles in degrees, sensor errors in datasheet
+  units (:mod:`navlab.plots.quantities`);
+* lines broken at gaps and decimated by min/max envelopes (:func:`~navlab.plots.lines.line_xy`);
+* yaw unwrapped (no ±180° jumps), all yaw curves on the branch of the first one;
+* y-limits from the steady part when a start-up transient or a diverging pure-INS curve would
+  flatten the rest; points beyond them are marked ▲/▼ at the edge.
+
+Horizontal positions are north/east metres from the first filter sample (exact,
+:func:`navlab.nvector.delta`). Rejected measurements are always all marked.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from navlab import nvector as nv
-from navlab.plots.style import COLORS, new_figure, save
+from navlab.plots.lines import (
+    TimeAxis,
+    align_angles,
+    apply_limits,
+    line_xy,
+    minmax_decimate,
+    robust_limits,
+    time_axis,
+    unwrap_angle,
+)
+from navlab.plots.quantities import block_display, innovation_display
+from navlab.plots.style import COLORS, REFERENCE_STYLE, new_figure, save
 from navlab.rotations import R2zyx
 
-MAX_LINE_POINTS = 20000
-_POSITION_FIELDS = ("p_ES_E",)
+_POSITION_FIELDS = ("p_ES_E", "p_EB_E")
+_HEADING_KINDS = ("compass", "gnss_heading")
 _COMP_STYLES = ("-", "--", ":")
 REJECTED_COLOR = "tab:orange"
+INS_LABEL = "pure INS (navigation equations only)"
+DEG = 180.0 / np.pi
 
 
-def _dec(n: int) -> slice:
-    return slice(None, None, max(1, int(np.ceil(n / MAX_LINE_POINTS))))
+# --------------------------------------------------------------------------- helpers
 
 
 def _done(fig, path):
@@ -45,6 +67,10 @@ def _solutions(result) -> list[tuple[str, Any]]:
     return out
 
 
+def _time(result, time: TimeAxis | None) -> TimeAxis:
+    return time if time is not None else time_axis(float(result.filter.t[0]))
+
+
 def _origin(result) -> tuple[np.ndarray, float]:
     return np.asarray(result.filter.n_EB_E)[0], float(np.reshape(result.filter.z_EB, -1)[0])
 
@@ -53,233 +79,445 @@ def _ned(origin, n_E, z) -> np.ndarray:
     return nv.delta(origin[0], n_E, origin[1], np.reshape(z, -1)).p_AB_N
 
 
-def plot_track(result, truth=None, streams: Mapping[str, Any] | None = None, path=None):
-    """Horizontal track (north vs east [m]): truth, position measurements, filter, smoother."""
-    fig, ax = new_figure(title="Horizontal track", sharex=False, size=(8.0, 7.0))
-    ax = ax[0]
-    origin = _origin(result)
-    if truth is not None:
-        ned = _ned(origin, truth.n_EB_E, truth.z_EB)
-        s = _dec(len(ned))
-        ax.plot(ned[s, 1], ned[s, 0], color=COLORS["truth"], lw=1.2, label="truth")
+def _legend(fig, axes, size) -> None:
+    """One legend for the figure, in the top margin under the title (it never hides data);
+    the axes are moved down to make room for its rows."""
+    seen: dict[str, Any] = {}
+    for ax in np.ravel(axes):
+        for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
+            if not lab.startswith("_") and lab not in seen:
+                seen[lab] = h
+    if not seen:
+        return
+    w, h = size
+    widths = [0.55 + 0.068 * len(lab) for lab in seen]  # inch at font size 8
+    rows = max(1, int(np.ceil(sum(widths) / (w - 0.4))))
+    ncol = int(np.ceil(len(seen) / rows))
+    leg = fig.legend(list(seen.values()), list(seen), loc="upper center", ncol=ncol,
+                     fontsize=8, frameon=False, bbox_to_anchor=(0.5, 1 - 0.38 / h),
+                     handlelength=2.2, columnspacing=1.2)
+    for hd in leg.legend_handles:  # tiny measurement dots readable in the legend
+        if hasattr(hd, "get_markersize") and hd.get_markersize() < 5:
+            hd.set_markersize(5)
+    fig.subplots_adjust(top=1 - (0.62 + 0.2 * rows) / h)
+
+
+class _Panel:
+    """One axis: lines drawn for display, their full data kept for the limits and marks."""
+
+    def __init__(self, ax, time: TimeAxis) -> None:
+        self.ax, self.time = ax, time
+        self.items: list[tuple[np.ndarray, np.ndarray, str, bool]] = []
+
+    def line(self, t, y, color, label=None, style="-", lw=1.0, primary=True, **kw) -> None:
+        x = self.time(t)
+        y = np.asarray(y, dtype=float).reshape(-1)
+        xd, yd = line_xy(x, y)
+        self.ax.plot(xd, yd, style, color=color, lw=lw, label=label or "_nolegend_", **kw)
+        self.items.append((x, y, color, primary))
+
+    def points(self, t, y, color, label=None, primary=True, **style) -> None:
+        x = self.time(t)
+        y = np.asarray(y, dtype=float).reshape(-1)
+        ok = np.isfinite(y)
+        xd, yd = minmax_decimate(x[ok], y[ok])
+        kw = {"marker": ".", "ls": "none", "ms": 2.0, "color": color, "zorder": 1.8} | style
+        self.ax.plot(xd, yd, label=label or "_nolegend_", **kw)
+        self.items.append((x, y, kw["color"], primary))
+
+    def finish(self, label: str | None = None) -> None:
+        prim = [(x, y) for x, y, _, p in self.items if p]
+        lim = robust_limits(prim)
+        if lim is None and any(not p for *_, p in self.items):
+            ys = np.concatenate([y[np.isfinite(y)] for _, y in prim] or [np.zeros(0)])
+            if ys.size:
+                lo, hi = float(ys.min()), float(ys.max())
+                pad = 0.05 * (hi - lo) if hi > lo else max(abs(hi) * 1e-3, 1e-9)
+                others = [y for _, y, _, p in self.items if not p]
+                if any(np.any((y < lo - pad) | (y > hi + pad)) for y in others):
+                    lim = (lo - pad, hi + pad)
+        apply_limits(self.ax, lim, [(x, y, c) for x, y, c, _ in self.items])
+        if label:
+            self.ax.set_ylabel(label)
+        self.ax.grid(True, alpha=0.3)
+
+
+def _figure(n: int, title: str, time: TimeAxis, path, size=None
+            ) -> tuple[Any, list[_Panel], tuple]:
+    size = size or (10.0, max(3.2, 2.3 * n + 1.3))
+    fig, axes = new_figure(n, 1, title=title, size=size, pyplot=path is None)
+    return fig, [_Panel(ax, time) for ax in axes], size
+
+
+def _finish(fig, panels: list[_Panel], labels: Iterable[str], size, time: TimeAxis, path):
+    for p, lab in zip(panels, labels, strict=True):
+        p.finish(lab)
+    panels[-1].ax.set_xlabel(time.label)
+    _legend(fig, [p.ax for p in panels], size)
+    return _done(fig, path)
+
+
+def _position_streams(streams: Mapping[str, Any] | None):
     for name, st in (streams or {}).items():
         f = next((f for f in _POSITION_FIELDS if f in st.fields), None)
-        if f is None:
+        if f is None or getattr(st, "kind", "") in ("imu",):
             continue
         p = np.asarray(st.fields[f], dtype=float)
-        p = p[np.all(np.isfinite(p), axis=1)]
-        if p.size == 0:
-            continue
+        ok = np.all(np.isfinite(p), axis=1)
+        q = getattr(st, "quality", None)
+        if q is not None:
+            ok &= np.asarray(q).reshape(-1) > 0
+        if ok.any():
+            yield name, np.asarray(st.t, dtype=float)[ok], p[ok]
+
+
+def _measurement_style(name: str, used: set[str] | None) -> tuple[dict, str]:
+    """Used measurements: blue dots; a stream the estimator did not use (withheld reference):
+    open grey circles."""
+    if used is not None and name not in used:
+        return dict(REFERENCE_STYLE), f"{name} (withheld reference, not used)"
+    return {"marker": ".", "ls": "none", "ms": 2.5, "color": COLORS["measurement"],
+            "zorder": 1.8}, name
+
+
+def _used(result) -> set[str]:
+    return set(getattr(result, "innovations", {}) or {})
+
+
+# --------------------------------------------------------------------------- navigation
+
+
+def plot_track(result, truth=None, streams: Mapping[str, Any] | None = None, path=None, *,
+               ins=None):
+    """Horizontal track (north vs east [m] from the first filter sample): truth, position
+    measurements (withheld reference apart), pure INS, filter, smoother. The limits follow
+    the truth, measurements and estimates; a pure-INS curve leaving them is cut at the edge
+    and its legend says when it leaves."""
+    size = (8.0, 7.6)
+    fig, ax = new_figure(title="Horizontal track", sharex=False, size=size,
+                         pyplot=path is None)
+    ax = ax[0]
+    origin = _origin(result)
+    pts: list[np.ndarray] = []
+    if truth is not None:
+        ned = _ned(origin, truth.n_EB_E, truth.z_EB)
+        e, n = line_xy(ned[:, 1], ned[:, 0])
+        ax.plot(e, n, color=COLORS["truth"], lw=1.2, label="truth")
+        pts.append(ned[:, :2])
+    used = _used(result)
+    for name, _t, p in _position_streams(streams):
         n_m, z_m = nv.p_EB_E2n_EB_E(p)
         m = _ned(origin, n_m, z_m)
-        ax.plot(m[:, 1], m[:, 0], ".", ms=2.5, color=COLORS["measurement"], label=name)
+        style, label = _measurement_style(name, used)
+        ax.plot(m[:, 1], m[:, 0], label=label, **style)
+        pts.append(m[:, :2])
     for which, sol in _solutions(result):
         ned = _ned(origin, sol.n_EB_E, sol.z_EB)
-        s = _dec(len(ned))
-        ax.plot(ned[s, 1], ned[s, 0], color=COLORS[which], lw=1.0, label=which)
-    ax.plot(0.0, 0.0, "o", color=COLORS["filter"], mfc="none", label="start")
+        ax.plot(ned[:, 1], ned[:, 0], color=COLORS[which], lw=1.0, label=which)
+        pts.append(ned[:, :2])
+    ax.plot(0.0, 0.0, "o", color=COLORS["truth"], mfc="none", ms=8, label="start")
+    allp = np.concatenate(pts)
+    lo, hi = allp.min(axis=0), allp.max(axis=0)
+    pad = 0.05 * max(float(np.max(hi - lo)), 1.0)
+    if ins is not None:
+        ned = _ned(origin, ins.n_EB_E, ins.z_EB)
+        out = np.flatnonzero(np.any((ned[:, :2] < lo - pad) | (ned[:, :2] > hi + pad), axis=1))
+        label = INS_LABEL
+        if out.size:
+            label += f", off the plot after {ins.t[out[0]] - result.filter.t[0]:.0f} s"
+        e, n = line_xy(ned[:, 1], ned[:, 0])  # not part of the autoscaled limits
+        ax.plot(e, n, color=COLORS["ins"], lw=1.0, label=label, scalex=False, scaley=False)
     ax.set_xlabel("east [m]")
     ax.set_ylabel("north [m]")
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
+    _legend(fig, [ax], size)
     return _done(fig, path)
 
 
-def _three(title: str, ylabels, series, path, xlabel="time [s]"):
-    """Three stacked axes; ``series`` = [(label, colour, t, Y (M,3), style)]."""
-    fig, axes = new_figure(3, 1, title=title, size=(10.0, 8.0))
-    for label, color, t, Y, style in series:
-        s = _dec(len(t))
-        for i in range(3):
-            axes[i].plot(t[s], Y[s, i], style, color=color, lw=1.0, ms=2, label=label)
-    for i in range(3):
-        axes[i].set_ylabel(ylabels[i])
-        axes[i].grid(True, alpha=0.3)
-    axes[0].legend(loc="best", fontsize=8)
-    axes[-1].set_xlabel(xlabel)
-    return _done(fig, path)
-
-
-def plot_position(result, truth=None, path=None):
-    """North, east [m] from the start and height [m] vs time."""
+def plot_position(result, truth=None, path=None, *, streams: Mapping[str, Any] | None = None,
+                  ins=None, time: TimeAxis | None = None):
+    """North, east [m] from the first filter sample and height [m] vs time: truth, position
+    measurements (used: blue; withheld reference: open grey), pure INS, filter, smoother."""
+    time = _time(result, time)
+    fig, P, size = _figure(3, "Position", time, path, size=(10.0, 8.0))
     origin = _origin(result)
-    series = []
+
+    def neh(n_E, z):
+        ned = _ned(origin, n_E, z)
+        return ned[:, 0], ned[:, 1], -np.reshape(z, -1)
+
     if truth is not None:
-        ned = _ned(origin, truth.n_EB_E, truth.z_EB)
-        series.append(("truth", COLORS["truth"], np.asarray(truth.t),
-                       np.column_stack([ned[:, 0], ned[:, 1], -np.reshape(truth.z_EB, -1)]),
-                       "-"))
+        for p, y in zip(P, neh(truth.n_EB_E, truth.z_EB), strict=True):
+            p.line(truth.t, y, COLORS["truth"], "truth", lw=1.2)
+    used = _used(result)
+    for name, t, pE in _position_streams(streams):
+        style, label = _measurement_style(name, used)
+        color = style.pop("color")
+        n_m, z_m = nv.p_EB_E2n_EB_E(pE)
+        for p, y in zip(P, neh(n_m, z_m), strict=True):
+            p.points(t, y, color, label, **style)
+    if ins is not None:
+        for p, y in zip(P, neh(ins.n_EB_E, ins.z_EB), strict=True):
+            p.line(ins.t, y, COLORS["ins"], INS_LABEL, primary=False)
     for which, sol in _solutions(result):
-        ned = _ned(origin, sol.n_EB_E, sol.z_EB)
-        series.append((which, COLORS[which], np.asarray(sol.t),
-                       np.column_stack([ned[:, 0], ned[:, 1], np.reshape(sol.height, -1)]), "-"))
-    return _three("Position", ("north [m]", "east [m]", "height [m]"), series, path)
+        for p, y in zip(P, neh(sol.n_EB_E, sol.z_EB), strict=True):
+            p.line(sol.t, y, COLORS[which], which)
+    return _finish(fig, P, ("north [m]", "east [m]", "height [m]"), size, time, path)
 
 
-def plot_velocity(result, truth=None, path=None):
-    """Velocity north, east, down [m/s] vs time."""
-    series = []
+def plot_velocity(result, truth=None, path=None, *, streams: Mapping[str, Any] | None = None,
+                  ins=None, time: TimeAxis | None = None):
+    """Velocity north, east, down [m/s] vs time: truth, GNSS velocity measurements (rotated
+    to N at the filter position), pure INS, filter, smoother."""
+    time = _time(result, time)
+    fig, P, size = _figure(3, "Velocity", time, path, size=(10.0, 8.0))
     if truth is not None:
-        series.append(("truth", COLORS["truth"], np.asarray(truth.t),
-                       np.asarray(truth.v_EB_N), "-"))
+        V = np.asarray(truth.v_EB_N)
+        for i, p in enumerate(P):
+            p.line(truth.t, V[:, i], COLORS["truth"], "truth", lw=1.2)
+    f = result.filter
+    for name, st in (streams or {}).items():
+        if getattr(st, "kind", "") != "gnss_velocity" or "v_EB_E" not in st.fields:
+            continue
+        t = np.asarray(st.t, dtype=float)
+        v = np.asarray(st.fields["v_EB_E"], dtype=float)
+        j = np.clip(np.searchsorted(f.t, t), 0, len(f.t) - 1)
+        R_NE = np.swapaxes(nv.n_E2R_EN(np.asarray(f.n_EB_E)[j]), -1, -2)
+        vN = np.einsum("kij,kj->ki", R_NE, v)
+        style, label = _measurement_style(name, _used(result))
+        color = style.pop("color")
+        for i, p in enumerate(P):
+            p.points(t, vN[:, i], color, label, **style)
+    if ins is not None:
+        for i, p in enumerate(P):
+            p.line(ins.t, ins.v_EB_N[:, i], COLORS["ins"], INS_LABEL, primary=False)
     for which, sol in _solutions(result):
-        series.append((which, COLORS[which], np.asarray(sol.t), np.asarray(sol.v_EB_N), "-"))
-    return _three("Velocity", ("v north [m/s]", "v east [m/s]", "v down [m/s]"), series, path)
+        V = np.asarray(sol.v_EB_N)
+        for i, p in enumerate(P):
+            p.line(sol.t, V[:, i], COLORS[which], which)
+    return _finish(fig, P, ("v north [m/s]", "v east [m/s]", "v down [m/s]"), size, time,
+                   path)
 
 
-def plot_attitude(result, truth=None, path=None):
-    """Roll, pitch, yaw [deg] vs time."""
-    series = []
+def plot_attitude(result, truth=None, path=None, *, streams: Mapping[str, Any] | None = None,
+                  ins=None, time: TimeAxis | None = None):
+    """Roll, pitch, yaw [°] vs time: truth, heading measurements (compass, GNSS heading),
+    pure INS, filter, smoother. Yaw is unwrapped; every yaw curve is put on the branch of the
+    first one (the truth, else the filter) and measurements sample by sample."""
+    time = _time(result, time)
+    fig, P, size = _figure(3, "Attitude", time, path, size=(10.0, 8.0))
+    curves: list[tuple[str, str, np.ndarray, np.ndarray, bool]] = []
     if truth is not None:
         yaw, pitch, roll = R2zyx(np.asarray(truth.R_NB))
-        series.append(("truth", COLORS["truth"], np.asarray(truth.t),
-                       np.rad2deg(np.column_stack([roll, pitch, yaw])), "-"))
+        curves.append(("truth", COLORS["truth"], np.asarray(truth.t, dtype=float),
+                       np.column_stack([roll, pitch, yaw]), True))
     for which, sol in _solutions(result):
-        rpy = np.column_stack([np.reshape(sol.roll, -1), np.reshape(sol.pitch, -1),
-                               np.reshape(sol.yaw, -1)])
-        series.append((which, COLORS[which], np.asarray(sol.t), np.rad2deg(rpy), "-"))
-    return _three("Attitude", ("roll [deg]", "pitch [deg]", "yaw [deg]"), series, path)
+        curves.append((which, COLORS[which], np.asarray(sol.t, dtype=float), np.column_stack(
+            [np.reshape(sol.roll, -1), np.reshape(sol.pitch, -1), np.reshape(sol.yaw, -1)]),
+            True))
+    if ins is not None:
+        curves.insert(len(curves) - len(_solutions(result)), (
+            INS_LABEL, COLORS["ins"], ins.t, np.column_stack([ins.roll, ins.pitch, ins.yaw]),
+            False))
+    ref_t, ref_yaw = curves[0][2], unwrap_angle(curves[0][3][:, 2])
+    for label, color, t, rpy, primary in curves:
+        yaw = ref_yaw if t is ref_t else align_angles(t, rpy[:, 2], ref_t, ref_yaw)
+        lw = 1.2 if label == "truth" else 1.0
+        for i, y in enumerate((rpy[:, 0], rpy[:, 1], yaw)):
+            P[i].line(t, DEG * y, color, label, lw=lw, primary=primary)
+    for name, st in (streams or {}).items():
+        if getattr(st, "kind", "") not in _HEADING_KINDS or "heading" not in st.fields:
+            continue
+        t = np.asarray(st.t, dtype=float)
+        h = align_angles(t, np.asarray(st.fields["heading"], dtype=float).reshape(-1), ref_t,
+                         ref_yaw, pointwise=True)
+        style, label = _measurement_style(name, _used(result))
+        color = style.pop("color")
+        P[2].points(t, DEG * h, color, label, **style)
+    return _finish(fig, P, ("roll [°]", "pitch [°]", "yaw [°] (unwrapped)"), size, time, path)
 
 
-def plot_sigma(result, path=None):
-    """σ of position N/E/D [m], velocity [m/s] and attitude [deg]: filter green, smoother red;
-    components solid, dashed, dotted."""
-    fig, axes = new_figure(3, 1, title="Estimated standard deviations", size=(10.0, 8.0))
-    names = (("sigma_p_EB_N", 1.0, "position σ [m]", ("N", "E", "D")),
-             ("sigma_v_EB_N", 1.0, "velocity σ [m/s]", ("N", "E", "D")),
-             ("sigma_rpy", 180.0 / np.pi, "attitude σ [deg]", ("roll", "pitch", "yaw")))
+def plot_sigma(result, path=None, *, time: TimeAxis | None = None):
+    """σ of position N/E/D [m], velocity [m/s] and attitude [°]: filter green, smoother red;
+    components solid, dashed, dotted (log scale)."""
+    time = _time(result, time)
+    size = (10.0, 8.0)
+    fig, axes = new_figure(3, 1, title="Estimated standard deviations", size=size,
+                           pyplot=path is None)
+    names = (("sigma_p_EB_N", 1.0, "position σ [m]", ("north", "east", "down")),
+             ("sigma_v_EB_N", 1.0, "velocity σ [m/s]", ("north", "east", "down")),
+             ("sigma_rpy", DEG, "attitude σ [°]", ("roll", "pitch", "yaw")))
     for which, sol in _solutions(result):
-        t = np.asarray(sol.t)
-        s = _dec(t.size)
+        t = time(sol.t)
         for ax, (k, scale, _, comps) in zip(axes, names, strict=True):
             Y = np.asarray(getattr(sol, k)) * scale
             for i in range(3):
-                ax.plot(t[s], Y[s, i], _COMP_STYLES[i], color=COLORS[which], lw=1.0,
+                x, y = line_xy(t, Y[:, i])
+                ax.plot(x, y, _COMP_STYLES[i], color=COLORS[which], lw=1.0,
                         label=f"{which} {comps[i]}")
     for ax, (_, _, lab, _) in zip(axes, names, strict=True):
         ax.set_ylabel(lab)
         ax.set_yscale("log")
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend(loc="best", fontsize=7, ncol=2)
-    axes[-1].set_xlabel("time [s]")
+    axes[-1].set_xlabel(time.label)
+    _legend(fig, axes, size)
     return _done(fig, path)
 
 
-def plot_sensor_errors(result, block: str, truth_series=None, truth_field: str | None = None,
-                       components: list[str] | None = None, path=None):
-    """Estimates of one sensor-error block with ±σ bands (filter green, smoother red) and the
-    true error (black) when ``truth_series``/``truth_field`` are given. SI units of the block."""
+# --------------------------------------------------------------------------- sensor errors
+
+
+def plot_sensor_errors(result, block: str, truth=None, path=None, *, kind: str | None = None,
+                       time: TimeAxis | None = None):
+    """Estimates of one sensor-error block with ±σ (filter green, smoother red) and its true
+    value (black, a :class:`~navlab.plots.truth.BlockTruth`, when the truth has it), in the
+    block's datasheet unit (:func:`~navlab.plots.quantities.block_display`)."""
+    time = _time(result, time)
     est = np.asarray(result.filter.sensors[block], dtype=float)
-    est = est.reshape(est.shape[0], -1)
-    nc = est.shape[1]
-    comps = components or result.blocks.get(block) or [f"{block}[{i}]" for i in range(nc)]
-    fig, axes = new_figure(nc, 1, title=f"Sensor error: {block}",
-                           size=(10.0, max(3.0, 2.4 * nc)))
+    nc = est.reshape(est.shape[0], -1).shape[1]
+    disp = block_display(block, result.blocks.get(block), nc, kind)
+    title = f"Sensor error: {disp.title}" + (" (black: truth)" if truth is not None else "")
+    fig, P, size = _figure(nc, title, time, path)
     for which, sol in _solutions(result):
         if block not in sol.sensors:
             continue
         t = np.asarray(sol.t)
-        x = np.asarray(sol.sensors[block], dtype=float).reshape(t.size, -1)
-        sg = np.asarray(sol.sigma_sensors[block], dtype=float).reshape(t.size, -1)
-        s = _dec(t.size)
-        for i in range(nc):
-            axes[i].plot(t[s], x[s, i], color=COLORS[which], lw=1.0, label=which)
-            axes[i].plot(t[s], x[s, i] + sg[s, i], "--", color=COLORS[which], lw=0.6,
-                         label=f"{which} ±σ")
-            axes[i].plot(t[s], x[s, i] - sg[s, i], "--", color=COLORS[which], lw=0.6)
-    if truth_series is not None and truth_field is not None:
-        tt = np.asarray(truth_series.t)
-        y = np.asarray(truth_series[truth_field], dtype=float).reshape(tt.size, -1)
-        s = _dec(tt.size)
-        for i in range(min(nc, y.shape[1])):
-            axes[i].plot(tt[s], y[s, i], color=COLORS["truth"], lw=1.0, label="truth")
-    for i in range(nc):
-        axes[i].set_ylabel(str(comps[i]) if i < len(comps) else f"[{i}]")
-        axes[i].grid(True, alpha=0.3)
-    axes[0].legend(loc="best", fontsize=7, ncol=3)
-    axes[-1].set_xlabel("time [s]")
-    return _done(fig, path)
+        x = disp(np.asarray(sol.sensors[block], dtype=float).reshape(t.size, -1))
+        sg = disp(np.asarray(sol.sigma_sensors[block], dtype=float).reshape(t.size, -1))
+        c = COLORS[which]
+        for i, p in enumerate(P):
+            p.line(t, x[:, i], c, which)
+            p.line(t, x[:, i] + sg[:, i], c, f"{which} ±σ", style="--", lw=0.6)
+            p.line(t, x[:, i] - sg[:, i], c, None, style="--", lw=0.6)
+    if truth is not None:
+        if truth.t is None:  # a constant: drawn over the result's span
+            tt = np.array([result.filter.t[0], result.filter.t[-1]], dtype=float)
+            y = np.broadcast_to(truth.values.reshape(1, -1), (2, truth.values.size))
+        else:
+            tt, y = truth.t, truth.values
+        y = disp(y)
+        for i, p in enumerate(P[:y.shape[1]]):
+            p.line(tt, y[:, i], COLORS["truth"], "truth", lw=1.2)
+    return _finish(fig, P, disp.labels, size, time, path)
 
 
-def plot_innovations(result, stream: str, path=None):
-    """Innovations of one stream per component (blue), the filter's ±3√S_ii envelope (green),
-    rejected measurements marked with orange crosses."""
+# --------------------------------------------------------------------------- innovations
+
+
+def _innovations_N(result, d, e, S):
+    """Residuals and S given in E rotated to north-east-down at the filter position."""
+    f = result.filter
+    j = np.clip(np.searchsorted(f.t, np.asarray(d["t"], dtype=float)), 0, len(f.t) - 1)
+    R_NE = np.swapaxes(nv.n_E2R_EN(np.asarray(f.n_EB_E)[j]), -1, -2)
+    return (np.einsum("kij,kj->ki", R_NE, e),
+            np.einsum("kij,kjl,kml->kim", R_NE, S, R_NE))
+
+
+def plot_innovations(result, stream: str, path=None, *, kind: str | None = None,
+                     time: TimeAxis | None = None):
+    """Innovations of one stream per component (blue) with the filter's ±3√S_ii envelope
+    (green), in the stream's display frame and unit (position and velocity residuals in E are
+    shown north/east/down); every rejected measurement marked with an orange × or, beyond the
+    axis (±6σ of the steady part), ▲/▼ at the edge."""
+    time = _time(result, time)
     d = result.innovations[stream]
     t = np.asarray(d["t"], dtype=float)
     e = np.asarray(d["innovation"], dtype=float).reshape(t.size, -1)
     m = e.shape[1]
     S = np.asarray(d["S"], dtype=float).reshape(t.size, m, m)
-    sd = np.sqrt(np.maximum(np.diagonal(S, axis1=1, axis2=2), 0.0))
+    frame, disp = innovation_display(stream, kind, m)
+    if frame == "N" and m == 3 and t.size:
+        e, S = _innovations_N(result, d, e, S)
+    e, sd = disp(e), disp(np.sqrt(np.maximum(np.diagonal(S, axis1=1, axis2=2), 0.0)))
     acc = np.asarray(d["accepted"]).astype(bool).reshape(-1)
-    fig, axes = new_figure(m, 1, title=f"Innovations: {stream} ({int((~acc).sum())} rejected)",
-                           size=(10.0, max(3.0, 2.4 * m)))
-    s = _dec(t.size)
+    title = f"Innovations: {stream} ({int((~acc).sum())} rejected)"
+    fig, P, size = _figure(m, title, time, path)
     order = np.argsort(t, kind="stable")
-    for i in range(m):
-        ax = axes[i]
+    tx = time(t)
+    for i, p in enumerate(P):
+        ax = p.ax
         a = acc & np.isfinite(e[:, i])
-        ax.plot(t[a][s], e[a, i][s], ".", ms=2.5, color=COLORS["measurement"],
-                label="innovation")
-        ax.plot(t[order][s], 3 * sd[order, i][s], "-", color=COLORS["filter"], lw=0.8,
-                label="±3σ (from S)")
-        ax.plot(t[order][s], -3 * sd[order, i][s], "-", color=COLORS["filter"], lw=0.8)
+        xd, yd = minmax_decimate(tx[a], e[a, i])
+        ax.plot(xd, yd, ".", ms=2.5, color=COLORS["measurement"], label="innovation")
+        for sign in (3.0, -3.0):
+            x, y = line_xy(tx[order], sign * sd[order, i])
+            ax.plot(x, y, "-", color=COLORS["filter"], lw=0.8,
+                    label="±3σ (from S)" if sign > 0 else "_nolegend_")
+        # the axis spans ±6σ of the steady part (or the accepted innovations); values beyond
+        # it are drawn at the edge as triangles
+        L = _innovation_half_range(tx, sd[:, i], e[a, i], tx[a])
         r = ~acc & np.isfinite(e[:, i])
-        if r.any():
-            # keep the envelope readable: the axis spans ±6σ (or the accepted innovations);
-            # rejected values beyond it are drawn at the edge as triangles
-            lim = 6 * np.nanmax(sd[:, i]) if np.any(np.isfinite(sd[:, i])) else np.nan
-            big = np.nanmax(np.abs(e[a, i])) if a.any() else 0.0
-            L = max(lim, 1.2 * big) if np.isfinite(lim) and lim > 0 else np.inf
+        if np.isfinite(L):
             inside = r & (np.abs(e[:, i]) <= 0.95 * L)
             out = r & ~inside
-            if inside.any():
-                ax.plot(t[inside], e[inside, i], "x", ms=7, mew=1.5, color=REJECTED_COLOR,
-                        label="rejected")
-            for sign, mk in ((1.0, "^"), (-1.0, "v")):
-                o = out & (np.sign(e[:, i]) == sign)
-                if o.any():
-                    ax.plot(t[o], np.full(int(o.sum()), sign * 0.95 * L), mk, ms=7,
-                            color=REJECTED_COLOR, label="rejected (off scale)")
-            if np.isfinite(L):
-                ax.set_ylim(-L, L)
-        ax.set_ylabel(f"component {i}")
+            ax.set_ylim(-L, L)
+            apply_limits(ax, (-L, L), [(tx[a], e[a, i], COLORS["measurement"])])
+        else:
+            inside, out = r, np.zeros_like(r)
+        if inside.any():
+            ax.plot(tx[inside], e[inside, i], "x", ms=7, mew=1.5, color=REJECTED_COLOR,
+                    label="rejected")
+        for sign, mk in ((1.0, "^"), (-1.0, "v")):
+            o = out & (np.sign(e[:, i]) == sign)
+            if o.any():
+                ax.plot(tx[o], np.full(int(o.sum()), sign * 0.95 * L), mk, ms=7,
+                        color=REJECTED_COLOR, label="rejected (off scale)")
+        ax.set_ylabel(disp.labels[i])
         ax.grid(True, alpha=0.3)
-    axes[0].legend(loc="best", fontsize=7, ncol=3)
-    axes[-1].set_xlabel("time [s]")
+    P[-1].ax.set_xlabel(time.label)
+    _legend(fig, [p.ax for p in P], size)
     return _done(fig, path)
 
 
-def plot_errors(errors: Mapping[str, Any], quantity: str = "position", path=None):
+def _innovation_half_range(t, sd, e_acc, t_acc) -> float:
+    """Half-range of an innovation axis: 6σ (largest σ of the steady part) or 1.2× the
+    largest accepted innovation there, whichever is larger (``inf``: no data)."""
+    if not np.any(np.isfinite(sd)):
+        return np.inf
+    ok = np.isfinite(sd)
+    span = (np.nanmin(t), np.nanmax(t))
+    steady = ok & (t >= span[0] + 0.1 * (span[1] - span[0]))
+    s = sd[steady] if steady.sum() >= 10 else sd[ok]
+    lim = 6.0 * float(np.max(s))
+    ea = np.abs(e_acc[t_acc >= span[0] + 0.1 * (span[1] - span[0])])
+    if ea.size < 10:
+        ea = np.abs(e_acc)
+    big = float(np.quantile(ea, 0.995)) if ea.size else 0.0
+    L = max(lim, 1.2 * big)
+    return L if L > 0 else np.inf
+
+
+# --------------------------------------------------------------------------- errors
+
+
+def plot_errors(errors: Mapping[str, Any], quantity: str = "position", path=None, *,
+                time: TimeAxis | None = None):
     """Errors (estimate − truth) with ±σ envelopes, filter green, smoother red.
     ``quantity``: ``"position"`` (N/E/D [m]), ``"velocity"`` ([m/s]) or ``"attitude"``
-    (roll/pitch/yaw [deg]). ``errors``: solution name → :class:`NavErrors`."""
+    (roll/pitch/yaw [°]). ``errors``: solution name → :class:`NavErrors`."""
     spec = {"position": ("dp_N", "sigma_p", 1.0, ("north [m]", "east [m]", "down [m]")),
             "velocity": ("dv_N", "sigma_v", 1.0, ("v north [m/s]", "v east [m/s]",
                                                   "v down [m/s]")),
-            "attitude": ("drpy", "sigma_rpy", 180.0 / np.pi, ("roll [deg]", "pitch [deg]",
-                                                               "yaw [deg]"))}
+            "attitude": ("drpy", "sigma_rpy", DEG, ("roll [°]", "pitch [°]", "yaw [°]"))}
     if quantity not in spec:
         raise ValueError(f"quantity must be one of {sorted(spec)}, got {quantity!r}")
     ek, sk, scale, labels = spec[quantity]
-    ref = next(iter(errors.values())).reference if errors else "truth"
-    fig, axes = new_figure(3, 1, title=f"{quantity.capitalize()} error vs {ref} with ±σ",
+    first = next(iter(errors.values()), None)
+    ref = first.reference if first is not None else "truth"
+    if time is None:
+        time = time_axis(float(first.t[0]) if first is not None and first.t.size else 0.0)
+    fig, P, size = _figure(3, f"{quantity.capitalize()} error vs {ref} with ±σ", time, path,
                            size=(10.0, 8.0))
     for which, err in errors.items():
         E, Sg = getattr(err, ek), getattr(err, sk)
         if E is None or E.size == 0:
             continue
-        t = err.t
-        s = _dec(t.size)
         c = COLORS.get(which, COLORS["filter"])
-        for i in range(3):
-            axes[i].plot(t[s], scale * E[s, i], color=c, lw=1.0, label=f"{which} error")
-            axes[i].plot(t[s], scale * Sg[s, i], "--", color=c, lw=0.7, label=f"{which} ±σ")
-            axes[i].plot(t[s], -scale * Sg[s, i], "--", color=c, lw=0.7)
-    for i in range(3):
-        axes[i].set_ylabel(labels[i])
-        axes[i].axhline(0.0, color=COLORS["truth"], lw=0.5)
-        axes[i].grid(True, alpha=0.3)
-    axes[0].legend(loc="best", fontsize=7, ncol=2)
-    axes[-1].set_xlabel("time [s]")
-    return _done(fig, path)
+        for i, p in enumerate(P):
+            p.line(err.t, scale * E[:, i], c, f"{which} error")
+            p.line(err.t, scale * Sg[:, i], c, f"{which} ±σ", style="--", lw=0.7)
+            p.line(err.t, -scale * Sg[:, i], c, None, style="--", lw=0.7)
+    for p in P:
+        p.ax.axhline(0.0, color=COLORS["truth"], lw=0.5)
+    return _finish(fig, P, labels, size, time, path)

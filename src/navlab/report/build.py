@@ -10,6 +10,10 @@ from typing import Any
 
 from navlab.outputs import atomic_write_text, check_outputs
 from navlab.plots import results as rp
+from navlab.plots.ins import free_inertial
+from navlab.plots.lines import time_axis
+from navlab.plots.quantities import stream_kinds
+from navlab.plots.truth import BlockTruth, block_truth
 from navlab.report.errors import NavErrors, reference_errors, truth_errors
 from navlab.report.html import render_html
 from navlab.report.summary import summarize
@@ -29,20 +33,10 @@ def _key(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]", "_", name)
 
 
-def sensor_truth(block: str, truth) -> tuple[Any, str] | None:
-    """The true-error series and field for an estimated block, if the truth has one: an array
-    named like the block in any ``truth.sensor_errors`` series (``gyro_bias`` → ``imu``), or
-    ``<stream>.<field>`` / ``<stream>_<field>`` naming a stream's true-error array."""
-    errs = getattr(truth, "sensor_errors", None) or {}
-    for series in errs.values():
-        if block in series.arrays:
-            return series, block
-    for stream, series in errs.items():
-        for sep in (".", "_", "/"):
-            pre = stream + sep
-            if block.startswith(pre) and block[len(pre):] in series.arrays:
-                return series, block[len(pre):]
-    return None
+def sensor_truth(block: str, dataset: Any) -> BlockTruth | None:
+    """The true value of an estimated block in ``dataset``'s truth (``None``: none);
+    :func:`navlab.plots.truth.block_truth`."""
+    return block_truth(block, dataset)
 
 
 def _load(result: Any, dataset: Any) -> tuple[Any, Any, bool | None]:
@@ -117,34 +111,41 @@ def make_report(result: Any, out_dir: str | Path, dataset: Any = None,
         plots.append(fn(*a, path=out / fname, **kw))
         figs.append((section, fname, caption))
 
+    time = time_axis(float(result.filter.t[0]), streams)
+    kinds = stream_kinds(result, dataset)
+    ins = free_inertial(result, dataset) if dataset is not None else None
     nav = "Navigation solution"
-    add(nav, "track.png", "Horizontal track over the position measurements", rp.plot_track,
-        result, truth, streams)
-    add(nav, "position.png", "North/east from the start and height vs time", rp.plot_position,
-        result, truth)
-    add(nav, "velocity.png", "Velocity north/east/down", rp.plot_velocity, result, truth)
-    add(nav, "attitude.png", "Roll, pitch, yaw", rp.plot_attitude, result, truth)
+    ins_cap = "; magenta: the navigation equations alone from the start" if ins else ""
+    add(nav, "track.png", f"Horizontal track over the position measurements{ins_cap}",
+        rp.plot_track, result, truth, streams, ins=ins)
+    add(nav, "position.png", f"North/east from the start and height vs time{ins_cap}",
+        rp.plot_position, result, truth, streams=streams, ins=ins, time=time)
+    add(nav, "velocity.png", f"Velocity north/east/down{ins_cap}", rp.plot_velocity, result,
+        truth, streams=streams, ins=ins, time=time)
+    add(nav, "attitude.png", f"Roll, pitch, yaw (unwrapped){ins_cap}", rp.plot_attitude,
+        result, truth, streams=streams, ins=ins, time=time)
     add("Uncertainty", "sigma.png", "σ of position, velocity and attitude (filter, smoother)",
-        rp.plot_sigma, result)
+        rp.plot_sigma, result, time=time)
     if errors:
         ref = next(iter(errors.values())).reference
         sec = f"Errors vs {ref}"
         add(sec, "error_position.png", "Position error N/E/D with ±σ", rp.plot_errors, errors,
-            "position")
+            "position", time=time)
         if all(e.dv_N is not None for e in errors.values()):
             add(sec, "error_velocity.png", "Velocity error N/E/D with ±σ", rp.plot_errors,
-                errors, "velocity")
+                errors, "velocity", time=time)
             add(sec, "error_attitude.png", "Attitude error with ±σ", rp.plot_errors, errors,
-                "attitude")
+                "attitude", time=time)
     for block in sorted(result.filter.sensors):
-        tr = sensor_truth(block, truth) if truth is not None else None
-        cap = f"Estimated {block} with ±σ" + (" and the true error" if tr else "")
+        tr = block_truth(block, dataset) if truth is not None else None
+        stream = block.rpartition(".")[0]
+        cap = f"Estimated {block} with ±σ" + (" and its true value" if tr else "")
         add("Sensor errors", f"sensor_{_key(block)}.png", cap, rp.plot_sensor_errors, result,
-            block, truth_series=tr[0] if tr else None, truth_field=tr[1] if tr else None)
+            block, tr, kind=kinds.get(stream), time=time)
     for stream in sorted(result.innovations):
         add("Innovations", f"innovations_{_key(stream)}.png",
             f"Innovations of {stream} with ±3σ from S; rejected marked ×",
-            rp.plot_innovations, result, stream)
+            rp.plot_innovations, result, stream, kind=kinds.get(stream), time=time)
 
     summary = summarize(result, errors, title=title or "navlab result report")
     summary["dataset_matches_result"] = match
