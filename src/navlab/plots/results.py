@@ -218,18 +218,26 @@ def plot_track(result, truth=None, streams: Mapping[str, Any] | None = None, pat
     ax.plot(0.0, 0.0, "o", color=COLORS["truth"], mfc="none", ms=8, label="start")
     allp = np.concatenate(pts)
     lo, hi = allp.min(axis=0), allp.max(axis=0)
-    pad = 0.05 * max(float(np.max(hi - lo)), 1.0)
+    # limits from the data above, widened to an equal aspect for the axes box (the pure INS
+    # may leave them)
+    pos = ax.get_position()
+    box = np.array([pos.height * size[1], pos.width * size[0]])  # north, east [inch]
+    half = 0.5 * np.maximum(hi - lo, 1.0) * 1.08
+    half = box * np.max(half / box)
+    mid = 0.5 * (lo + hi)
+    lo, hi = mid - half, mid + half
     if ins is not None:
         ned = _ned(origin, ins.n_EB_E, ins.z_EB)
-        out = np.flatnonzero(np.any((ned[:, :2] < lo - pad) | (ned[:, :2] > hi + pad), axis=1))
+        out = np.flatnonzero(np.any((ned[:, :2] < lo) | (ned[:, :2] > hi), axis=1))
         label = INS_LABEL
         if out.size:
             label += f", off the plot after {ins.t[out[0]] - result.filter.t[0]:.0f} s"
-        e, n = line_xy(ned[:, 1], ned[:, 0])  # not part of the autoscaled limits
-        ax.plot(e, n, color=COLORS["ins"], lw=1.0, label=label, scalex=False, scaley=False)
+        ax.plot(*line_xy(ned[:, 1], ned[:, 0]), color=COLORS["ins"], lw=1.0, label=label)
+    ax.set_xlim(lo[1], hi[1])
+    ax.set_ylim(lo[0], hi[0])
     ax.set_xlabel("east [m]")
     ax.set_ylabel("north [m]")
-    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_aspect("equal", adjustable="box")
     ax.grid(True, alpha=0.3)
     _legend(fig, [ax], size)
     return _done(fig, path)
@@ -338,6 +346,20 @@ def plot_attitude(result, truth=None, path=None, *, streams: Mapping[str, Any] |
     return _finish(fig, P, ("roll [°]", "pitch [°]", "yaw [°] (unwrapped)"), size, time, path)
 
 
+def _log_ticks(ax) -> None:
+    """Plain numbers on a log axis (0.02, not 2×10⁻²); minor ticks 2 and 5 labelled only when
+    the axis spans less than about 1.8 decades."""
+    from matplotlib.ticker import FuncFormatter
+
+    def minor(v, _pos):
+        lo, hi = ax.get_ylim()
+        lead = round(v / 10 ** np.floor(np.log10(v)), 6) if v > 0 else 0
+        return f"{v:g}" if hi / max(lo, 1e-300) < 60 and lead in (2, 5) else ""
+
+    ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _pos: f"{v:g}"))
+    ax.yaxis.set_minor_formatter(FuncFormatter(minor))
+
+
 def plot_sigma(result, path=None, *, time: TimeAxis | None = None):
     """σ of position N/E/D [m], velocity [m/s] and attitude [°]: filter green, smoother red;
     components solid, dashed, dotted (log scale)."""
@@ -345,20 +367,21 @@ def plot_sigma(result, path=None, *, time: TimeAxis | None = None):
     size = (10.0, 8.0)
     fig, axes = new_figure(3, 1, title="Estimated standard deviations", size=size,
                            pyplot=path is None)
-    names = (("sigma_p_EB_N", 1.0, "position σ [m]", ("north", "east", "down")),
-             ("sigma_v_EB_N", 1.0, "velocity σ [m/s]", ("north", "east", "down")),
-             ("sigma_rpy", DEG, "attitude σ [°]", ("roll", "pitch", "yaw")))
+    names = (("sigma_p_EB_N", 1.0, "position σ [m]"), ("sigma_v_EB_N", 1.0, "velocity σ [m/s]"),
+             ("sigma_rpy", DEG, "attitude σ [°]"))
     for which, sol in _solutions(result):
         t = time(sol.t)
-        for ax, (k, scale, _, comps) in zip(axes, names, strict=True):
+        for ax, (k, scale, _) in zip(axes, names, strict=True):
             Y = np.asarray(getattr(sol, k)) * scale
             for i in range(3):
-                x, y = line_xy(t, Y[:, i])
-                ax.plot(x, y, _COMP_STYLES[i], color=COLORS[which], lw=1.0,
-                        label=f"{which} {comps[i]}")
-    for ax, (_, _, lab, _) in zip(axes, names, strict=True):
+                ax.plot(*line_xy(t, Y[:, i]), _COMP_STYLES[i], color=COLORS[which], lw=1.0)
+        axes[0].plot([], [], "-", color=COLORS[which], lw=1.0, label=which)
+    for i, comp in enumerate(("north / roll", "east / pitch", "down / yaw")):
+        axes[0].plot([], [], _COMP_STYLES[i], color="0.3", lw=1.0, label=comp)
+    for ax, (_, _, lab) in zip(axes, names, strict=True):
         ax.set_ylabel(lab)
         ax.set_yscale("log")
+        _log_ticks(ax)
         ax.grid(True, which="both", alpha=0.3)
     axes[-1].set_xlabel(time.label)
     _legend(fig, axes, size)
@@ -419,7 +442,8 @@ def plot_innovations(result, stream: str, path=None, *, kind: str | None = None,
     """Innovations of one stream per component (blue) with the filter's ±3√S_ii envelope
     (green), in the stream's display frame and unit (position and velocity residuals in E are
     shown north/east/down); every rejected measurement marked with an orange × or, beyond the
-    axis (±6σ of the steady part), ▲/▼ at the edge."""
+    axis (±6σ of the steady part, :func:`_innovation_half_range`), ▲/▼ at the edge; accepted
+    innovations beyond it are marked at the edge in blue."""
     time = _time(result, time)
     d = result.innovations[stream]
     t = np.asarray(d["t"], dtype=float)
@@ -471,19 +495,21 @@ def plot_innovations(result, stream: str, path=None, *, kind: str | None = None,
 
 
 def _innovation_half_range(t, sd, e_acc, t_acc) -> float:
-    """Half-range of an innovation axis: 6σ (largest σ of the steady part) or 1.2× the
-    largest accepted innovation there, whichever is larger (``inf``: no data)."""
-    if not np.any(np.isfinite(sd)):
-        return np.inf
+    """Half-range of an innovation axis: 6σ (σ: the 90 % quantile of √S_ii over the steady
+    part, so a few large first-after-outage values do not set the scale) or 1.2× the 99 %
+    quantile of the accepted |innovations| there, whichever is larger (``inf``: no data)."""
     ok = np.isfinite(sd)
+    if not ok.any():
+        return np.inf
     span = (np.nanmin(t), np.nanmax(t))
-    steady = ok & (t >= span[0] + 0.1 * (span[1] - span[0]))
+    start = span[0] + 0.1 * (span[1] - span[0])
+    steady = ok & (t >= start)
     s = sd[steady] if steady.sum() >= 10 else sd[ok]
-    lim = 6.0 * float(np.max(s))
-    ea = np.abs(e_acc[t_acc >= span[0] + 0.1 * (span[1] - span[0])])
+    lim = 6.0 * float(np.quantile(s, 0.9))
+    ea = np.abs(e_acc[t_acc >= start])
     if ea.size < 10:
         ea = np.abs(e_acc)
-    big = float(np.quantile(ea, 0.995)) if ea.size else 0.0
+    big = float(np.quantile(ea, 0.99)) if ea.size else 0.0
     L = max(lim, 1.2 * big)
     return L if L > 0 else np.inf
 
