@@ -1,10 +1,11 @@
 """The true value of an estimated sensor-error block, read from a dataset's truth.
 
 :func:`block_truth` is the one place that maps an estimator block name to what the simulator
-recorded (``truth.sensor_errors[<stream>]``: per-sample arrays and constants in ``attrs``, see
-``navlab.sim.run._error_series``). Until the sensor registry declares "the truth key of each
-error block" per kind, the rules are the table :data:`TRUTH_KEYS` (block suffix → truth keys,
-per stream kind) plus the IMU and sea-current special cases below:
+recorded (``truth.sensor_errors[<stream>]``: per-sample arrays and constants in ``attrs``). The
+stream and key come from the sensor registry (:func:`navlab.sensors.truth_key`, each kind's
+``truth_keys``); the rules below complete what a single key cannot say (kept here, in
+:data:`EXTRA_TERMS`, :data:`KNOWN_OFFSETS` and the IMU/current cases, until the registry
+declares them):
 
 ==========================  =============================================================
 block                       truth (SI, the block's components in order)
@@ -17,11 +18,12 @@ block                       truth (SI, the block's components in order)
                             :data:`navlab.ins.strapdown.MISALIGNMENT_INDEX`)
 ``<stream>.scale``          ``scale_factor`` (array: Gauss–Markov, attr: constant)
 ``<stream>.bias``           ``bias``; depth: ``bias`` − the stream's known ``params['bias']``
-                            (the model subtracts it); compass, GNSS heading: ``bias`` +
-                            ``gauss_markov`` (one slowly varying heading error)
+                            (the model subtracts it); compass: ``bias`` + ``gauss_markov``
+                            (one slowly varying heading error)
 ``<stream>.misalignment``   ``misalignment`` (rotation vector, the model's convention)
 ``<name>.v_EW_N``           the sea current ``params['current_N']`` of the ``dvl_water`` stream
-anything else               an array or attr named like the block (or ``<stream>.<key>``)
+other kinds                 the key the kind's ``truth_keys`` declares
+anything else               an array or attr named like the block
 ==========================  =============================================================
 """
 
@@ -36,15 +38,15 @@ from numpy.typing import NDArray
 
 Array = NDArray[np.float64]
 
-__all__ = ["TRUTH_KEYS", "BlockTruth", "block_truth"]
+__all__ = ["EXTRA_TERMS", "KNOWN_OFFSETS", "BlockTruth", "block_truth"]
 
-#: ``<stream>.<suffix>`` → truth keys summed, per stream kind (``None``: any kind).
-TRUTH_KEYS: dict[str, dict[str | None, tuple[str, ...]]] = {
-    "scale": {None: ("scale_factor",)},
-    "bias": {None: ("bias",), "compass": ("bias", "gauss_markov"),
-             "gnss_heading": ("bias", "gauss_markov")},
-    "misalignment": {None: ("misalignment",)},
+#: (kind, block suffix) → further true-error keys added to the registry's key.
+EXTRA_TERMS: dict[tuple[str, str], tuple[str, ...]] = {
+    ("compass", "bias"): ("gauss_markov",),
+    ("gnss_heading", "bias"): ("gauss_markov",),
 }
+#: (kind, block suffix) → stream ``params`` key of a known part the model subtracts.
+KNOWN_OFFSETS: dict[tuple[str, str], str] = {("depth", "bias"): "bias"}
 _IMU = {"gyro_bias": "g", "acc_bias": "a", "gyro_scale": "g", "acc_scale": "a",
         "gyro_misalignment": "g", "acc_misalignment": "a"}
 _MIS_INDEX = ((0, 1), (0, 2), (1, 0), (1, 2), (2, 0), (2, 1))
@@ -88,11 +90,14 @@ def _sum(parts: list[tuple[Array | None, Array]]) -> tuple[Array | None, Array]:
     return t, np.asarray(total, dtype=float)
 
 
-def _imu_truth(block: str, sensor_errors: Mapping[str, Any], streams: Mapping[str, Any]
-               ) -> BlockTruth | None:
-    imu = next((n for n, s in streams.items() if getattr(s, "kind", "") == "imu"), None)
-    name = imu if imu in sensor_errors else next(
-        (n for n, s in sensor_errors.items() if "gyro_bias" in s.arrays), None)
+def _imu_truth(block: str, sensor_errors: Mapping[str, Any], streams: Mapping[str, Any],
+               kinds: Mapping[str, str]) -> BlockTruth | None:
+    from navlab.sensors import truth_key
+
+    bias = "gyro_bias" if _IMU[block] == "g" else "acc_bias"
+    found = truth_key(bias, kinds)  # the IMU stream (and its bias key) from the registry
+    name = found[0] if found is not None and found[0] in sensor_errors else next(
+        (n for n, s in sensor_errors.items() if bias in s.arrays), None)
     if name is None:
         return None
     series = sensor_errors[name]
@@ -100,7 +105,7 @@ def _imu_truth(block: str, sensor_errors: Mapping[str, Any], streams: Mapping[st
     R_BS = np.eye(3) if R_BS is None else np.asarray(R_BS, dtype=float)
     src = f"truth.sensor_errors[{name!r}]"
     if block.endswith("_bias"):
-        got = _get(series, block)
+        got = _get(series, found[1] if found is not None else block)
         if got is None:
             return None
         return BlockTruth(got[0], got[1] @ R_BS.T, f"{src}.{block} (rotated to B)")
@@ -131,28 +136,29 @@ def _current_truth(streams: Mapping[str, Any]) -> BlockTruth | None:
 def block_truth(block: str, dataset: Any) -> BlockTruth | None:
     """The true value of estimator block ``block`` in ``dataset`` (a ``Dataset`` with a truth),
     or ``None`` when the truth does not have it. Rules: the module docstring."""
+    from navlab.sensors import truth_key
+
     truth = getattr(dataset, "truth", None)
     errs: Mapping[str, Any] = getattr(truth, "sensor_errors", None) or {}
     streams: Mapping[str, Any] = getattr(dataset, "streams", None) or {}
+    kinds = {n: getattr(s, "kind", "") for n, s in streams.items()}
     if block in _IMU:
-        return _imu_truth(block, errs, streams)
-    stream, _, suffix = block.rpartition(".")
+        return _imu_truth(block, errs, streams, kinds)
+    suffix = block.rpartition(".")[2]
     if suffix == "v_EW_N":
         return _current_truth(streams)
-    if stream in errs:
-        series = errs[stream]
-        kind = getattr(streams.get(stream), "kind", None)
-        rule = TRUTH_KEYS.get(suffix)
-        keys = (rule.get(kind) or rule[None]) if rule else (suffix,)
-        parts = [g for k in keys if (g := _get(series, k)) is not None]
+    found = truth_key(block, kinds)
+    if found is not None and found[0] in errs:
+        kind = kinds[found[0]]
+        keys = (found[1], *EXTRA_TERMS.get((kind, suffix), ()))
+        parts = {k: g for k in keys if (g := _get(errs[found[0]], k)) is not None}
         if parts:
-            t, v = _sum(parts)
-            src = " + ".join(f"truth.sensor_errors[{stream!r}].{k}" for k in keys
-                             if _get(series, k) is not None)
-            if kind == "depth" and suffix == "bias":
-                known = (getattr(streams.get(stream), "params", None) or {}).get("bias", 0.0)
-                v = v - float(known)
-                src += " − params['bias']"
+            t, v = _sum(list(parts.values()))
+            src = " + ".join(f"truth.sensor_errors[{found[0]!r}].{k}" for k in parts)
+            known = KNOWN_OFFSETS.get((kind, suffix))
+            if known is not None:
+                v = v - float((getattr(streams[found[0]], "params", None) or {}).get(known, 0.0))
+                src += f" − params[{known!r}]"
             return BlockTruth(t, v if t is not None else v.reshape(-1), src)
     for name, series in errs.items():  # a block named like a truth array or attr
         got = _get(series, block)
