@@ -470,3 +470,29 @@ def test_saving_uses_no_pyplot_figure(circle_run, tmp_path):
     before = plt.get_fignums()
     rp.plot_attitude(res, ds.truth, path=tmp_path / "a.png")
     assert plt.get_fignums() == before and (tmp_path / "a.png").stat().st_size > 10_000
+
+
+def test_a_registered_kind_gets_its_truth_and_units_from_the_registry():
+    """A kind registered from a test alone: the block's truth key and the display unit come
+    from the registry (its ``truth_keys`` and the unit of its measurement field)."""
+    from navlab import sensors
+    from navlab.data import FieldSpec, Series
+    from navlab.plots.quantities import block_display, innovation_display
+
+    toy = sensors.SensorKind("toy_alt", "altimeter height", required=(FieldSpec("height"),),
+                             measurement=("height",), truth_keys={"bias": "offset"})
+    sensors.register(toy)
+    try:
+        t = np.arange(5.0)
+        alt = Stream("alt", "toy_alt", t, {"height": np.full(5, 10.3)},
+                     sigma=np.full((5, 1), 0.1))
+        truth = Truth(t, {"n_EB_E": np.tile([1.0, 0, 0], (5, 1)), "z_EB": np.full(5, -10.0)})
+        truth.sensor_errors = {"alt": Series(t, {"height": np.full(5, 0.3)},
+                                             attrs={"offset": 0.25}, name="errors.alt")}
+        ds = Dataset([alt], truth=truth)
+        bt = block_truth("alt.bias", ds)
+        assert bt is not None and bt.t is None and bt.values == pytest.approx([0.25])
+        assert block_display("alt.bias", ["height"], 1, "toy_alt").labels == ("alt bias [m]",)
+        assert innovation_display("alt", "toy_alt", 1)[1].labels == ("alt [m]",)
+    finally:
+        sensors.unregister("toy_alt")

@@ -3,8 +3,9 @@ display unit (converted from SI only here, with :mod:`navlab.units`).
 
 Two small tables a sensor registry can later supply per kind: :data:`BLOCK_DISPLAY` (block
 name or ``<stream>.<suffix>`` → what it is and its unit) and :data:`INNOVATION_AXES` (stream
-kind → frame, component names, unit). Unknown blocks and kinds are shown in SI with their
-component names from the result.
+kind → frame, component names, unit). Other registered kinds are shown in the SI unit of
+their measurement field (from its name); unknown blocks in SI with the result's component
+names.
 """
 
 from __future__ import annotations
@@ -75,6 +76,22 @@ class Display:
         return np.asarray(x, dtype=float) * self.scale
 
 
+def _measurement(kind: str | None) -> tuple[str, str] | None:
+    """(field, SI unit) of a registered kind's first measurement field (unit from its name)."""
+    if not kind:
+        return None
+    from navlab.data.kinds import default_unit_frame, get_kind
+
+    try:
+        spec = get_kind(kind)
+    except KeyError:
+        return None
+    if not spec.measurement:
+        return None
+    uf = default_unit_frame(spec.measurement[0])
+    return spec.measurement[0], (uf[0] if uf else "SI")
+
+
 def _factor(unit: str) -> float:
     return 1.0 if unit in ("1", "SI") else 1.0 / units.unit_factor(unit)
 
@@ -99,8 +116,9 @@ def block_display(block: str, components: Sequence[str] | None, n: int,
     if key is None:
         return Display(block, _labels(block, comps, "SI"), "SI", 1.0)
     what, unit = BLOCK_DISPLAY[key]
-    if not isinstance(unit, str):
-        unit = unit.get(kind) or unit[None]
+    if not isinstance(unit, str):  # per kind; another kind: its measurement's SI unit
+        meas = _measurement(kind)
+        unit = unit.get(kind) or (meas[1] if meas else unit[None])
     if stream:
         what = f"{stream} {what}"
         if suffix.startswith("transponder"):
@@ -111,9 +129,12 @@ def block_display(block: str, components: Sequence[str] | None, n: int,
 def innovation_display(stream: str, kind: str | None, m: int) -> tuple[str | None, Display]:
     """Frame (``"N"`` or ``None``) and display of the innovations of ``stream``."""
     spec = INNOVATION_AXES.get(kind or "")
-    if spec is None or len(spec[1]) != m:
-        return None, Display(f"{stream}", tuple(f"{stream} [{i}] [SI]" for i in range(m)),
-                             "SI", 1.0)
+    if spec is None or len(spec[1]) != m:  # another kind: named after its measurement field
+        meas = _measurement(kind)
+        name, unit = (meas[0], meas[1]) if meas else ("residual", "SI")
+        comps = (name,) if m == 1 else tuple(f"{name} {c}" for c in (
+            "xyz" if m == 3 else [str(i) for i in range(m)]))
+        return None, Display(stream, _labels(stream, comps, unit), unit, 1.0)
     frame, comps, unit = spec
     return frame, Display(stream, _labels(f"{stream}", comps, unit), unit, _factor(unit))
 
