@@ -127,8 +127,8 @@ def circle_run():
     sols = [solution_from_truth(t, dp_N=rng.normal(0, s, (M, 3)), dv_N=rng.normal(0, 0.1 * s,
                                                                                  (M, 3)),
                                 drpy=rng.normal(0, 0.002, (M, 3)), sig=(s, 0.1 * s, 0.002),
-                                sensors={"acc_bias": trans * f},
-                                sigma_sensors={"acc_bias": 1e-4 * np.ones((M, 3))})
+                                sensors={"accel_bias": trans * f},
+                                sigma_sensors={"accel_bias": 1e-4 * np.ones((M, 3))})
             for s, f in ((1.0, 1.0), (0.5, 0.0))]
     tg = np.arange(0.0, 400.0, 1.0)
     pg = circle_truth(tg)["p_EB_E"]
@@ -136,14 +136,14 @@ def circle_run():
     e = rng.normal(0, 1, (tg.size, 3))
     inn = {"gnss": {"t": tg, "innovation": e, "S": S, "nis": np.sum(e * e, 1),
                     "accepted": np.ones(tg.size, bool), "threshold": np.full(tg.size, 20.0)}}
-    res = Result(sols[0], sols[1], inn, {}, {}, {"acc_bias": ["x", "y", "z"]},
+    res = Result(sols[0], sols[1], inn, {}, {}, {"accel_bias": ["x", "y", "z"]},
                  "streams: {gnss: {model: gnss_position}}")
     tt = np.arange(0.0, 400.0, 0.1)
     tr = circle_truth(tt)
     truth = Truth(tt, {k: tr[k] for k in ("n_EB_E", "z_EB", "v_EB_N", "R_NB")})
-    gnss = Stream("gnss", "gnss_position", tg, {"p_EB_E": pg + e}, sigma=np.ones((tg.size, 3)))
+    gnss = Stream("gnss", "gnss_position", tg, {"p_ES_E": pg + e}, sigma=np.ones((tg.size, 3)))
     ref = Stream("gnss_withheld", "gnss_position", tg + 0.5,
-                 {"p_EB_E": circle_truth(tg + 0.5)["p_EB_E"]}, sigma=np.ones((tg.size, 3)))
+                 {"p_ES_E": circle_truth(tg + 0.5)["p_EB_E"]}, sigma=np.ones((tg.size, 3)))
     comp = Stream("compass", "compass", tg, {"heading": circle_truth(tg)["yaw"]},
                   sigma=np.full((tg.size, 1), 0.01))
     return res, Dataset([gnss, ref, comp], truth=truth)
@@ -156,7 +156,7 @@ def _figures(res, ds):
     yield "velocity", rp.plot_velocity(res, tr, streams=ds.streams)
     yield "attitude", rp.plot_attitude(res, tr, streams=ds.streams)
     yield "sigma", rp.plot_sigma(res)
-    yield "sensor", rp.plot_sensor_errors(res, "acc_bias")
+    yield "sensor", rp.plot_sensor_errors(res, "accel_bias")
     yield "innovations", rp.plot_innovations(res, "gnss", kind="gnss_position")
     from navlab.report import truth_errors
 
@@ -221,7 +221,7 @@ def test_no_line_is_joined_across_the_output_gap(circle_run):
     res, ds = circle_run
     t0 = res.filter.t[0]
     for fig in (rp.plot_position(res, ds.truth), rp.plot_sigma(res),
-                rp.plot_sensor_errors(res, "acc_bias")):
+                rp.plot_sensor_errors(res, "accel_bias")):
         n_checked = 0
         for ax in fig.axes:
             for ln in ax.lines:
@@ -242,7 +242,7 @@ def test_no_line_is_joined_across_the_output_gap(circle_run):
 
 def test_sensor_plot_limits_ignore_the_transient(circle_run):
     res, _ = circle_run
-    fig = rp.plot_sensor_errors(res, "acc_bias")
+    fig = rp.plot_sensor_errors(res, "accel_bias")
     ax = fig.axes[0]
     lo, hi = ax.get_ylim()
     # the filter starts at 0.2 m/s² (≈ 20 500 µg) and settles at 1e-3 m/s² (≈ 102 µg): the
@@ -285,10 +285,10 @@ _SCENARIO = {
             "accel": {"bias": 3000.0, "scale_factor": 3000.0, "misalignment": 2000.0}},
     "truth_rate": "100 Hz",
     "sensors": {
-        "dvl": {"kind": "dvl", "times": {"rate": "2 Hz"},
+        "dvl": {"kind": "dvl_bottom_track", "times": {"rate": "2 Hz"},
                 "errors": {"scale_sigma": "1 %", "bias_sigma": "1 cm/s",
                            "misalignment_sigma": "1 deg", "sigma": "5 mm/s"}},
-        "dvlw": {"kind": "dvl_water", "times": {"rate": "1 Hz"},
+        "dvlw": {"kind": "dvl_water_track", "times": {"rate": "1 Hz"},
                  "errors": {"scale_sigma": "1 %", "bias_sigma": "1 cm/s",
                             "current_N": {"value": [0.3, -0.2, 0.0], "unit": "m/s"}}},
         "depth": {"kind": "depth", "times": {"rate": "1 Hz"},
@@ -299,8 +299,8 @@ _SCENARIO = {
                                "bias_sigma": "3 deg"}},
     },
 }
-_BLOCKS = {"gyro_bias": 3, "acc_bias": 3, "gyro_scale": 3, "acc_scale": 3,
-           "gyro_misalignment": 6, "acc_misalignment": 6, "dvl.scale": 3, "dvl.bias": 3,
+_BLOCKS = {"gyro_bias": 3, "accel_bias": 3, "gyro_scale": 3, "accel_scale": 3,
+           "gyro_misalignment": 6, "accel_misalignment": 6, "dvl.scale": 3, "dvl.bias": 3,
            "dvl.misalignment": 3, "dvlw.scale": 3, "dvlw.bias": 3, "current.v_EW_N": 3,
            "depth.bias": 1, "depth.scale": 1, "compass.bias": 1}
 
@@ -320,14 +320,14 @@ def test_imu_truth_is_what_the_estimator_compensation_removes(sim):
 
     ds = sim.dataset
     imu = ds.streams["imu"]
-    T = {b: block_truth(b, ds) for b in ("gyro_bias", "acc_bias", "gyro_scale", "acc_scale",
-                                         "gyro_misalignment", "acc_misalignment")}
+    T = {b: block_truth(b, ds) for b in ("gyro_bias", "accel_bias", "gyro_scale", "accel_scale",
+                                         "gyro_misalignment", "accel_misalignment")}
     assert all(v is not None for v in T.values())
     assert np.ptp(T["gyro_bias"].values, axis=0).max() == 0  # constant in this scenario
-    comp = Compensation(T["gyro_bias"].values[0], T["acc_bias"].values[0],
-                        T["gyro_scale"].values, T["acc_scale"].values,
+    comp = Compensation(T["gyro_bias"].values[0], T["accel_bias"].values[0],
+                        T["gyro_scale"].values, T["accel_scale"].values,
                         misalignment_from_angles(T["gyro_misalignment"].values),
-                        misalignment_from_angles(T["acc_misalignment"].values))
+                        misalignment_from_angles(T["accel_misalignment"].values))
     R_BS = imu.R_BS
     assert not np.allclose(R_BS, np.eye(3))
     dth, dv = comp.compensate(imu.fields["dt"], imu.fields["dtheta"] @ R_BS.T,
@@ -346,8 +346,8 @@ def test_aiding_truth_fits_the_estimator_measurement_models(sim):
     # DVL: v = (1 + s) R_mis v_true + b
     dvl, e = ds.streams["dvl"], errs["dvl"]
     s, b, m = (block_truth(f"dvl.{k}", ds).values for k in ("scale", "bias", "misalignment"))
-    v = dvl.fields["v_S"]
-    v_true = v - e.arrays["v_S"]
+    v = dvl.fields["v_ES_S"]
+    v_true = v - e.arrays["v_ES_S"]
     np.testing.assert_allclose(v - e.arrays["white"],
                                (1 + s) * (v_true @ rotvec2R(m).T) + b, atol=1e-12)
     # depth: d = (1 + s) z + known + b (the model subtracts the stream's known bias)
@@ -378,9 +378,9 @@ def _result_on_truth(sim, t_out):
     yaw, pitch, roll = R2zyx(tr.R_NB[i])
     sensors, sig = {}, {}
     for b, nb in _BLOCKS.items():
-        bt = block_truth(b, sim.dataset) if b in ("gyro_bias", "acc_bias", "gyro_scale",
-                                                  "acc_scale", "gyro_misalignment",
-                                                  "acc_misalignment") else None
+        bt = block_truth(b, sim.dataset) if b in ("gyro_bias", "accel_bias", "gyro_scale",
+                                                  "accel_scale", "gyro_misalignment",
+                                                  "accel_misalignment") else None
         sensors[b] = bt.at(t_out) if bt is not None else np.zeros((t_out.size, nb))
         sig[b] = np.full((t_out.size, nb), 1e-6)
     lat, lon = nv.n_E2lat_lon(n)
@@ -388,7 +388,7 @@ def _result_on_truth(sim, t_out):
     sol = Solution(t_out, n, z, lat, lon, -z, tr.v_EB_N[i], roll, pitch, yaw, 0 * ones,
                    ones, 0.1 * ones, 0.01 * ones, sensors, sig)
     blocks = {"gyro_misalignment": ["xy", "xz", "yx", "yz", "zx", "zy"],
-              "acc_misalignment": ["xy", "xz", "yx", "yz", "zx", "zy"],
+              "accel_misalignment": ["xy", "xz", "yx", "yz", "zx", "zy"],
               "current.v_EW_N": ["north", "east", "down"], "depth.bias": ["depth"],
               "depth.scale": ["depth"], "compass.bias": ["heading"]}
     return Result(sol, None, {}, {}, {}, blocks, "imu: {stream: imu}")

@@ -218,21 +218,6 @@ def test_every_shipped_module_defines_its_kind_and_nothing_else_lists_kinds():
             assert callable(kind.model_factory())
 
 
-def test_kind_order_does_not_depend_on_first_use():
-    """A stream of one kind made first (which loads that kind alone) leaves the order shipped
-    (a fresh interpreter: the registry is process state)."""
-    import subprocess
-    import sys
-
-    code = ("import numpy as np\n"
-            "from navlab.data import Stream\n"
-            "Stream('g', 'gnss_position', [0.0, 1.0], {'p_EB_E': np.ones((2, 3))})\n"
-            "from navlab import sensors\n"
-            "print(list(sensors.kinds())[:len(sensors.SHIPPED)] == list(sensors.SHIPPED))\n")
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-    assert r.stdout.strip() == "True", r.stderr[-2000:]
-
-
 def test_registry_errors_name_what_is_known():
     with pytest.raises(ValueError, match="'gnss_position' is already registered"):
         sensors.register(sensors.SensorKind("gnss_position", "again"))

@@ -69,7 +69,7 @@ def free_inertial(result: Any, dataset: Any, max_rows: int = MAX_ROWS) -> FreeIn
     """The navigation equations run on the IMU record after the filter's first output sample
     (up to the first gap or non-finite sample, which they cannot cross), or ``None`` when the
     dataset has no (unambiguous) IMU stream or too few IMU samples after it. Compensation:
-    the filter's ``gyro_bias``, ``acc_bias``, ``gyro_scale``, ``acc_scale`` and misalignment
+    the filter's ``gyro_bias``, ``accel_bias``, ``gyro_scale``, ``accel_scale`` and misalignment
     estimates at that sample (zero for absent blocks)."""
     from navlab.ins import NavState, integrate
     from navlab.ins.strapdown import misalignment_from_angles
@@ -108,12 +108,12 @@ def free_inertial(result: Any, dataset: Any, max_rows: int = MAX_ROWS) -> FreeIn
     state0 = NavState.from_n_E(start, n0, float(np.ravel(f.z_EB)[0]), v_EB_E=v_E0, R_NB=R_NB0)
     est = {k: np.asarray(v, dtype=float)[0] for k, v in f.sensors.items()}
     mis = {k: misalignment_from_angles(est[b]) for k, b in (("g", "gyro_misalignment"),
-                                                            ("a", "acc_misalignment"))
+                                                            ("a", "accel_misalignment"))
            if b in est}
     every = max(1, int(np.ceil((stop - first) / max(1, int(max_rows)))))
     sol = integrate(state0, t[sl], dt[sl], np.ascontiguousarray(dth), np.ascontiguousarray(dv),
-                    bias_g=est.get("gyro_bias", 0.0), bias_a=est.get("acc_bias", 0.0),
-                    scale_g=est.get("gyro_scale", 0.0), scale_a=est.get("acc_scale", 0.0),
+                    bias_g=est.get("gyro_bias", 0.0), bias_a=est.get("accel_bias", 0.0),
+                    scale_g=est.get("gyro_scale", 0.0), scale_a=est.get("accel_scale", 0.0),
                     mis_g=mis.get("g"), mis_a=mis.get("a"), every=every)
     yaw, pitch, roll = R2zyx(sol.R_NB)
     return FreeInertial(np.asarray(sol.t, dtype=float), np.asarray(sol.n_EB_E),

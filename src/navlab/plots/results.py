@@ -42,7 +42,7 @@ from navlab.plots.quantities import block_display, innovation_display
 from navlab.plots.style import COLORS, REFERENCE_STYLE, new_figure, save
 from navlab.rotations import R2zyx
 
-_POSITION_FIELDS = ("p_ES_E", "p_EB_E")
+_POSITION_FIELDS = ("p_ES_E",)
 _HEADING_KINDS = ("compass", "gnss_heading")
 _COMP_STYLES = ("-", "--", ":")
 REJECTED_COLOR = "tab:orange"
@@ -286,10 +286,10 @@ def plot_velocity(result, truth=None, path=None, *, streams: Mapping[str, Any] |
             p.line(truth.t, V[:, i], COLORS["truth"], "truth", lw=1.2)
     f = result.filter
     for name, st in (streams or {}).items():
-        if getattr(st, "kind", "") != "gnss_velocity" or "v_EB_E" not in st.fields:
+        if getattr(st, "kind", "") != "gnss_velocity" or "v_ES_E" not in st.fields:
             continue
         t = np.asarray(st.t, dtype=float)
-        v = np.asarray(st.fields["v_EB_E"], dtype=float)
+        v = np.asarray(st.fields["v_ES_E"], dtype=float)
         j = np.clip(np.searchsorted(f.t, t), 0, len(f.t) - 1)
         R_NE = np.swapaxes(nv.n_E2R_EN(np.asarray(f.n_EB_E)[j]), -1, -2)
         vN = np.einsum("kij,kj->ki", R_NE, v)

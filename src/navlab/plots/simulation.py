@@ -22,7 +22,7 @@ from navlab.plots.style import COLORS, new_figure, save
 from navlab.rotations import R2zyx
 
 # the stream fields that hold an ECEF position of the measured point (gnss_position, usbl)
-_POSITION_FIELDS = ("p_ES_E", "p_EB_E")
+_POSITION_FIELDS = ("p_ES_E",)
 _STYLES = ("-", "--", ":")
 _AXES3 = ("x", "y", "z")
 
@@ -98,9 +98,9 @@ def _error_panels(sensor_errors: Mapping[str, Any], streams: Mapping[str, Any] |
     panels = []
     for name, series in sensor_errors.items():
         arrays = series.arrays
-        if "gyro_bias" in arrays or "acc_bias" in arrays:  # the IMU
+        if "gyro_bias" in arrays or "accel_bias" in arrays:  # the IMU
             for key, what, unit in (("gyro_bias", "gyro bias", "deg/h"),
-                                    ("acc_bias", "accel bias", "ug")):
+                                    ("accel_bias", "accel bias", "ug")):
                 if key in arrays:
                     panels.append((series.t, units.from_si(np.asarray(arrays[key]), unit),
                                    f"{name}: {what} [{pretty_unit(unit)}]", _AXES3))

@@ -7,24 +7,21 @@ stream and key come from the sensor registry (:func:`navlab.sensors.truth_key`, 
 :data:`EXTRA_TERMS`, :data:`KNOWN_OFFSETS` and the IMU/current cases, until the registry
 declares them):
 
-==========================  =============================================================
-block                       truth (SI, the block's components in order)
-==========================  =============================================================
-``gyro_bias``/``acc_bias``  IMU series array ``gyro_bias``/``acc_bias`` (in S), rotated to
-                            B with the IMU stream's ``R_BS``
-``gyro_scale``/``acc_scale``  ``diag(R_BS A R_SB) − 1`` of the attr ``gyro_matrix``/``acc_matrix``
-                            (``A = I + S + M``, the estimator's model in B)
-``gyro_misalignment`` …     the six off-diagonal elements of ``R_BS A R_SB`` (order of
-                            :data:`navlab.ins.strapdown.MISALIGNMENT_INDEX`)
-``<stream>.scale``          ``scale_factor`` (array: Gauss–Markov, attr: constant)
-``<stream>.bias``           ``bias``; depth: ``bias`` − the stream's known ``params['bias']``
-                            (the model subtracts it); compass: ``bias`` + ``gauss_markov``
-                            (one slowly varying heading error)
-``<stream>.misalignment``   ``misalignment`` (rotation vector, the model's convention)
-``<name>.v_EW_N``           the sea current ``params['current_N']`` of the ``dvl_water`` stream
-other kinds                 the key the kind's ``truth_keys`` declares
-anything else               an array or attr named like the block
-==========================  =============================================================
+* ``gyro_bias``, ``accel_bias``: the IMU series arrays (in S), rotated to B with the IMU
+  stream's ``R_BS``;
+* ``gyro_scale``, ``accel_scale``: ``diag(R_BS A R_SB) − 1`` of the attr ``gyro_matrix`` /
+  ``accel_matrix`` (``A = I + S + M``, the estimator's model in B);
+* ``gyro_misalignment``, ``accel_misalignment``: the six off-diagonal elements of
+  ``R_BS A R_SB`` (order of :data:`navlab.ins.strapdown.MISALIGNMENT_INDEX`);
+* ``<stream>.scale``: ``scale_factor`` (array: Gauss–Markov, attr: constant);
+* ``<stream>.bias``: ``bias``; depth: ``bias`` − the stream's known ``params['bias']`` (the
+  model subtracts it); compass, GNSS heading: ``bias`` + ``gauss_markov`` (one slowly varying
+  heading error);
+* ``<stream>.misalignment``: ``misalignment`` (rotation vector, the model's convention);
+* ``<name>.v_EW_N``: the sea current ``params['current_N']`` of the ``dvl_water_track``
+  stream;
+* other kinds: the key the kind's ``truth_keys`` declares; anything else: an array or attr
+  named like the block.
 """
 
 from __future__ import annotations
@@ -47,8 +44,8 @@ EXTRA_TERMS: dict[tuple[str, str], tuple[str, ...]] = {
 }
 #: (kind, block suffix) → stream ``params`` key of a known part the model subtracts.
 KNOWN_OFFSETS: dict[tuple[str, str], str] = {("depth", "bias"): "bias"}
-_IMU = {"gyro_bias": "g", "acc_bias": "a", "gyro_scale": "g", "acc_scale": "a",
-        "gyro_misalignment": "g", "acc_misalignment": "a"}
+_IMU = {"gyro_bias": "g", "accel_bias": "a", "gyro_scale": "g", "accel_scale": "a",
+        "gyro_misalignment": "g", "accel_misalignment": "a"}
 _MIS_INDEX = ((0, 1), (0, 2), (1, 0), (1, 2), (2, 0), (2, 1))
 
 
@@ -94,7 +91,7 @@ def _imu_truth(block: str, sensor_errors: Mapping[str, Any], streams: Mapping[st
                kinds: Mapping[str, str]) -> BlockTruth | None:
     from navlab.sensors import truth_key
 
-    bias = "gyro_bias" if _IMU[block] == "g" else "acc_bias"
+    bias = "gyro_bias" if _IMU[block] == "g" else "accel_bias"
     found = truth_key(bias, kinds)  # the IMU stream (and its bias key) from the registry
     name = found[0] if found is not None and found[0] in sensor_errors else next(
         (n for n, s in sensor_errors.items() if bias in s.arrays), None)
@@ -109,7 +106,7 @@ def _imu_truth(block: str, sensor_errors: Mapping[str, Any], streams: Mapping[st
         if got is None:
             return None
         return BlockTruth(got[0], got[1] @ R_BS.T, f"{src}.{block} (rotated to B)")
-    key = f"{'gyro' if _IMU[block] == 'g' else 'acc'}_matrix"
+    key = "gyro_matrix" if _IMU[block] == "g" else "accel_matrix"
     got = _get(series, key)
     if got is None or got[1].size != 9:
         return None
@@ -122,7 +119,7 @@ def _imu_truth(block: str, sensor_errors: Mapping[str, Any], streams: Mapping[st
 
 def _current_truth(streams: Mapping[str, Any]) -> BlockTruth | None:
     for name, s in streams.items():
-        if getattr(s, "kind", "") != "dvl_water":
+        if getattr(s, "kind", "") != "dvl_water_track":
             continue
         try:
             c = np.asarray((getattr(s, "params", None) or {}).get("current_N"), dtype=float)

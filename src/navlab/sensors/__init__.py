@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from navlab.data.kinds import FieldSpec, KindSpec
+from navlab.data.migrate import V1_KINDS
 
 __all__ = [
     "SHIPPED",
@@ -29,6 +30,7 @@ __all__ = [
     "get",
     "kinds",
     "register",
+    "renamed_kind",
     "truth_key",
     "unregister",
 ]
@@ -39,8 +41,8 @@ SHIPPED: tuple[str, ...] = (
     "gnss_position",
     "gnss_velocity",
     "gnss_heading",
-    "dvl",
-    "dvl_water",
+    "dvl_bottom_track",
+    "dvl_water_track",
     "depth",
     "compass",
     "zupt",
@@ -69,6 +71,8 @@ class SensorKind:
     ``truth_keys``: error-block name suffix (``"<stream>.scale"`` → ``"scale"``; the IMU's
     blocks by their whole name) → the ``true_errors`` key its simulator writes.
     ``position_fix``: the measurement is a position fix (checked for wild points).
+    ``renamed``: former field and source-field names → the present ones (an old name in a
+    user's stream or text format is an error naming the new one).
     """
 
     kind: str
@@ -84,6 +88,7 @@ class SensorKind:
     import_stream: Callable[..., dict[str, Any]] | None = None
     truth_keys: Mapping[str, str] = field(default_factory=dict)
     position_fix: bool = False
+    renamed: Mapping[str, str] = field(default_factory=dict)
     stream: KindSpec = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -91,7 +96,7 @@ class SensorKind:
             raise ValueError(f"sensor kind name must be non-empty text without '/', got "
                              f"{self.kind!r}")
         spec = KindSpec(self.kind, self.description, tuple(self.required),
-                        tuple(self.optional), tuple(self.measurement))
+                        tuple(self.optional), tuple(self.measurement), renamed=self.renamed)
         object.__setattr__(self, "stream", spec)
         for name in self.import_fields:
             if not isinstance(self.import_fields[name], int) or self.import_fields[name] < 1:
@@ -120,6 +125,7 @@ class SensorKind:
 
 
 _KINDS: dict[str, SensorKind] = {}
+_MODULE_KIND: dict[str, str] = {}  # shipped module → its kind
 _ALL_LOADED = False
 
 
@@ -146,6 +152,7 @@ def unregister(kind: str) -> SensorKind:
 def _load(module: str) -> None:
     mod = importlib.import_module(f"{__name__}.{module}")
     kind = mod.KIND
+    _MODULE_KIND[module] = kind.kind
     _KINDS.setdefault(kind.kind, kind)
 
 
@@ -167,16 +174,25 @@ def get(kind: str) -> SensorKind:
     try:
         return _KINDS[kind]
     except KeyError:
-        raise KeyError(f"unknown sensor kind {kind!r}; known kinds: "
+        new = renamed_kind(kind)
+        raise KeyError(f"sensor kind {kind!r} is now called {new!r}" if new else
+                       f"unknown sensor kind {kind!r}; known kinds: "
                        f"{', '.join(sorted(_KINDS))}") from None
 
 
+def renamed_kind(kind: str) -> str | None:
+    """The present name of a former kind name (``"dvl"`` → ``"dvl_bottom_track"``,
+    :data:`navlab.data.migrate.V1_KINDS`), else ``None``."""
+    return None if kind in _KINDS else V1_KINDS.get(kind)
+
+
 def kinds() -> dict[str, SensorKind]:
-    """All registered kinds, name → :class:`SensorKind` (shipped ones first, in order, even
-    when one was loaded alone by :func:`get` before)."""
+    """All registered kinds, name → :class:`SensorKind` (shipped ones first, in the order of
+    :data:`SHIPPED`, then the others as registered)."""
     _load_all()
-    return {k: _KINDS[k] for k in SHIPPED if k in _KINDS} | {
-        k: v for k, v in _KINDS.items() if k not in SHIPPED}
+    shipped = {_MODULE_KIND[m]: _KINDS[_MODULE_KIND[m]] for m in SHIPPED
+               if _MODULE_KIND.get(m) in _KINDS}
+    return shipped | _KINDS
 
 
 def for_params(params: Any) -> SensorKind:
