@@ -103,6 +103,9 @@ def make_models(p_EO_E):
     out = []
     s = _one("gnss_position", {"p_ES_E": [[1.0, 2.0, 3.0]]}, 3)
     out.append((GnssPosition(s), s))
+    m = GnssPosition(s, bias_sigma=[1.0, 1.0, 2.0], bias_tau=300.0)  # GM error, N at B
+    m.apply_feedback({"gnss_position.bias": [1.5, -2.0, 3.0]})
+    out.append((m, s))
     s = _one("usbl", {"p_ES_E": [[1.0, 2.0, 3.0]]}, 3)
     out.append((PositionFix(s), s))
     s = _one("gnss_velocity", {"v_ES_E": [[1.0, 2.0, 3.0]]}, 3)
@@ -207,7 +210,8 @@ def test_jacobians_at_the_exact_pole():
     nav, comp = POLE
     p_O = nav.p_EB_E() + nav.R_EL @ np.array([600.0, -400.0, 300.0])
     for model, s in make_models(p_O):
-        if not isinstance(model, GnssHeading | Compass | DvlWaterTrack):
+        if not isinstance(model, GnssHeading | Compass | DvlWaterTrack) and not (
+                isinstance(model, PositionFix) and model.blocks()):  # an N-frame error
             check_jacobians(model, s, nav, comp)
 
 
@@ -344,6 +348,54 @@ def test_predictions_equal_noise_free_simulators(truth):
     static = _predict_all(Range(out, motion=False), tr, out)[:, 0]
     np.testing.assert_allclose(static, geo, atol=1e-7, rtol=0)
     assert np.abs(pr - geo).max() > 1e-3  # the motion term is really there
+
+
+def test_position_fix_bias_is_the_simulators_gauss_markov_error(truth):
+    """A GNSS position with only its Gauss–Markov error (gm_sigma_N, white σ 0): the model with
+    the bias block set to the simulated N-E-D error predicts the measurement (N at B against
+    the simulator's N at S: the lever arm's 1e-6 rad, well below 1 mm)."""
+    tr = truth
+    p = GnssPositionParams(sigma_N=0.0, gm_sigma_N=[1.0, 2.0, 3.0], gm_tau=300.0,
+                           p_BS_B=np.array([3.0, -1.5, 2.0]), R_BS=zyx2R(-2.9, 0.2, 0.15))
+    out = _sim(simulate_gnss_position, tr, p)
+    e_N = out.true_errors["gauss_markov_N"]
+    assert np.abs(e_N).max() > 0.1
+    for i in range(len(tr.t)):
+        m = GnssPosition(out, sigma=1.0, bias_sigma=[1.0, 2.0, 3.0])  # random constant
+        m.apply_feedback({"gnss.bias": e_N[i]})
+        nav = NavState.from_truth(tr, i)
+        h = m.predict(NavContext(tr.t[i], nav, Compensation(), tr.omega_IB_B[i]), out, i)
+        np.testing.assert_allclose(h, out.fields["p_ES_E"][i], atol=1e-3, rtol=0)
+
+
+def test_position_fix_gauss_markov_bias_decays_and_is_recorded():
+    """The GM bias nominal decays as e^{−Δt/τ} between samples (and ``estimates(t)`` reports it
+    and moves it there); random-walk and constant biases are held; bad options are refused."""
+    s = stream("gnss_position", {"p_ES_E": [[1.0, 2.0, 3.0]] * 2}, n=2,
+               sigma=np.full((2, 3), 1.0))
+    m = GnssPosition(s, bias_sigma=1.0, bias_tau=300.0)
+    (blk,) = m.blocks()
+    assert blk.name == "gnss_position.bias" and blk.components == ("north", "east", "down")
+    np.testing.assert_allclose(blk.F_at(), -np.eye(3) / 300.0)
+    np.testing.assert_allclose(blk.Q_at(), np.eye(3) * 2.0 / 300.0)
+    nav, comp = STATES[0]
+    m.linearize(NavContext(10.0, nav, comp, np.zeros(3)), s, 0)  # the nominal's time: 10 s
+    b = np.array([1.0, -2.0, 0.5])
+    m.apply_feedback({"gnss_position.bias": b})
+    est = m.estimates(160.0)["gnss_position.bias"]
+    np.testing.assert_allclose(est, b * np.exp(-150.0 / 300.0), rtol=1e-14)
+    rw = GnssPosition(s, bias_sigma=1.0, bias_psd=0.01)
+    rw.apply_feedback({"gnss_position.bias": b})
+    np.testing.assert_array_equal(rw.estimates(1e4)["gnss_position.bias"], b)
+    assert GnssPosition(s).estimates(1.0) == {} and GnssPosition(s).blocks() == []
+    with pytest.raises(ValueError, match="bias_tau needs bias_sigma"):
+        GnssPosition(s, bias_tau=60.0)
+    with pytest.raises(ValueError, match=r"bias_tau \(Gauss–Markov\) or bias_psd"):
+        GnssPosition(s, bias_sigma=1.0, bias_tau=60.0, bias_psd=0.1)
+    with pytest.raises(ValueError, match="bias_tau must be a finite time"):
+        GnssPosition(s, bias_sigma=1.0, bias_tau=0.0)
+    with pytest.raises(ValueError, match="bias_psd needs bias_sigma"):
+        GnssPosition(s, bias_psd=0.1)
 
 
 def test_zupt_prediction_is_the_velocity(truth):
