@@ -40,6 +40,7 @@ __all__ = [
     "StreamConfig",
     "load_config",
     "parse_config",
+    "shipped_configs",
 ]
 
 
@@ -201,6 +202,13 @@ class EstimatorConfig(_Strict):
     init: InitConfig = Field(default_factory=InitConfig)
     filter: FilterConfig = Field(default_factory=FilterConfig)
     outputs: OutputConfig = Field(default_factory=OutputConfig)
+
+
+def shipped_configs() -> dict[str, Path]:
+    """The estimator configurations shipped with navlab: name → path. Each shipped scenario
+    (:func:`navlab.sim.scenario.shipped_scenarios`) has one of the same name."""
+    folder = Path(__file__).resolve().parent.parent / "configs"
+    return {p.stem: p for p in sorted(folder.glob("*.yaml"))}
 
 
 def parse_config(data: Any, source: str = "<config>") -> EstimatorConfig:

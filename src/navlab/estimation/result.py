@@ -191,6 +191,26 @@ class Result:
         """The gate's re-admissions (``meta['readmissions']``) as records."""
         return readmission_records(self.meta.get("readmissions"))
 
+    def to_dataframe(self, solution: str = "smoother", *, gps_week: int | None = None) -> Any:
+        """One solution as a ``pandas.DataFrame``: the CSV export's columns and units, then the
+        sensor-error blocks (``<block>.<component>``, σ ``sd_<block>.<component>``, SI), units
+        in ``df.attrs['units']``; indexed by GPS time (GPST ``datetime64``) when the GPS week
+        is known (``gps_week``, else ``meta['gps_week']``; :func:`navlab.estimation.tables.
+        gps_week` reads it from a dataset), else by ``time_s``. Needs pandas
+        (``navlab[tables]``). See :mod:`navlab.estimation.tables`."""
+        from navlab.estimation.tables import to_dataframe
+
+        return to_dataframe(self, solution, gps_week)
+
+    def to_xarray(self, solution: str = "smoother", *, gps_week: int | None = None) -> Any:
+        """One solution as an ``xarray.Dataset`` on ``time`` (GPST ``datetime64`` when the GPS
+        week is known, as :meth:`to_dataframe`, else seconds), vectors on labelled dimensions
+        (``ned``, ``rpy``, ``xyz``, ``<block>_component``), units in each variable's
+        ``attrs``. Needs xarray (``navlab[tables]``). See :mod:`navlab.estimation.tables`."""
+        from navlab.estimation.tables import to_xarray
+
+        return to_xarray(self, solution, gps_week)
+
     def solution(self, which: str = "filter") -> Solution:
         """``"filter"`` or ``"smoother"``."""
         if which == "filter":

@@ -1,0 +1,29 @@
+# Estimator for the shipped scenario paper4_dvl_gap (Gade's Paper IV Figure 5: 1 nmi/h IMU,
+# 600 kHz DVL with Gauss–Markov errors, position fixes for the first 500 s and the last 300 s
+# of 8000 s; docs/paper4.md):
+#   navlab simulate paper4_dvl_gap -o paper4_dvl_gap.h5
+#   cp src/navlab/configs/paper4_dvl_gap.yaml . && navlab process paper4_dvl_gap.yaml -o result.h5
+# (`dataset` is relative to this file), or from Python: docs/python_api.md.
+# The DVL's scale factor (0.2 %), bias (1 mm/s) and misalignment (0.1° = 0.0017453 rad) as the
+# scenario's Gauss–Markov processes (τ = 1800 s); depth and fixes white with the streams' σ.
+# The navigation preset's IMU misalignments (5″ gyro, 10″ accelerometer: 10″·g = 47 µg, more
+# than its 30 µg turn-on bias) are estimated: without these states the attitude NEES is 4-10
+# instead of 3. Its scale factors (5 / 100 ppm) are not: on this straight level line they act
+# as constant biases, which the bias states absorb (the NEES is the same with or without
+# them). Otherwise the configuration of benchmarks/paper4_figure5.py (`estimator_config`):
+# heading σ from gyrocompassing, 0.02°/cos(45°); no χ² gate.
+dataset: paper4_dvl_gap.h5
+imu: {stream: imu, spec: navigation, misalignment: true}
+streams:
+  dvl:
+    model: dvl
+    options: {scale_sigma: [0.002, 0.002, 0.002], scale_tau: 1800.0,
+              bias_sigma: [0.001, 0.001, 0.001], bias_tau: 1800.0,
+              misalignment_sigma: [0.0017453292519943296, 0.0017453292519943296,
+                                   0.0017453292519943296],
+              misalignment_tau: 1800.0}
+  depth: {model: depth}
+  position: {model: gnss_position}
+init: {mode: truth, sigma_pos_m: [1.0, 1.0, 1.0], sigma_vel_mps: 0.01,
+       sigma_att_deg: [0.005, 0.005, 0.0282842712474619]}
+filter: {output_rate_hz: 0.1, gate_prob: null}
