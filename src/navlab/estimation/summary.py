@@ -146,11 +146,12 @@ def print_summary(result: Any, truth: Any = None, console: Console | None = None
 def _print_errors(result: Any, truth: Any, console: Console) -> None:
     """The actual error vs predicted σ table."""
     stats = error_summary(result, truth)
-    err = Table(title="actual error vs predicted σ")
+    err = Table(title="actual error vs predicted σ (RMS of error/σ ≈ 1 when the σ are honest)")
     err.add_column("quantity")
     for name in stats:
         err.add_column(f"{name} RMS error", justify="right")
-        err.add_column(f"{name} mean σ", justify="right")
+        err.add_column(f"{name} RMS σ", justify="right")
+        err.add_column(f"{name} error/σ", justify="right")
     deg = 57.29577951308232
     for ax, unit, scale in (("horizontal", "m", 1.0), ("north", "m", 1.0), ("east", "m", 1.0),
                             ("down", "m", 1.0), ("roll", "°", deg), ("pitch", "°", deg),
@@ -158,6 +159,7 @@ def _print_errors(result: Any, truth: Any, console: Console) -> None:
         cells = []
         for st in stats.values():
             a = st.get(ax) or {}
-            cells += [_fmt(a.get("rms"), scale), _fmt(a.get("mean_sigma"), scale)]
+            cells += [_fmt(a.get("rms"), scale), _fmt(a.get("rms_sigma"), scale),
+                      _fmt(a.get("rms_normalised"), digits=2)]
         err.add_row(escape(f"{ax} [{unit}]"), *cells)
     console.print(err)

@@ -119,13 +119,11 @@ def _errors(s: dict[str, Any]) -> str:
             if ax not in st:
                 continue
             a = st[ax]
-            ratio = (a["rms"] / a["mean_sigma"] if a["rms"] is not None and a["mean_sigma"]
-                     else None)
             rows.append([_e(which), _e(st["reference"]), _e(f"{ax} [{unit}]"),
-                         _num(a["rms"], k), _num(a["max_abs"], k), _num(a["mean_sigma"], k),
-                         _num(ratio, fmt=".3g")])
-    return _table(["solution", "reference", "quantity", "RMS error", "max |error|", "mean σ",
-                   "RMS / mean σ"], rows, left=3)
+                         _num(a["rms"], k), _num(a["max_abs"], k),
+                         _num(a.get("rms_sigma"), k), _num(a.get("rms_normalised"), fmt=".3g")])
+    return _table(["solution", "reference", "quantity", "RMS error", "max |error|", "RMS σ",
+                   "RMS of error/σ (≈ 1)"], rows, left=3)
 
 
 def _verdict(v: dict[str, Any]) -> str:

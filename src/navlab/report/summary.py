@@ -59,15 +59,22 @@ def innovation_stats(inn: dict[str, Any]) -> dict[str, Any]:
 
 
 def _axis_stats(e: np.ndarray, s: np.ndarray) -> dict[str, float | None]:
+    """RMS and max |e|, mean and RMS σ, and RMS of e/σ (over σ > 0): the honest ratio, ≈ 1
+    for a consistent estimator — RMS error / mean σ over-states it when σ varies (outages)."""
     if e.size == 0:
-        return {"rms": None, "max_abs": None, "mean_sigma": None}
+        return {"rms": None, "max_abs": None, "mean_sigma": None, "rms_sigma": None,
+                "rms_normalised": None}
+    pos = np.isfinite(s) & (s > 0) & np.isfinite(e)
+    z = e[pos] / s[pos]
     return {"rms": _f(np.sqrt(np.mean(e**2))), "max_abs": _f(np.max(np.abs(e))),
-            "mean_sigma": _f(np.mean(s))}
+            "mean_sigma": _f(np.mean(s)), "rms_sigma": _f(np.sqrt(np.mean(s**2))),
+            "rms_normalised": _f(np.sqrt(np.mean(z**2))) if z.size else None}
 
 
 def error_stats(err: NavErrors) -> dict[str, Any]:
-    """RMS, max |e| and mean σ of the errors: horizontal (√(eN²+eE²), σ √(σN²+σE²)), per
-    position axis [m], and (when present) per velocity axis [m/s] and Euler angle [rad]."""
+    """RMS, max |e|, mean and RMS σ, RMS of e/σ (:func:`_axis_stats`): horizontal
+    (√(eN²+eE²), σ √(σN²+σE²)), per position axis [m], and (when present) per velocity axis
+    [m/s] and Euler angle [rad]."""
     out: dict[str, Any] = {"reference": err.reference, "samples": int(err.t.size)}
     dp, sp = err.dp_N, err.sigma_p
     out["horizontal"] = _axis_stats(np.hypot(dp[:, 0], dp[:, 1]), np.hypot(sp[:, 0], sp[:, 1]))
