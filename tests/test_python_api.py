@@ -125,12 +125,12 @@ def test_gps_week_of_an_imported_dataset():
     assert gps_week(ds) == 2374  # the file's first epoch: week 2374, 604799 s
     first = next(iter(imp.streams.values()))
     assert first.t[0] == pytest.approx(604799.0)
-    other = Stream("other", "gnss_position", np.array([0.0]), {"p_EB_E": np.ones((1, 3))},
+    other = Stream("other", "gnss_position", np.array([0.0]), {"p_ES_E": np.ones((1, 3))},
                    sigma=np.ones((1, 3)), params={"gps_week": 2000})
-    with pytest.raises(ValueError, match="different params\\['gps_week'\\].*other: 2000"):
+    with pytest.raises(ValueError, match=r"different params\[.gps_week.\].*other: 2000"):
         gps_week(Dataset(streams=[*imp.streams.values(), other]))
     assert gps_week(Dataset(streams=[Stream("a", "gnss_position", np.array([0.0]),
-                                            {"p_EB_E": np.ones((1, 3))},
+                                            {"p_ES_E": np.ones((1, 3))},
                                             sigma=np.ones((1, 3)))])) is None
 
 

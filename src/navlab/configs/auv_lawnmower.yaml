@@ -12,7 +12,7 @@ dataset: auv_lawnmower.h5
 imu: {stream: imu, spec: tactical, scale_factors: true, misalignment: true}
 streams:
   dvl:
-    model: dvl
+    model: dvl_bottom_track
     options: {scale_sigma: [0.003, 0.003, 0.003], bias_sigma: [0.002, 0.002, 0.002],
               misalignment_sigma: [0.001745, 0.001745, 0.001745]}
   depth: {model: depth}

@@ -16,7 +16,7 @@ dataset: paper4_dvl_gap.h5
 imu: {stream: imu, spec: navigation, misalignment: true}
 streams:
   dvl:
-    model: dvl
+    model: dvl_bottom_track
     options: {scale_sigma: [0.002, 0.002, 0.002], scale_tau: 1800.0,
               bias_sigma: [0.001, 0.001, 0.001], bias_tau: 1800.0,
               misalignment_sigma: [0.0017453292519943296, 0.0017453292519943296,
