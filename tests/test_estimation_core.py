@@ -33,7 +33,7 @@ def _spd(rng, n, scale=1.0):
 
 # --------------------------------------------------------------------------- blocks / layout
 def test_standard_blocks_values():
-    rw = random_walk("acc_bias", ["x", "y", "z"], sigma0=0.1, root_psd=[1e-3, 2e-3, 3e-3])
+    rw = random_walk("accel_bias", ["x", "y", "z"], sigma0=0.1, root_psd=[1e-3, 2e-3, 3e-3])
     np.testing.assert_array_equal(rw.F, np.zeros((3, 3)))
     np.testing.assert_allclose(np.diag(rw.Q), [1e-6, 4e-6, 9e-6])
     np.testing.assert_allclose(rw.P0, 0.01 * np.eye(3))

@@ -116,7 +116,7 @@ def _offsets(blocks):
 
 @pytest.mark.parametrize("sf, mis, tg, ta", [(True, True, 300.0, 200.0), (False, False, None, None),
                                              (True, False, None, 100.0), (False, True, 50.0, None)])
-@pytest.mark.parametrize("blocks", [FQ_BLOCKS, ("pos", "vel", "att", "acc_bias"),
+@pytest.mark.parametrize("blocks", [FQ_BLOCKS, ("pos", "vel", "att", "accel_bias"),
                                     ("vel", "att", "gyro_bias", "gyro_scale")])
 def test_compiled_ins_FQ_equals_block_dictionaries(sf, mis, tg, ta, blocks):
     nav, comp, mean = _chunk(mis=mis)
@@ -193,8 +193,8 @@ def test_compiled_feedback_equals_rotation_formulas():
     for _ in range(20):
         dx = {"pos": rng.normal(size=3) * [1e-5, 1e-5, 3.0], "vel": rng.normal(size=3),
               "att": rng.normal(size=3) * 1e-2, "gyro_bias": rng.normal(size=3) * 1e-6,
-              "acc_scale": rng.normal(size=3) * 1e-4,
-              "acc_misalignment": rng.normal(size=6) * 1e-4}
+              "accel_scale": rng.normal(size=3) * 1e-4,
+              "accel_misalignment": rng.normal(size=6) * 1e-4}
         new, c = apply_correction(nav, comp, dx)
         p = dx["pos"]
         R_EL = nav.R_EL @ rotvec2R([p[0], p[1], 0.0])
@@ -208,9 +208,9 @@ def test_compiled_feedback_equals_rotation_formulas():
         for k in ("pos", "vel", "att"):
             np.testing.assert_allclose(err[k], dx[k], rtol=1e-9, atol=1e-14)
         np.testing.assert_array_equal(c.bias_g, comp.bias_g + dx["gyro_bias"])
-        np.testing.assert_array_equal(c.scale_a, comp.scale_a + dx["acc_scale"])
+        np.testing.assert_array_equal(c.scale_a, comp.scale_a + dx["accel_scale"])
         np.testing.assert_array_equal(c.mis_a, comp.mis_a
-                                      + misalignment_from_angles(dx["acc_misalignment"]))
+                                      + misalignment_from_angles(dx["accel_misalignment"]))
         np.testing.assert_array_equal(c.mis_g, comp.mis_g)
         J = reset_jacobian(dx)
         Rm = rotvec2R([-p[0], -p[1], 0.0])
@@ -231,8 +231,8 @@ def test_fast_feedback_still_refuses_bad_input():
     with pytest.raises(ValueError, match=r"scale_g must be > −1"):
         apply_correction(nav, comp, {"gyro_scale": [-2.0, 0.0, 0.0]})
     with pytest.raises(ValueError, match="near-singular"):
-        apply_correction(nav, comp, {"acc_scale": [-0.999, 0.0, 0.0],
-                                     "acc_misalignment": [0.9, 0, 0, 0, 0, 0]})
+        apply_correction(nav, comp, {"accel_scale": [-0.999, 0.0, 0.0],
+                                     "accel_misalignment": [0.9, 0, 0, 0, 0, 0]})
 
 
 def test_validated_propagate_equals_checked_propagate():

@@ -27,8 +27,8 @@ from navlab.ins.error_model import (
 from navlab.ins.strapdown import misalignment_angles, misalignment_from_angles
 from navlab.rotations import zyx2R
 
-BLOCKS = ("pos", "vel", "att", "gyro_bias", "acc_bias", "gyro_scale", "acc_scale",
-          "gyro_misalignment", "acc_misalignment")
+BLOCKS = ("pos", "vel", "att", "gyro_bias", "accel_bias", "gyro_scale", "accel_scale",
+          "gyro_misalignment", "accel_misalignment")
 OFF = dict(zip(BLOCKS, np.cumsum([0] + [BLOCK_SIZES[b] for b in BLOCKS])[:-1], strict=True))
 NX = sum(BLOCK_SIZES[b] for b in BLOCKS)
 
@@ -86,11 +86,11 @@ PERTURB = {
     "vel": [0.05, -0.08, 0.03],
     "att": [1e-3, -2e-3, 1.5e-3],
     "gyro_bias": [2e-6, -3e-6, 1e-6],
-    "acc_bias": [2e-3, 1e-3, -3e-3],
+    "accel_bias": [2e-3, 1e-3, -3e-3],
     "gyro_scale": [1e-4, -2e-4, 3e-4],
-    "acc_scale": [3e-4, 2e-4, -1e-4],
+    "accel_scale": [3e-4, 2e-4, -1e-4],
     "gyro_misalignment": [2e-4, -3e-4, 1e-4, 3e-4, -2e-4, 1.5e-4],
-    "acc_misalignment": [3e-4, 1e-4, -2e-4, 2e-4, -1e-4, 3e-4],
+    "accel_misalignment": [3e-4, 1e-4, -2e-4, 2e-4, -1e-4, 3e-4],
 }
 
 
@@ -161,7 +161,7 @@ def test_apply_correction_inverts_nav_error():
     for k in ("pos", "vel", "att"):
         np.testing.assert_allclose(e[k], dx[k], rtol=1e-9, atol=1e-14)
     np.testing.assert_allclose(c2.bias_g - comp.bias_g, dx["gyro_bias"], atol=1e-18)
-    np.testing.assert_allclose(c2.scale_a - comp.scale_a, dx["acc_scale"], atol=1e-18)
+    np.testing.assert_allclose(c2.scale_a - comp.scale_a, dx["accel_scale"], atol=1e-18)
     with pytest.raises(ValueError, match="unknown blocks"):
         apply_correction(s, comp, {"position": np.zeros(3)})
     with pytest.raises(ValueError, match="'vel'"):
@@ -230,7 +230,7 @@ def test_blocks_and_bad_input():
     F = F_ins(s, [0, 0, -9.8], [0, 0, 1e-4], comp, gyro_bias_tau=100.0)
     np.testing.assert_allclose(F["gyro_bias", "gyro_bias"], -np.eye(3) / 100.0)
     assert all(b.shape == (3, 3) for b in F.values())
-    M = assemble(F, ("pos", "vel", "att", "gyro_bias", "acc_bias"))
+    M = assemble(F, ("pos", "vel", "att", "gyro_bias", "accel_bias"))
     assert M.shape == (15, 15)
     assert set(BLOCK_SIZES) >= {r for r, _ in F}
     with pytest.raises(ValueError, match="unknown block"):
@@ -242,7 +242,7 @@ def test_blocks_and_bad_input():
     with pytest.raises(ValueError, match="gyro_arw"):
         Q_ins(-1.0, 0.0)
     # state-space PSD blocks equal the assembled G Q Gᵀ
-    rows = ("pos", "vel", "att", "gyro_bias", "acc_bias")
+    rows = ("pos", "vel", "att", "gyro_bias", "accel_bias")
     noises = ("gyro_arw", "acc_vrw", "gyro_bias_rw", "acc_bias_rw")
     Qs = Q_state(s, comp, gyro_arw=1e-4, acc_vrw=1e-3, gyro_bias_rw=1e-7, acc_bias_rw=1e-6)
     Gm = assemble(G_ins(s, comp), rows, noises)
@@ -250,7 +250,7 @@ def test_blocks_and_bad_input():
     np.testing.assert_allclose(assemble(Qs, rows), Gm @ Qm @ Gm.T, rtol=1e-14, atol=1e-30)
     # G for white noise equals the bias columns of F (noise enters like a bias)
     G = G_ins(s, comp)
-    np.testing.assert_allclose(G["vel", "acc_vrw"], F["vel", "acc_bias"])
+    np.testing.assert_allclose(G["vel", "acc_vrw"], F["vel", "accel_bias"])
     np.testing.assert_allclose(G["att", "gyro_arw"], F["att", "gyro_bias"])
     assert np.allclose(zyx2R(0, 0, 0), np.eye(3))
 
@@ -293,7 +293,7 @@ def test_compensation_inverts_the_sensor_model_in_kernel_and_numpy():
     assert np.abs(off.v_EB_L - ref.v_EB_L).max() > 1e-4
 
 
-@pytest.mark.parametrize("block", ["gyro_misalignment", "acc_misalignment"])
+@pytest.mark.parametrize("block", ["gyro_misalignment", "accel_misalignment"])
 def test_misalignment_columns_are_sharp(linearisation, block, monkeypatch):
     """The F check fails if the misalignment columns use the transposed element order."""
     import navlab.ins.error_model as em
@@ -309,20 +309,20 @@ def test_misalignment_columns_are_sharp(linearisation, block, monkeypatch):
 def test_misalignment_feedback_and_bad_input():
     s, comp = _nominal()
     d = np.array([1e-4, -2e-4, 3e-4, -4e-4, 5e-4, -6e-4])
-    _, c2 = apply_correction(s, comp, {"gyro_misalignment": d, "acc_misalignment": -d})
+    _, c2 = apply_correction(s, comp, {"gyro_misalignment": d, "accel_misalignment": -d})
     np.testing.assert_allclose(c2.mis_g - comp.mis_g, misalignment_from_angles(d), atol=1e-19)
     np.testing.assert_allclose(c2.mis_a - comp.mis_a, misalignment_from_angles(-d), atol=1e-19)
     J = reset_jacobian({"gyro_misalignment": d})
     assert "gyro_misalignment" not in J  # additive feedback: identity reset
-    with pytest.raises(ValueError, match="'acc_misalignment' must be 6"):
-        apply_correction(s, comp, {"acc_misalignment": np.zeros(3)})
+    with pytest.raises(ValueError, match="'accel_misalignment' must be 6"):
+        apply_correction(s, comp, {"accel_misalignment": np.zeros(3)})
     with pytest.raises(ValueError, match=r"mis_g.*zero diagonal"):
         Compensation(mis_g=np.eye(3) * 1e-3)
     with pytest.raises(ValueError, match=r"mis_a.*shape"):
         Compensation(mis_a=np.zeros(6))
     F = F_ins(s, [0, 0, -9.8], [0.1, 0, 0.2], comp, misalignment=True)
     assert F["att", "gyro_misalignment"].shape == (3, 6)
-    assert F["vel", "acc_misalignment"].shape == (3, 6)
+    assert F["vel", "accel_misalignment"].shape == (3, 6)
     # instantaneous columns: −R A⁻¹ e_i x_j for the pair (i, j)
     Ai = np.linalg.inv(comp.sensor_matrix("g"))
     w = np.array([0.1, 0, 0.2])

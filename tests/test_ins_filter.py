@@ -401,10 +401,10 @@ def test_scale_factor_states_estimated():
     model = ImuErrorModel.from_spec(spec, scale_factors=True)
     run = run_filter(imu, [g], [GnssDouble(g)], _init(truth, 12),
                      FilterConfig(output_rate_hz=1.0), imu_model=model)
-    assert "gyro_scale" in run.layout and "acc_scale" in run.layout
+    assert "gyro_scale" in run.layout and "accel_scale" in run.layout
     sm = smooth(run)
     for blk, true in (("gyro_scale", imu_o.truth.gyro_scale_factor),
-                      ("acc_scale", imu_o.truth.accel_scale_factor)):
+                      ("accel_scale", imu_o.truth.accel_scale_factor)):
         est = sm.epoch_est[blk][-1]
         sig = sm.result.block_sigma(blk)[-1]
         assert np.all(np.abs(est - true) < 3.5 * sig), (blk, est, true, sig)
@@ -443,7 +443,7 @@ def test_misalignment_states_estimated():
         assert run.layout.block("gyro_misalignment").n == 6
         sm = smooth(run)
         for blk, M in (("gyro_misalignment", imu_o.truth.gyro_misalignment),
-                       ("acc_misalignment", imu_o.truth.accel_misalignment)):
+                       ("accel_misalignment", imu_o.truth.accel_misalignment)):
             est = sm.epoch_est[blk][-1]
             sig = sm.result.block_sigma(blk)[-1]
             true = misalignment_angles(M)
@@ -698,8 +698,8 @@ def test_misalignment_config_switch_and_errors():
     with pytest.raises(ValueError, match=r"imu\.misalignment: the spec's gyro_misalignment"):
         build_layout(_init(truth, 0), ImuErrorModel.from_spec(SPEC, misalignment=True), [])
     lay = build_layout(_init(truth, 0), m, [])
-    assert lay.block("acc_misalignment").n == 6
-    assert tuple(lay.names[-2:]) == ("gyro_misalignment", "acc_misalignment")
+    assert lay.block("accel_misalignment").n == 6
+    assert tuple(lay.names[-2:]) == ("gyro_misalignment", "accel_misalignment")
 
 
 # --------------------------------------------------------------------------- Monte Carlo

@@ -37,8 +37,8 @@ from navlab.sim.trajectory import InitialState, Segment, Trajectory
 RNG = np.random.default_rng(20261214)
 OMEGA_RAW = np.array([0.3, -0.2, 0.45])  # raw gyro rate [rad/s] (large: lever-arm terms matter)
 EPS = {"pos": np.array([1e-8, 1e-8, 1e-3]), "vel": 1e-4, "att": 1e-7, "gyro_bias": 1e-6,
-       "acc_bias": 1e-4, "gyro_scale": 1e-6, "acc_scale": 1e-6, "gyro_misalignment": 1e-6,
-       "acc_misalignment": 1e-6}
+       "accel_bias": 1e-4, "gyro_scale": 1e-6, "accel_scale": 1e-6, "gyro_misalignment": 1e-6,
+       "accel_misalignment": 1e-6}
 EPS_OWN = 1e-6
 P_EO_E = None  # set per state (a transponder 800 m away)
 
@@ -446,7 +446,7 @@ def test_bad_input_is_reported():
         m.apply_feedback({"dvl.bias": [1.0, 2.0]})
     with pytest.raises(ValueError, match="gyro_blocks"):
         GnssVelocity(stream("gnss_velocity", {"v_EB_E": [[0.0, 0, 0]]},
-                            sigma=np.ones((1, 3))), gyro_blocks=("acc_bias",))
+                            sigma=np.ones((1, 3))), gyro_blocks=("accel_bias",))
     r = stream("range", {"range": [10.0], "transponder_id": [1]}, sigma=np.ones((1, 1)))
     with pytest.raises(ValueError, match="no position for transponder 1"):
         Range(r)

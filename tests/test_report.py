@@ -54,8 +54,8 @@ def synthetic_run(seed=11, M=600, dt=0.5):
         sols.append(solution_from_truth(
             t, dp_N=rng.normal(0, s[0], (M, 3)), dv_N=rng.normal(0, s[1], (M, 3)),
             drpy=rng.normal(0, s[2], (M, 3)), sig=s,
-            sensors={"acc_bias": np.column_stack([est, est, est])},
-            sigma_sensors={"acc_bias": np.full((M, 3), 2e-5 * f)}))
+            sensors={"accel_bias": np.column_stack([est, est, est])},
+            sigma_sensors={"accel_bias": np.full((M, 3), 2e-5 * f)}))
     inn = {"gnss": _innovations(rng, 300, 3, 1.5, n_out=3), "depth": _innovations(rng, 200, 1,
                                                                                    0.1)}
     rej = [(inn["gnss"]["t"][i], "gnss", inn["gnss"]["nis"][i]) for i in range(300)
@@ -63,12 +63,12 @@ def synthetic_run(seed=11, M=600, dt=0.5):
     res = Result(sols[0], sols[1], inn,
                  {"t": np.array([r[0] for r in rej]), "stream": [r[1] for r in rej],
                   "nis": np.array([r[2] for r in rej])},
-                 {"gnss": np.array([0.5, 0.0, -1.0])}, {"acc_bias": ["x", "y", "z"]},
+                 {"gnss": np.array([0.5, 0.0, -1.0])}, {"accel_bias": ["x", "y", "z"]},
                  "config: synthetic", "ab" * 32)
     tt = np.arange(0.0, 302.0, 0.1)
     truth = _truth_series(tt)
-    truth.sensor_errors = {"imu": Series(tt, {"acc_bias": np.full((tt.size, 3), 1e-4)},
-                                         units={"acc_bias": "m/s^2"}, name="errors.imu")}
+    truth.sensor_errors = {"imu": Series(tt, {"accel_bias": np.full((tt.size, 3), 1e-4)},
+                                         units={"accel_bias": "m/s^2"}, name="errors.imu")}
     tg = np.arange(1.0, 300.0, 1.0)
     pg = circle_truth(tg)["p_EB_E"] + rng.normal(0, 1.0, (tg.size, 3))
     gnss = Stream("gnss", "gnss_position", tg, {"p_EB_E": pg}, sigma=np.ones((tg.size, 3)))
@@ -207,7 +207,7 @@ def test_report_files_and_page(report):
     assert not any(re.match(r"[a-z]+://|//", u) for u in page.links), page.links
     assert "script" not in page.tags and "link" not in page.tags
     text = report.index.read_text()
-    assert "synthetic run" in text and "acc_bias" in text
+    assert "synthetic run" in text and "accel_bias" in text
 
 
 def test_report_without_truth_or_smoother(run, tmp_path):

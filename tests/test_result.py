@@ -100,7 +100,7 @@ def test_result_round_trip_hdf5(tmp_path):
         for k in ("t", "n_EB_E", "z_EB", "lat", "lon", "height", "v_EB_N", "roll", "pitch",
                   "yaw", "omega_IB_B", "sigma_p_EB_N", "sigma_v_EB_N", "sigma_rpy"):
             assert np.array_equal(getattr(a, k), getattr(b, k)), (which, k)
-        assert a.sensors.keys() == b.sensors.keys() == {"gyro_bias", "acc_bias"}
+        assert a.sensors.keys() == b.sensors.keys() == {"gyro_bias", "accel_bias"}
         for k in a.sensors:
             assert np.array_equal(a.sensors[k], b.sensors[k])
             assert np.array_equal(a.sigma_sensors[k], b.sigma_sensors[k])

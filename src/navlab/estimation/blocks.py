@@ -7,6 +7,15 @@ solution ``nav`` (whatever object the navigation equations hand over), and cross
 to other blocks are returned by name from ``cross_F(nav)`` as ``{(row_block, col_block): array}``.
 Units are those of the block's components (SI); ``Q_b`` is in (unit)²/s.
 
+Every block also says how its **nominal** (the estimate the error is measured from) behaves:
+``oplus`` — the ⊕ that applies an error to it (``"add"``: ``x̂ + δx``; ``"rotation"``: the
+nominal is a rotation matrix and ``R_true = exp(S(δx)) R̂``), ``nominal0`` its initial value,
+``tau`` the correlation times of a Gauss–Markov mean (the nominal decays as ``e^{−Δt/τ}``
+between updates; ``None``: constant mean), ``truth`` the key of its true value in a simulated
+dataset's truth, and ``shared`` whether it is a world state that several measurement models may
+declare (ocean current, a transponder position, a map bias): equal declarations of a shared
+block by name are one block.
+
 ``ErrorState`` orders the blocks into one vector. Nothing outside this module knows an index:
 use ``slice(name)``, ``index(name, component)``, ``split``/``join`` and ``assemble_H``.
 """
@@ -14,7 +23,7 @@ use ``slice(name)``, ``index(name, component)``, ``split``/``join`` and ``assemb
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -74,7 +83,10 @@ class StateBlock:
     ``F`` (n, n) and ``Q`` (n, n) are constant arrays or callables ``f(nav) -> (n, n)``;
     ``cross_F`` is ``None``, a mapping or a callable ``f(nav) -> {(row, col): (n_row, n_col)}``
     giving couplings to other blocks (one of ``row``/``col`` is normally this block).
-    ``P0`` is the initial covariance (n, n).
+    ``P0`` is the initial covariance (n, n). Nominal (see the module docstring): ``oplus``
+    ``"add"`` or ``"rotation"`` (3 components), ``nominal0`` (n,) or (3, 3) (default zeros /
+    identity), ``tau`` (n,) [s] Gauss–Markov mean decay (``None``: constant), ``truth`` (truth
+    key), ``shared`` (a world state seen by several models).
     """
 
     name: str
@@ -84,6 +96,11 @@ class StateBlock:
     Q: MatrixSource
     cross_F: CrossSource | None = None
     description: str = ""
+    oplus: str = "add"
+    nominal0: Any = None
+    tau: Any = None
+    truth: str | None = None
+    shared: bool = False
     _index: dict[str, int] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -103,7 +120,41 @@ class StateBlock:
             if not callable(M):
                 object.__setattr__(self, what,
                                    _check_matrix(M, (n, n), f"block {self.name!r}: {what}"))
+        if self.oplus not in ("add", "rotation"):
+            raise ValueError(f"block {self.name!r}: oplus must be 'add' or 'rotation', got "
+                             f"{self.oplus!r}")
+        if self.oplus == "rotation" and n != 3:
+            raise ValueError(f"block {self.name!r}: a rotation block has 3 components")
+        shape = (3, 3) if self.oplus == "rotation" else (n,)
+        x0 = (np.eye(3) if self.oplus == "rotation" else np.zeros(n)) \
+            if self.nominal0 is None else np.broadcast_to(
+                np.asarray(self.nominal0, dtype=float), shape).copy()
+        if not np.all(np.isfinite(x0)):
+            raise ValueError(f"block {self.name!r}: nominal0 must be finite, got {x0}")
+        object.__setattr__(self, "nominal0", x0)
+        if self.tau is not None:
+            tau = _per_component(self.tau, n, "tau", self.name)
+            if np.any(tau <= 0):
+                raise ValueError(f"block {self.name!r}: tau must be > 0, got {tau}")
+            if self.oplus == "rotation" and not np.all(tau == tau[0]):
+                raise ValueError(f"block {self.name!r}: a rotation block decays with one tau")
+            object.__setattr__(self, "tau", tau)
         object.__setattr__(self, "_index", {c: i for i, c in enumerate(comps)})
+
+    def same_as(self, other: StateBlock) -> bool:
+        """True if ``other`` declares the same block (name, components, P0, dynamics,
+        nominal): a shared world state seen by several models."""
+        def eq(a: Any, b: Any) -> bool:
+            if a is None or b is None:
+                return a is b
+            if callable(a) or callable(b):
+                return a is b
+            return bool(np.array_equal(np.asarray(a), np.asarray(b)))
+        return (self.name == other.name and self.components == other.components
+                and self.oplus == other.oplus and eq(self.P0, other.P0)
+                and eq(self.F, other.F) and eq(self.Q, other.Q)
+                and eq(self.nominal0, other.nominal0) and eq(self.tau, other.tau)
+                and self.cross_F is None and other.cross_F is None)
 
     @property
     def n(self) -> int:
@@ -187,8 +238,9 @@ def gauss_markov(name: str, components: int | Sequence[str], sigma: Any, tau: An
     if np.any(tau_arr <= 0):
         raise ValueError(f"block {name!r}: tau must be > 0, got {tau_arr}")
     Q = np.array([gauss_markov_psd(si, ti) for si, ti in zip(s, tau_arr, strict=True)])
-    return _diag_block(name, comps, s if sigma0 is None else sigma0, -1.0 / tau_arr, Q,
-                       "first-order Gauss-Markov")
+    b = _diag_block(name, comps, s if sigma0 is None else sigma0, -1.0 / tau_arr, Q,
+                    "first-order Gauss-Markov")
+    return replace(b, tau=tau_arr)
 
 
 TermsSource = Callable[[Any], Mapping[tuple[str, str], Array]]
@@ -210,18 +262,27 @@ class ErrorState:
                  cross_F: Mapping[tuple[str, str], MatrixSource] | None = None,
                  F_terms: TermsSource | None = None, Q_terms: TermsSource | None = None,
                  ignore_absent: bool = False) -> None:
-        self.blocks: tuple[StateBlock, ...] = tuple(blocks)
-        if not self.blocks:
-            raise ValueError("ErrorState needs at least one block")
+        kept: list[StateBlock] = []
         self._slices: dict[str, slice] = {}
         start = 0
-        for b in self.blocks:
+        for b in blocks:
             if not isinstance(b, StateBlock):
                 raise TypeError(f"ErrorState blocks must be StateBlock, got {type(b).__name__}")
             if b.name in self._slices:
+                first = kept[[k.name for k in kept].index(b.name)]
+                if b.shared and first.shared and b.same_as(first):
+                    continue  # a world state declared again: one block
+                if b.shared or first.shared:
+                    raise ValueError(f"shared block {b.name!r} is declared twice with different "
+                                     "components, uncertainty, dynamics or nominal; declare it "
+                                     "the same way everywhere (or once)")
                 raise ValueError(f"duplicate block name {b.name!r}")
+            kept.append(b)
             self._slices[b.name] = slice(start, start + b.n)
             start += b.n
+        self.blocks: tuple[StateBlock, ...] = tuple(kept)
+        if not self.blocks:
+            raise ValueError("ErrorState needs at least one block")
         self.n: int = start
         self._by_name = {b.name: b for b in self.blocks}
         self._cross = dict(cross_F or {})

@@ -54,7 +54,7 @@ class FilterInit:
     tilt about east, heading); ``P_att`` optionally the full attitude covariance in N [rad²];
     ``comp``: initial IMU compensation (default zero); ``P_align`` optionally the joint
     covariance (9, 9) of ``[δψ (N), δb_g (B), δb_a (B)]`` from an alignment
-    (:attr:`navlab.ins.Alignment.P`): it replaces the ``att``, ``gyro_bias`` and ``acc_bias``
+    (:attr:`navlab.ins.Alignment.P`): it replaces the ``att``, ``gyro_bias`` and ``accel_bias``
     blocks of the initial covariance and their cross-covariances (:meth:`P0`)."""
 
     nav: NavState
@@ -80,7 +80,7 @@ class FilterInit:
                              f"{A.shape}")
         R_LN = self.nav.R_NL.T
         parts = [(nm, i, R_LN if nm == "att" else np.eye(3))
-                 for i, nm in enumerate(("att", "gyro_bias", "acc_bias")) if nm in layout]
+                 for i, nm in enumerate(("att", "gyro_bias", "accel_bias")) if nm in layout]
         for na, ia, Ta in parts:
             for nb, ib, Tb in parts:
                 P[layout.slice(na), layout.slice(nb)] = \

@@ -72,8 +72,8 @@ __all__ = [
     "smooth",
 ]
 
-INS_BLOCKS = ("pos", "vel", "att", "gyro_bias", "acc_bias", "gyro_scale", "acc_scale",
-              "gyro_misalignment", "acc_misalignment")
+INS_BLOCKS = ("pos", "vel", "att", "gyro_bias", "accel_bias", "gyro_scale", "accel_scale",
+              "gyro_misalignment", "accel_misalignment")
 _MIS_COMPONENTS = tuple(f"{'xyz'[i]}{'xyz'[j]}" for i, j in MISALIGNMENT_INDEX)
 NAV_KEYS = ("R_EL", "z_EB", "v_EB_L", "R_LB")
 
@@ -93,18 +93,18 @@ def build_layout(init: FilterInit, imu: ImuErrorModel, models: Sequence[Any]) ->
         b = random_constant(name, ("x", "y", "z"), 0.0)
         blocks.append(StateBlock(name, b.components, P0[name], b.F, b.Q))
     for name, sig, q in (("gyro_bias", imu.gyro_bias_sigma, imu.gyro_bias_q),
-                         ("acc_bias", imu.acc_bias_sigma, imu.acc_bias_q)):
+                         ("accel_bias", imu.acc_bias_sigma, imu.acc_bias_q)):
         if sig > 0 or q > 0:
             blocks.append(random_constant(name, ("x", "y", "z"), sig))
     if imu.scale_factors:
         for name, sig in (("gyro_scale", imu.gyro_scale_sigma),
-                          ("acc_scale", imu.acc_scale_sigma)):
+                          ("accel_scale", imu.acc_scale_sigma)):
             if sig <= 0:
                 raise ValueError(f"imu.scale_factors: the spec's {name} σ is 0")
             blocks.append(random_constant(name, ("x", "y", "z"), sig))
     if imu.misalignment:
         for name, sig in (("gyro_misalignment", imu.gyro_mis_sigma),
-                          ("acc_misalignment", imu.acc_mis_sigma)):
+                          ("accel_misalignment", imu.acc_mis_sigma)):
             if sig <= 0:
                 raise ValueError(f"imu.misalignment: the spec's {name} σ is 0")
             blocks.append(random_constant(name, _MIS_COMPONENTS, sig))
@@ -415,15 +415,15 @@ def run_filter(imu_stream: Any, aiding_streams: Mapping[str, Any] | Sequence[Any
     comp = init.comp.copy()
     model_blocks = {m.name: [b.name for b in m.blocks()] for m in models}
     est_names = [nm for nm in layout.names if nm not in ("pos", "vel", "att")]
-    comp_attr = {"gyro_bias": "bias_g", "acc_bias": "bias_a", "gyro_scale": "scale_g",
-                 "acc_scale": "scale_a"}
-    mis_attr = {"gyro_misalignment": "mis_g", "acc_misalignment": "mis_a"}
+    comp_attr = {"gyro_bias": "bias_g", "accel_bias": "bias_a", "gyro_scale": "scale_g",
+                 "accel_scale": "scale_a"}
+    mis_attr = {"gyro_misalignment": "mis_g", "accel_misalignment": "mis_a"}
     est = {nm: (getattr(comp, comp_attr[nm]).copy() if nm in comp_attr
                 else misalignment_angles(getattr(comp, mis_attr[nm])) if nm in mis_attr
                 else np.zeros(layout.block(nm).n)) for nm in est_names}
     gm_decay = {nm: tau for nm, model, tau in
                 (("gyro_bias", imu_model.gyro_bias_model, imu_model.gyro_bias_tau),
-                 ("acc_bias", imu_model.acc_bias_model, imu_model.acc_bias_tau))
+                 ("accel_bias", imu_model.acc_bias_model, imu_model.acc_bias_tau))
                 if model == "gauss_markov" and nm in layout}
 
     # ---- merged measurement schedule

@@ -48,8 +48,8 @@ CSV_HEADER = ("time_s,lat_deg,lon_deg,height_m,vel_n_mps,vel_e_mps,vel_d_mps,rol
               "yaw_deg,sd_north_m,sd_east_m,sd_down_m,sd_vel_n_mps,sd_vel_e_mps,sd_vel_d_mps,"
               "sd_roll_deg,sd_pitch_deg,sd_yaw_deg")
 
-_IMU_UNITS = {"gyro_bias": "rad/s", "acc_bias": "m/s^2", "gyro_scale": "1", "acc_scale": "1",
-              "gyro_misalignment": "rad", "acc_misalignment": "rad"}
+_IMU_UNITS = {"gyro_bias": "rad/s", "accel_bias": "m/s^2", "gyro_scale": "1", "accel_scale": "1",
+              "gyro_misalignment": "rad", "accel_misalignment": "rad"}
 _NAV_ARRAYS = ("n_EB_E", "z_EB", "lat", "lon", "height", "v_EB_N", "roll", "pitch", "yaw",
                "omega_IB_B", "sigma_p_EB_N", "sigma_v_EB_N", "sigma_rpy")
 

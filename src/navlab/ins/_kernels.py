@@ -169,7 +169,7 @@ def _sf_increment(uL, wL, yL, sL, zeta, t1, t2, t3, out):
 @numba.njit(cache=True)
 def nav_loop(
     R_EL, z, v, R_LB, prev, dt, dtheta, dv, comp, a, e2, omega_ie, flags, hold_z,
-    out_every, out_R_EL, out_z, out_v, out_R_LB, acc,
+    out_every, out_R_EL, out_z, out_v, out_R_LB, acc, out_mask,
 ):
     """Integrate all samples; state arrays ``R_EL, z (1,), v, R_LB, prev (7,)`` updated in place.
 
@@ -179,7 +179,8 @@ def nav_loop(
     ``A_g⁻¹`` = (I + S_g + M_g)⁻¹ has off-diagonal elements (misalignment compensation).
     ``flags`` = [coning, sculling, hold]; with ``hold`` the depth is taken from ``hold_z[k]`` and
     the vertical velocity from its differences. Every ``out_every``-th state goes to ``out_*``
-    (``out_every = 0``: none). ``acc`` (N_ACC,) accumulates, see ``strapdown.Accumulated``.
+    (``out_every = 0``: none; ``out_every < 0``: the states after the samples where
+    ``out_mask`` (n,) is non-zero). ``acc`` (N_ACC,) accumulates, see ``strapdown.Accumulated``.
     """
     n = dt.shape[0]
     coning = flags[0] != 0
@@ -341,7 +342,7 @@ def nav_loop(
             prev[i] = dth[i]
             prev[3 + i] = dvk[i]
         prev[6] = T
-        if out_every > 0 and (k + 1) % out_every == 0:
+        if (out_every > 0 and (k + 1) % out_every == 0) or (out_every < 0 and out_mask[k]):
             for i in range(3):
                 out_v[j_out, i] = v[i]
                 for j in range(3):

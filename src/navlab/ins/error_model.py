@@ -9,9 +9,9 @@ sign conventions in ``docs/navigation_equations.md``), blocks of 3 keyed by name
 ``vel``        ``δv = R_LE v_EB_E,true − v_EB_L`` [m/s].
 ``att``        ``δψ``: ``R_EB,true = R_EL exp(S(δψ)) R_LB`` [rad] (Earth-referenced attitude
                error; the tilt relative to the true local level is ``δψ − δθ``).
-``gyro_bias``  ``δb_g = b_g,true − b_g,est`` [rad/s];  ``acc_bias`` ``δb_a`` [m/s²].
-``gyro_scale`` ``δs_g`` [-];  ``acc_scale`` ``δs_a`` [-] (optional).
-``gyro_misalignment`` / ``acc_misalignment`` (6 each, optional): ``δm = m_true − m_est`` [rad] of
+``gyro_bias``  ``δb_g = b_g,true − b_g,est`` [rad/s];  ``accel_bias`` ``δb_a`` [m/s²].
+``gyro_scale`` ``δs_g`` [-];  ``accel_scale`` ``δs_a`` [-] (optional).
+``gyro_misalignment`` / ``accel_misalignment`` (6 each, optional): ``δm = m_true − m_est`` [rad] of
                the six off-diagonal elements of M (order
                :data:`~navlab.ins.strapdown.MISALIGNMENT_INDEX`, as in
                :func:`navlab.sim.errors.misalignment_matrix`).
@@ -47,12 +47,12 @@ from .strapdown import (
 
 Array = NDArray[np.float64]
 
-BLOCK_SIZES = {"pos": 3, "vel": 3, "att": 3, "gyro_bias": 3, "acc_bias": 3, "gyro_scale": 3,
-               "acc_scale": 3, "gyro_misalignment": 6, "acc_misalignment": 6}
+BLOCK_SIZES = {"pos": 3, "vel": 3, "att": 3, "gyro_bias": 3, "accel_bias": 3, "gyro_scale": 3,
+               "accel_scale": 3, "gyro_misalignment": 6, "accel_misalignment": 6}
 CORE_BLOCKS = ("pos", "vel", "att")
-IMU_BLOCKS = ("gyro_bias", "acc_bias")
-SCALE_BLOCKS = ("gyro_scale", "acc_scale")
-MISALIGNMENT_BLOCKS = ("gyro_misalignment", "acc_misalignment")
+IMU_BLOCKS = ("gyro_bias", "accel_bias")
+SCALE_BLOCKS = ("gyro_scale", "accel_scale")
+MISALIGNMENT_BLOCKS = ("gyro_misalignment", "accel_misalignment")
 NOISES = {"gyro_arw": 3, "acc_vrw": 3, "gyro_bias_rw": 3, "acc_bias_rw": 3}
 
 __all__ = [
@@ -178,8 +178,8 @@ def F_ins(
     ``f_IB_B`` [m/s²], ``omega_IB_B`` [rad/s]: compensated IMU values; or ``mean`` from
     :func:`~navlab.ins.strapdown.propagate` (attitude-dependent blocks then use the means over
     the chunk). ``*_bias_tau`` [s]: first-order Gauss–Markov biases (None: random constant or
-    random walk). ``scale_factors`` adds the ``gyro_scale``/``acc_scale`` columns,
-    ``misalignment`` the ``gyro_misalignment``/``acc_misalignment`` columns (3×6).
+    random walk). ``scale_factors`` adds the ``gyro_scale``/``accel_scale`` columns,
+    ``misalignment`` the ``gyro_misalignment``/``accel_misalignment`` columns (3×6).
     """
     comp, R, f_L, Pf, Pw = _inputs(nav, f_IB_B, omega_IB_B, comp, mean)
     a, e2 = ellipsoid.a, ellipsoid.e2
@@ -209,7 +209,7 @@ def F_ins(
     F["vel", "vel"] = -skew(2.0 * w_ie + rho)
     F["vel", "att"] = -skew(f_L)
     F["att", "att"] = -skew(w_ie + rho)
-    for row, key, P in (("vel", "acc", Pf), ("att", "gyro", Pw)):
+    for row, key, P in (("vel", "accel", Pf), ("att", "gyro", Pw)):
         b, sc, mi = _imu_columns(R, P, comp.inverse(key[0]), scale_factors, misalignment)
         F[row, f"{key}_bias"] = b
         if scale_factors:
@@ -219,7 +219,7 @@ def F_ins(
     if gyro_bias_tau is not None:
         F["gyro_bias", "gyro_bias"] = -np.eye(3) / _positive("gyro_bias_tau", gyro_bias_tau)
     if acc_bias_tau is not None:
-        F["acc_bias", "acc_bias"] = -np.eye(3) / _positive("acc_bias_tau", acc_bias_tau)
+        F["accel_bias", "accel_bias"] = -np.eye(3) / _positive("acc_bias_tau", acc_bias_tau)
     return F
 
 
@@ -239,7 +239,7 @@ def G_ins(
         ("vel", "acc_vrw"): -R @ comp.inverse("a"),
         ("att", "gyro_arw"): -R @ comp.inverse("g"),
         ("gyro_bias", "gyro_bias_rw"): np.eye(3),
-        ("acc_bias", "acc_bias_rw"): np.eye(3),
+        ("accel_bias", "acc_bias_rw"): np.eye(3),
     }
 
 
@@ -350,13 +350,13 @@ def apply_correction(
     new = NavState._trusted(nav.t, R_EL, z, v, R_LB, nav.prev_dtheta.copy(), nav.prev_dv.copy(),
                             nav.prev_dt)
     mis = {}
-    for key, blk in (("g", "gyro_misalignment"), ("a", "acc_misalignment")):
+    for key, blk in (("g", "gyro_misalignment"), ("a", "accel_misalignment")):
         M = getattr(comp, f"mis_{key}")
         mis[key] = M + misalignment_from_angles(get[blk]) if blk in get else M.copy()
     c = Compensation._checked(comp.bias_g + get.get("gyro_bias", z3),
-                              comp.bias_a + get.get("acc_bias", z3),
+                              comp.bias_a + get.get("accel_bias", z3),
                               comp.scale_g + get.get("gyro_scale", z3),
-                              comp.scale_a + get.get("acc_scale", z3), mis["g"], mis["a"])
+                              comp.scale_a + get.get("accel_scale", z3), mis["g"], mis["a"])
     return new, c
 
 
@@ -412,8 +412,8 @@ def reset_jacobian(dx: dict[str, ArrayLike]) -> dict[str, Array]:
 # --------------------------------------------------------------------------- compiled F and Q
 
 #: order of the block offsets handed to :func:`_ins_FQ_kernel` (−1 = block not in the layout)
-FQ_BLOCKS = ("pos", "vel", "att", "gyro_bias", "acc_bias", "gyro_scale", "acc_scale",
-             "gyro_misalignment", "acc_misalignment")
+FQ_BLOCKS = ("pos", "vel", "att", "gyro_bias", "accel_bias", "gyro_scale", "accel_scale",
+             "gyro_misalignment", "accel_misalignment")
 
 
 @numba.njit(cache=True)

@@ -429,6 +429,9 @@ def _imu_arrays(t0: float, t, dt, dtheta, dv) -> tuple[Array, Array, Array, Arra
     return t, dt, dtheta, dv
 
 
+_NO_MASK = np.zeros(0, dtype=np.bool_)
+
+
 def _run(state, t, dt, dtheta, dv, comp, ellipsoid, omega_ie, coning, sculling, hold_z,
          out_every, validated=False):
     if validated and t is None:  # checked by the caller: only the kernel's array layout
@@ -463,7 +466,7 @@ def _run(state, t, dt, dtheta, dv, comp, ellipsoid, omega_ie, coning, sculling, 
     flags = np.array([int(coning), int(sculling), int(hold)], dtype=np.int64)
     _kernels.nav_loop(R_EL, z, v, R_LB, prev, dt, dtheta, dv, comp.as_array(), ellipsoid.a,
                       ellipsoid.e2, float(omega_ie), flags, hz, int(out_every), out_R_EL, out_z,
-                      out_v, out_R_LB, acc)
+                      out_v, out_R_LB, acc, _NO_MASK)
     t_end = float(t[-1]) if n else state.t
     final = NavState._trusted(t_end, R_EL, float(z[0]), v, R_LB, prev[0:3].copy(),
                               prev[3:6].copy(), float(prev[6]))

@@ -100,8 +100,8 @@ def plot_sensor_errors(
         if name == "imu":
             if "gyro_bias" in arrays:
                 panels.append((series.t, np.rad2deg(arrays["gyro_bias"]) * 3600, "gyro bias [°/h]"))
-            if "acc_bias" in arrays:
-                panels.append((series.t, arrays["acc_bias"] / 9.80665e-6, "accel bias [µg]"))
+            if "accel_bias" in arrays:
+                panels.append((series.t, arrays["accel_bias"] / 9.80665e-6, "accel bias [µg]"))
             continue
         for key, v in arrays.items():  # the measured − true error of the stream's output fields
             if streams is None or (name in streams and key in streams[name].fields):

@@ -338,15 +338,15 @@ def simulate(
     rows = slice(stride - 1, None, stride)  # IMU samples end at t_imu[1:]
     sensor_errors["imu"] = Series(
         imu.t[rows],
-        {"gyro_bias": imu_t.gyro_bias[rows], "acc_bias": imu_t.accel_bias[rows]},
+        {"gyro_bias": imu_t.gyro_bias[rows], "accel_bias": imu_t.accel_bias[rows]},
         attrs={
             "gyro_scale": imu_t.gyro_scale_factor,
-            "acc_scale": imu_t.accel_scale_factor,
+            "accel_scale": imu_t.accel_scale_factor,
             "gyro_matrix": imu_t.gyro_matrix,
             "acc_matrix": imu_t.accel_matrix,
         },
-        units={"gyro_bias": "rad/s", "acc_bias": "m/s^2"},
-        frames={"gyro_bias": "S", "acc_bias": "S"},
+        units={"gyro_bias": "rad/s", "accel_bias": "m/s^2"},
+        frames={"gyro_bias": "S", "accel_bias": "S"},
         name="errors.imu",
     )
     truth = Truth(truth_imu.t[sel], arrays, name="truth")

@@ -14,12 +14,12 @@ import importlib
 from collections.abc import Callable
 from typing import Any
 
-from navlab.estimation.models.base import Linearization, MeasurementModel, NavContext
+from navlab.estimation.models.base import Model, Nominal, Samples
 
 __all__ = [
-    "Linearization",
-    "MeasurementModel",
-    "NavContext",
+    "Model",
+    "Nominal",
+    "Samples",
     "build_model",
     "get_model",
     "model_names",
@@ -79,8 +79,7 @@ def get_model(name: str) -> Callable[..., Any]:
 def build_model(name: str, stream: Any, **options: Any) -> Any:
     """Construct model ``name`` for ``stream`` with ``options``; checks the protocol."""
     model = get_model(name)(stream, **options)
-    if not isinstance(model, MeasurementModel):
-        raise TypeError(f"model {name!r} for stream {getattr(stream, 'name', stream)!r} does not "
-                        "implement MeasurementModel (name, blocks, linearize, predict, "
-                        "apply_feedback)")
+    if not isinstance(model, Model):
+        raise TypeError(f"model {name!r} for stream {getattr(stream, 'name', stream)!r} is not a "
+                        "navlab.estimation.models.Model (columns, nominals, blocks, kernel)")
     return model

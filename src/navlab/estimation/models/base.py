@@ -1,187 +1,219 @@
-"""The aiding-measurement model interface: how a sensor type plugs into the estimator.
+"""The measurement-model interface: how a sensor kind plugs into the estimator.
 
-A model turns one sample of a dataset stream into a Kalman update. It knows nothing about the
-filter loop and the loop knows nothing about the sensor: adding a sensor type touches only its
-own module in :mod:`navlab.estimation.models`.
+A model is **stateless**: it turns one sample of its stream and the current nominal state into
+a predicted measurement and its Jacobian. Everything it reads that the filter may change —
+the navigation, the IMU compensation, its own error blocks (a DVL scale factor) and shared world
+states (the ocean current, a transponder position) — is in the one nominal vector ``nom`` of
+:mod:`navlab.processing.nominal`, and the one ⊕ there applies the filter's corrections to all
+of it. A model only declares:
 
-Error-state conventions are those of :mod:`navlab.ins.error_model` ("true − estimated", blocks
-``pos``, ``vel``, ``att``, ``gyro_bias``, ``acc_bias``, …): the Jacobian ``H[block]`` of a model is
-``∂h/∂δx_block`` where the true state is ``apply_correction(nav_est, comp_est, δx)``. A model may
-contribute its own error-state blocks (e.g. ``"<stream>.scale"`` for a DVL scale factor); it keeps
-their current *estimates* itself and receives their feedback through :meth:`apply_feedback`.
-A model whose nominal estimates change between its updates (a decaying Gauss–Markov error) also
-defines ``estimates(t) -> {block: array}``, which the filter records instead of the sum of
-corrections.
+* ``columns()`` — the error-state blocks its Jacobian has columns for, in its kernel's order
+  (blocks the filter does not estimate are dropped by the binding);
+* ``nominals()`` — the nominal quantities its kernel reads (own and shared, by name), with
+  their initial values; ``blocks()`` — which of them are estimated (:class:`~navlab.
+  estimation.blocks.StateBlock` with the same names, their dynamics, ⊕ and truth key);
+* ``kernel`` — a compiled function ``kernel(nom, rates, c, ic, z, aux, h, H)`` writing the
+  prediction ``h`` (m,) and ``H`` (m, Σ column sizes); ``c`` = :meth:`constants` (lever arm,
+  mounting, …), ``ic`` the offsets of its nominals in ``nom`` (set by :meth:`bind`),
+  ``rates`` the compensated ``ω_IB_B``, ``f_IB_B`` around the measurement (6,), ``z`` the
+  measurement and ``aux`` the sample's auxiliary values (:meth:`aux_fields`).
 
-:class:`ModelBase` is the skeleton the shipped models share: the constructor preamble (kind,
-mounting, uncertainty) and ``predict``/``jacobian``/``linearize`` written once around a model's
-``_evaluate``.
+:meth:`samples` reads the whole stream once (values, R, validity), so the filter loop only
+indexes arrays. A model written in plain Python sets ``kernel = None`` and overrides
+:meth:`evaluate` (slower; e.g. a toy kind in a test).
+
+Error-state conventions are those of :mod:`navlab.ins.error_model` ("true − estimated",
+blocks ``pos``, ``vel``, ``att``, ``gyro_bias``, …): ``H[:, block] = ∂h/∂δx_block`` with the
+true state ``nom ⊕ δx``.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from dataclasses import dataclass, field
-from typing import Any, Protocol, runtime_checkable
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._geometry import (
-    check_gyro_blocks,
-    check_kind,
-    check_uncertainty,
-    read_mounting,
-    read_sample,
-    wrap_angle,
-)
+from ._geometry import check_gyro_blocks, check_kind, check_uncertainty, read_mounting
 
 Array = NDArray[np.float64]
 
-
-@dataclass
-class NavContext:
-    """What a model may use at the measurement time ``t``.
-
-    ``nav``: the :class:`navlab.ins.strapdown.NavState` (estimated, after propagation to ``t``);
-    ``comp``: the current :class:`navlab.ins.strapdown.Compensation`; ``omega_IB_B`` [rad/s] and
-    ``f_IB_B`` [m/s²]: the compensated IMU rates around ``t`` (for lever-arm velocity terms;
-    the last compensated increment divided by its length).
-    """
-
-    t: float
-    nav: object
-    comp: object
-    omega_IB_B: Array
-    f_IB_B: Array = field(default_factory=lambda: np.zeros(3))
-    mean: object = None
-    """During covariance propagation: the chunk's :class:`navlab.ins.strapdown.Accumulated`
-    means (``None`` at measurement time). Block ``F(nav)``/``Q(nav)`` callables receive this
-    context."""
-    dt: float = 0.0
-    """During covariance propagation: the chunk length [s] (0 at measurement time)."""
+__all__ = ["Model", "Nominal", "Samples", "wrap_angle"]
 
 
-@dataclass
-class Linearization:
-    """A linearised measurement: residual ``z − h(x̂)`` (m,), ``H`` by block name ((m, n_b)),
-    covariance ``R`` (m, m), and an optional non-linear ``h`` for iterated updates."""
-
-    residual: Array
-    H: dict[str, Array]
-    R: Array
-    label: str = ""
+def wrap_angle(x: ArrayLike) -> Array:
+    """Angle wrapped to (−π, π] [rad] (same rule as the simulator)."""
+    x = np.asarray(x, dtype=float)
+    return x - 2.0 * np.pi * np.ceil((x - np.pi) / (2.0 * np.pi))
 
 
-@runtime_checkable
-class MeasurementModel(Protocol):
-    """One aiding-sensor type, bound to one stream."""
+@dataclass(frozen=True)
+class Nominal:
+    """A nominal quantity a model reads: ``name`` (an error block's name when estimated),
+    ``value0`` (n,) or (3, 3) (its initial value), ``oplus`` ``"add"``/``"rotation"``."""
 
     name: str
-    """The stream name this model consumes."""
-
-    def blocks(self) -> list:
-        """Extra :class:`navlab.estimation.blocks.StateBlock` s this sensor contributes."""
-        ...
-
-    def linearize(self, ctx: NavContext, stream, i: int) -> Linearization | None:
-        """Residual, Jacobians and R for sample ``i`` of ``stream`` (``None``: skip this
-        sample, e.g. NaN components or quality flags saying invalid)."""
-        ...
-
-    def predict(self, ctx: NavContext) -> Array:
-        """The non-linear predicted measurement ``h(x̂)`` (used by Jacobian tests and IEKF)."""
-        ...
-
-    def apply_feedback(self, dx: dict[str, Array]) -> None:
-        """Add the fed-back estimated errors of this model's own blocks to its estimates."""
-        ...
+    value0: Array
+    oplus: str = "add"
 
 
-class ModelBase:
-    """Skeleton of a model bound to one stream: ``predict``, ``jacobian`` and ``linearize``
-    defined once in terms of :meth:`_evaluate`.
+@dataclass
+class Samples:
+    """A stream read once for the filter: ``z`` (N, m), ``R`` (N, m, m), ``valid`` (N,) (quality
+    at least ``min_quality``, finite value and σ/covariance), ``aux`` (N, k) per-sample
+    auxiliary values of the kernel."""
+
+    z: Array
+    R: Array
+    valid: NDArray[np.bool_]
+    aux: Array
+
+
+class Model:
+    """A measurement model bound to one stream (see the module docstring).
 
     A subclass sets ``kinds`` (accepted stream kinds), ``field`` (the stream field holding
-    ``z``) and ``size`` (its length m), calls ``super().__init__`` and implements
-    :meth:`_evaluate`. Optional: ``mounted = False`` (no ``R_BS``/``p_BS_B``),
-    ``angle_components`` (residual components wrapped to (−π, π]), the hooks
-    :meth:`_measurement` and :meth:`_begin_sample`, own blocks via :meth:`blocks` and
-    :meth:`apply_feedback`. A subclass overriding ``predict`` or ``jacobian`` is honoured by
-    ``linearize`` (it then calls ``predict(ctx)`` and ``jacobian(ctx)``).
+    ``z``), ``size`` (m), the compiled ``kernel`` and :meth:`columns`; optionally
+    ``mounted = False`` (no ``R_BS``/``p_BS_B``), ``angle_components`` (residual components
+    wrapped to (−π, π]), :meth:`nominals`/:meth:`blocks` for its own or shared states,
+    :meth:`constants` and :meth:`aux_fields`.
     """
 
     kinds: tuple[str, ...] = ()
-    """Stream kinds this model accepts."""
     field: str = ""
-    """The stream field holding the measurement ``z``."""
     size: int = 1
-    """Measurement length m."""
     mounted: bool = True
-    """Read the stream's mounting into ``R_BS`` (3, 3) and ``p_BS_B`` (3,) [m]."""
     angle_components: tuple[int, ...] = ()
-    """Measurement components that are angles (a filter must wrap ``z − h`` of these)."""
+    kernel: Any = None
 
     def __init__(self, stream: Any, *, sigma: ArrayLike | None = None, min_quality: int = 1,
-                 require_field: bool = False, gyro_blocks: Any = None) -> None:
+                 require_field: bool = True, gyro_blocks: Sequence[str] | None = None) -> None:
         """Checks and reads, in this order: the kind (sets ``name``), the mounting, the field
-        (if ``require_field``), ``gyro_blocks`` (if given: sets ``gyro_blocks``), the
-        uncertainty (``sigma`` override (size,), else the stream's σ/cov)."""
+        (if ``require_field``), ``gyro_blocks`` (if given), the uncertainty (``sigma``
+        override (size,) or the stream's σ/cov)."""
         who = type(self).__name__
         self.name = check_kind(stream, self.kinds, who)
-        if self.mounted:
-            self.R_BS, self.p_BS_B = read_mounting(stream, who)
+        self.R_BS, self.p_BS_B = read_mounting(stream, who) if self.mounted else \
+            (np.eye(3), np.zeros(3))
         if require_field and self.field not in stream.fields:
             raise ValueError(f"{who}: stream {self.name!r} has no field {self.field!r}")
-        if gyro_blocks is not None:
-            self.gyro_blocks = check_gyro_blocks(gyro_blocks, who)
+        self.gyro_blocks = check_gyro_blocks(gyro_blocks, who) if gyro_blocks is not None \
+            else ()
         self._sigma = check_uncertainty(stream, self.size, sigma, who)
         self.min_quality = int(min_quality)
+        self.cols: NDArray[np.int64] | None = None
+        self.ic: NDArray[np.int64] | None = None
+        self.c: Array = np.ascontiguousarray(self.constants(), dtype=float)
 
-    def blocks(self) -> list:
-        """Own :class:`~navlab.estimation.blocks.StateBlock` s (none by default)."""
+    # --- declarations ------------------------------------------------------------------
+    def columns(self) -> list[tuple[str, int]]:
+        """``[(block, size), …]``: the Jacobian's column blocks in the kernel's order."""
+        raise NotImplementedError(f"{type(self).__name__} does not define columns()")
+
+    def nominals(self) -> list[Nominal]:
+        """The nominal quantities the kernel reads, in its ``ic`` order (none by default)."""
         return []
 
-    def _evaluate(self, ctx: NavContext, jacobian: bool, stream: Any = None,
-                  i: int | None = None) -> tuple[Array, dict[str, Array]]:
-        """``h(x̂)`` (m,) and, if ``jacobian``, ``H`` by block ((m, n_b); else ``{}``).
-        ``stream, i``: the sample, for models whose ``h`` depends on more than ``z``."""
-        raise NotImplementedError(f"{type(self).__name__} does not define _evaluate")
+    def blocks(self) -> list:
+        """The estimated error-state blocks (a subset of :meth:`nominals` by name)."""
+        return []
 
-    def _measurement(self, stream: Any, i: int) -> tuple[Array, Array] | None:
-        """``(z (m,), R (m, m))`` of sample ``i``, or ``None`` if it is invalid."""
-        return read_sample(stream, i, self.field, self.size, self._sigma, self.min_quality)
+    def constants(self) -> Array:
+        """The kernel's constants ``c``: by default ``R_BS`` (9, row-major) and ``p_BS_B``."""
+        return np.concatenate([np.asarray(self.R_BS, dtype=float).ravel(),
+                               np.asarray(self.p_BS_B, dtype=float)])
 
-    def _begin_sample(self, ctx: NavContext, stream: Any, i: int) -> None:
-        """Called by ``linearize`` for a valid sample before it is evaluated (no-op)."""
+    def aux_fields(self) -> tuple[str, ...]:
+        """Stream fields the kernel needs per sample besides ``z`` (none by default)."""
+        return ()
 
-    def predict(self, ctx: NavContext, stream: Any = None, i: int | None = None) -> Array:
-        """The non-linear prediction ``h(x̂)`` (m,) with the model's current own estimates."""
-        return self._evaluate(ctx, False, stream, i)[0]
+    # --- binding and data ----------------------------------------------------------------
+    def bind(self, nominal: Any) -> None:
+        """Learn where the blocks and nominals live: ``nominal`` is the filter's
+        :class:`~navlab.processing.nominal.NominalLayout`. Columns of blocks the filter does not
+        estimate get index −1 (dropped)."""
+        lay = nominal.layout
+        cols = []
+        for nm, k in self.columns():
+            cols += list(range(lay.slice(nm).start, lay.slice(nm).stop)) if nm in lay \
+                else [-1] * k
+        self.cols = np.array(cols, dtype=np.int64)
+        self.ic = np.array([nominal.offset[q.name] for q in self.nominals()], dtype=np.int64)
 
-    def jacobian(self, ctx: NavContext, stream: Any = None, i: int | None = None
-                 ) -> dict[str, Array]:
-        """``H`` by block name ((m, n_b)) at ``ctx``."""
-        return self._evaluate(ctx, True, stream, i)[1]
-
-    def linearize(self, ctx: NavContext, stream: Any, i: int) -> Linearization | None:
-        """Residual ``z − h`` (angles wrapped), ``H``, ``R`` of sample ``i`` (``None``:
-        invalid sample)."""
-        s = self._measurement(stream, i)
-        if s is None:
-            return None
-        z, R = s
-        self._begin_sample(ctx, stream, i)
-        cls = type(self)
-        if cls.predict is ModelBase.predict and cls.jacobian is ModelBase.jacobian:
-            h, H = self._evaluate(ctx, True, stream, i)
+    def samples(self, stream: Any) -> Samples:
+        """All samples of ``stream`` at once: values, R and validity (the rules of
+        ``read_sample``: quality ≥ ``min_quality``, finite value and σ/covariance; a negative
+        variance is an error naming the sample)."""
+        n, m = len(stream.t), self.size
+        z = np.asarray(stream.fields[self.field], dtype=float).reshape(n, m)
+        valid = np.isfinite(z).all(axis=1)
+        q = getattr(stream, "quality", None)
+        if q is not None:
+            valid &= np.asarray(q).astype(np.int64) >= self.min_quality
+        if self._sigma is not None:
+            R = np.broadcast_to(np.diag(self._sigma**2), (n, m, m)).copy()
+        elif getattr(stream, "cov", None) is not None:
+            R = np.asarray(stream.cov, dtype=float).reshape(n, m, m).copy()
+            ok = np.isfinite(R).all(axis=(1, 2))
+            neg = ok & valid & (np.diagonal(R, axis1=1, axis2=2) < 0).any(axis=1)
+            if neg.any():
+                i = int(np.argmax(neg))
+                raise ValueError(f"stream {stream.name!r}: sample {i}: negative variance in cov")
+            valid &= ok
         else:
-            h, H = self.predict(ctx), self.jacobian(ctx)
-        r = z - h
+            s = np.asarray(stream.sigma, dtype=float).reshape(n, m)
+            ok = np.isfinite(s).all(axis=1)
+            neg = ok & valid & (s < 0).any(axis=1)
+            if neg.any():
+                i = int(np.argmax(neg))
+                raise ValueError(f"stream {stream.name!r}: sample {i}: negative sigma {s[i]}")
+            valid &= ok
+            R = np.zeros((n, m, m))
+            idx = np.arange(m)
+            R[:, idx, idx] = np.where(ok[:, None], s * s, 0.0)
+        aux = np.zeros((n, 0))
+        if self.aux_fields():
+            aux = np.column_stack([np.asarray(stream.fields[f], dtype=float).reshape(n, -1)
+                                   for f in self.aux_fields()])
+        z = np.where(valid[:, None], z, 0.0)
+        return Samples(np.ascontiguousarray(z), np.ascontiguousarray(R), valid,
+                       np.ascontiguousarray(aux, dtype=float))
+
+    # --- evaluation ----------------------------------------------------------------------
+    @property
+    def ncols(self) -> int:
+        return sum(k for _, k in self.columns())
+
+    def evaluate(self, nom: Array, rates: Array, z: Array | None = None,
+                 aux: Array | None = None) -> tuple[Array, Array]:
+        """The prediction ``h`` (m,) and Jacobian ``H`` (m, Σ column sizes) at ``nom``."""
+        if self.ic is None:
+            raise RuntimeError(f"{type(self).__name__} for stream {self.name!r}: bind() it to "
+                               "a nominal layout first")
+        h = np.empty(self.size)
+        H = np.zeros((self.size, self.ncols))
+        zz = np.zeros(self.size) if z is None else np.ascontiguousarray(z, dtype=float)
+        aa = np.zeros(0) if aux is None else np.ascontiguousarray(aux, dtype=float)
+        type(self).kernel(nom, rates, self.c, self.ic, zz, aa, h, H)
+        return h, H
+
+    def residual(self, z: Array, h: Array) -> Array:
+        """``z − h`` with the angle components wrapped to (−π, π]."""
+        r = np.asarray(z, dtype=float) - h
         if self.angle_components:
             a = list(self.angle_components)
             r[a] = wrap_angle(r[a])
-        return Linearization(r, H, R, f"{self.name}[{i}]")
+        return r
 
-    def apply_feedback(self, dx: Mapping[str, ArrayLike]) -> None:
-        """No own blocks: nothing to do."""
+    def jacobian(self, nom: Array, rates: Array, z: Array | None = None,
+                 aux: Array | None = None) -> dict[str, Array]:
+        """``H`` by block name (every column block, estimated or not) — for tests and
+        analysis."""
+        _, H = self.evaluate(nom, rates, z, aux)
+        out, k = {}, 0
+        for nm, nb in self.columns():
+            out[nm] = H[:, k:k + nb].copy()
+            k += nb
+        return out

@@ -2,28 +2,39 @@
 
 Measurement: ``p_ES_E = p_EB_E + R_EB p_BS_B`` [m], ECEF. The residual is formed **in E**
 (``z − h``, the stream's covariance is in E too), so no frame conversion of R is needed.
-Geometry and Jacobians: :mod:`._geometry`; derivations: ``docs/measurement_models.md``.
+Geometry and Jacobians: :mod:`._geo`; derivations: ``docs/measurement_models.md``.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
+import numba
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from navlab.earth import WGS84, Ellipsoid
 
-from ._geometry import position_jacobian, read_sample, sensor_position
-from .base import ModelBase, NavContext
+from . import _geo
+from .base import Model
 
-Array = NDArray[np.float64]
-
-# read_sample: re-exported for navlab.estimation.initial (its old home)
-__all__ = ["PositionFix", "read_sample"]
+__all__ = ["PositionFix"]
 
 
-class PositionFix(ModelBase):
+@numba.njit(cache=True)
+def position_kernel(nom, rates, c, ic, z, aux, h, H):
+    """``h = p_ES_E`` (3,) and ``H = [∂/∂pos, ∂/∂att]`` (3, 6). ``c``: ``R_BS`` (9),
+    ``p_BS_B`` (3), ellipsoid ``a``, ``f``."""
+    Hp = np.empty((3, 3))
+    Ha = np.empty((3, 3))
+    _geo.sensor_position(nom, c[9:12], c[12], c[13], h, Hp, Ha)
+    for i in range(3):
+        for j in range(3):
+            H[i, j] = Hp[i, j]
+            H[i, 3 + j] = Ha[i, j]
+
+
+class PositionFix(Model):
     """Position fix of the body point S: ``p_ES_E = p_EB_E + R_EB p_BS_B`` (ECEF, kind ``usbl``).
 
     ``stream``: the fix stream (field ``p_EB_E``, ``cov`` (N,3,3) in E or ``sigma`` (N,3),
@@ -35,14 +46,15 @@ class PositionFix(ModelBase):
     kinds: tuple[str, ...] = ("usbl",)
     field = "p_EB_E"
     size = 3
+    kernel = position_kernel
 
     def __init__(self, stream: Any, *, sigma: ArrayLike | None = None, min_quality: int = 1,
                  ellipsoid: Ellipsoid = WGS84) -> None:
-        super().__init__(stream, sigma=sigma, min_quality=min_quality, require_field=True)
         self.ellipsoid = ellipsoid
+        super().__init__(stream, sigma=sigma, min_quality=min_quality)
 
-    def _evaluate(self, ctx: NavContext, jacobian: bool, stream: Any = None,
-                  i: int | None = None) -> tuple[Array, dict[str, Array]]:
-        """``p_ES_E`` (3,) [m] and ``∂p_ES_E/∂δx``."""
-        h = sensor_position(ctx.nav, self.p_BS_B, self.ellipsoid)
-        return h, position_jacobian(ctx.nav, self.p_BS_B, self.ellipsoid) if jacobian else {}
+    def columns(self) -> list[tuple[str, int]]:
+        return [("pos", 3), ("att", 3)]
+
+    def constants(self) -> np.ndarray:
+        return np.concatenate([super().constants(), [self.ellipsoid.a, self.ellipsoid.f]])
