@@ -42,7 +42,7 @@ SCENARIO = textwrap.dedent("""
 CHILD = SCENARIO + textwrap.dedent("""
     import json, resource, sys, time
     from navlab.estimation.config import parse_config
-    from navlab.estimation.ins_filter import run_estimator
+    from navlab.processing.pipeline import run_estimator
     from navlab.sim.run import simulate
 
     duration, out = float(sys.argv[1]), sys.argv[2]

@@ -40,7 +40,7 @@ SIMULATE = SCENARIO + textwrap.dedent("""
 PROCESS = textwrap.dedent("""
     import json, resource, sys, time
     from navlab.estimation.config import parse_config
-    from navlab.estimation.ins_filter import run_estimator
+    from navlab.processing.pipeline import run_estimator
 
     path, out, rate = sys.argv[1], sys.argv[2], sys.argv[3]
     cfg = parse_config({"dataset": path,

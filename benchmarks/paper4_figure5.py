@@ -24,7 +24,7 @@ import numpy as np
 import yaml
 
 from navlab.estimation.config import EstimatorConfig, parse_config
-from navlab.estimation.ins_filter import run_estimator
+from navlab.processing.pipeline import run_estimator
 from navlab.report.errors import truth_errors
 from navlab.sim.run import build_sensor, simulate
 from navlab.sim.scenario import Scenario, parse_scenario, shipped_scenarios

@@ -133,7 +133,7 @@ def process(
     from rich.console import Console
 
     from navlab.estimation.config import ConfigError, load_config
-    from navlab.estimation.ins_filter import run_estimator
+    from navlab.processing.pipeline import run_estimator
     from navlab.estimation.summary import print_summary
 
     console = Console(stderr=True)

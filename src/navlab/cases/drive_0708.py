@@ -198,7 +198,7 @@ def load_config(ds: Dataset, path: str | Path = CONFIG_PATH, **overrides: Any
 
 def estimate(ds: Dataset, cfg: EstimatorConfig, text: str = "") -> Any:
     """Filter + smoother on the prepared dataset; the :class:`~navlab.estimation.result.Result`."""
-    from navlab.estimation.ins_filter import run_estimator
+    from navlab.processing.pipeline import run_estimator
 
     return run_estimator(cfg, text, dataset=ds)
 

@@ -51,9 +51,9 @@ __all__ = [
 
 # The pipeline on top of the core (imported lazily: it depends on navlab.ins and the models).
 _PIPELINE = {
-    "run_estimator": "navlab.estimation.ins_filter",
-    "run_filter": "navlab.estimation.ins_filter",
-    "smooth": "navlab.estimation.ins_filter",
+    "run_estimator": "navlab.processing.pipeline",
+    "run_filter": "navlab.processing.loop",
+    "smooth": "navlab.processing.smoothing",
     "Result": "navlab.estimation.result",
     "export_csv": "navlab.estimation.result",
     "load_config": "navlab.estimation.config",

@@ -60,3 +60,59 @@ def van_loan_ss(F: Array, Q: Array, dt: float, Phi: Array, Qd: Array) -> None:
     Phi[:, :] = T
     Qd[:, :] = Qs
 
+
+
+# --------------------------------------------------------------------------- Kalman filter
+
+
+@numba.njit(cache=True)
+def predict(x, P, Phi, Qd):
+    """``δx ← Φ δx``, ``P ← sym(Φ P Φᵀ + sym(Q_d))`` in place."""
+    x[:] = Phi @ x
+    A = Phi @ P @ Phi.T + 0.5 * (Qd + Qd.T)
+    P[:, :] = 0.5 * (A + A.T)
+
+
+@numba.njit(cache=True)
+def innovation(x, P, H, z, R, nu, S):
+    """Innovation ``ν = z − H δx`` and its covariance ``S = sym(H P Hᵀ + R)`` (written to
+    ``nu``, ``S``); returns ``NIS = νᵀ S⁻¹ ν``, or −1 when S is not positive definite."""
+    nu[:] = z - H @ x
+    A = H @ P @ H.T + R
+    S[:, :] = 0.5 * (A + A.T)
+    m = S.shape[0]
+    # Cholesky (positive definiteness) without raising
+    L = np.zeros((m, m))
+    for j in range(m):
+        d = S[j, j]
+        for k in range(j):
+            d -= L[j, k] * L[j, k]
+        if not d > 0.0:
+            return -1.0
+        L[j, j] = np.sqrt(d)
+        for i in range(j + 1, m):
+            v = S[i, j]
+            for k in range(j):
+                v -= L[i, k] * L[j, k]
+            L[i, j] = v / L[j, j]
+    return float(nu @ np.linalg.solve(S, nu))
+
+
+@numba.njit(cache=True)
+def joseph(x, P, H, nu, S, R):
+    """The update in place: ``K = (S⁻¹ H P)ᵀ``, ``δx += K ν``,
+    ``P ← sym((I − K H) P (I − K H)ᵀ + K R Kᵀ)``."""
+    K = np.linalg.solve(S, H @ P).T
+    x += K @ nu
+    n = P.shape[0]
+    A = np.eye(n) - K @ H
+    B = A @ P @ A.T + K @ R @ K.T
+    P[:, :] = 0.5 * (B + B.T)
+
+
+@numba.njit(cache=True)
+def reset(x, P, G):
+    """Full feedback in place: ``δx ← 0``, ``P ← sym(G P Gᵀ)``."""
+    x[:] = 0.0
+    A = G @ P @ G.T
+    P[:, :] = 0.5 * (A + A.T)

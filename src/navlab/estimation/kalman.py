@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 from scipy.stats import chi2
 
+from navlab.estimation import _kernels as _k
 from navlab.estimation.blocks import ErrorState
 from navlab.estimation.discretize import discretize
 from navlab.estimation.gating import GateCheck, Readmission
@@ -223,8 +224,7 @@ class KalmanFilter:
         if not t >= self.t:
             raise ValueError(f"predict: time {t} is before the current epoch time {self.t}")
         self._close_epoch()
-        self._x = Phi @ self._x
-        self._P = _sym(Phi @ self._P @ Phi.T + _sym(Qd))
+        _k.predict(self._x, self._P, np.ascontiguousarray(Phi), np.ascontiguousarray(Qd))
         self._open_epoch(float(t), Phi.copy())
 
     def propagate(self, dt: float, nav: Any = None, method: str = "van_loan") -> None:
@@ -290,16 +290,17 @@ class KalmanFilter:
         if h is None:
             if H is None:
                 raise ValueError(f"measurement {name!r}: H is required for a linear update")
-            Hm = self.layout.assemble_H(H, m)
-            nu = z - Hm @ x0
+            Hm = np.ascontiguousarray(self.layout.assemble_H(H, m))
+            zz = z
         else:
             if sequential:
                 raise ValueError(f"measurement {name!r}: sequential updates are linear only")
-            Hm = self._jacobian(name, h, jac, H, x0, m)
-            nu = z - self._h(name, h, x0, m)
-        S = _sym(Hm @ P0 @ Hm.T + Rm)
-        cS = _chol(S, f"measurement {name!r} at t={self.t}")
-        nis = float(nu @ _solve(cS, nu))
+            Hm = np.ascontiguousarray(self._jacobian(name, h, jac, H, x0, m))
+            zz = z - self._h(name, h, x0, m) + Hm @ x0  # so that ν = z − h(δx⁻)
+        nu, S = np.empty(m), np.empty((m, m))
+        nis = _k.innovation(x0, P0, Hm, zz, Rm, nu, S)
+        if nis < 0:  # S not positive definite: the error names its eigenvalues
+            _chol(S, f"measurement {name!r} at t={self.t}")
         thr = self._threshold(gate, m)
         accepted = thr is None or nis <= thr
         lam, nis_gate = 1.0, None
@@ -326,9 +327,8 @@ class KalmanFilter:
                 self._x, self._P = self._sequential(x0, P0, nu, Hm, Rm)
                 its = 1
             elif h is None:
-                K = _solve(cS, Hm @ P0).T
-                self._x = x0 + K @ nu
-                self._P = joseph_update(P0, K, Hm, Rm)
+                self._x, self._P = x0.copy(), P0.copy()
+                _k.joseph(self._x, self._P, Hm, nu, np.ascontiguousarray(S), Rm)
                 its = 1
             else:
                 self._x, self._P, its = self._iterated(name, z, h, jac, H, Rm, x0, P0,
@@ -418,6 +418,30 @@ class KalmanFilter:
         return x, P
 
     # --- feedback -----------------------------------------------------------------------
+    def _full_reset(self, G: Array) -> Array:
+        """The first (full) feedback of an epoch with a full reset Jacobian ``G`` (n, n):
+        returns ``u = δx``, sets ``δx ← 0``, ``P ← sym(G P Gᵀ)`` (compiled)."""
+        G = np.ascontiguousarray(G, dtype=float)
+        if G.shape != (self.n, self.n) or not np.isfinite(G).all():
+            raise ValueError(f"reset Jacobian G: expected a finite ({self.n}, {self.n}) matrix")
+        u = self._x.copy()
+        self._x_post, self._P_post = u.copy(), self._P.copy()
+        self._u = self._u + u
+        self._G = G
+        _k.reset(self._x, self._P, G)
+        return u
+
+    def feedback_all(self, G: Array) -> Array:
+        """Hand the whole estimated error to its owners with the reset Jacobian ``G``
+        (n, n) and return it as a vector (the filter loop's fast path of
+        :meth:`take_feedback`)."""
+        if self._stored:
+            raise RuntimeError(f"take_feedback at t={self.t}: epoch already stored by finish()")
+        if self._x_post is not None:
+            out = self.take_feedback(G=G)
+            return self.layout.join(out)
+        return self._full_reset(G)
+
     def take_feedback(self, names: Iterable[str] | None = None,
                       G: GSource | None = None) -> dict[str, Array]:
         """Hand the estimated errors of blocks ``names`` (default all) to their owners.
@@ -429,6 +453,8 @@ class KalmanFilter:
         """
         if self._stored:
             raise RuntimeError(f"take_feedback at t={self.t}: epoch already stored by finish()")
+        if names is None and isinstance(G, np.ndarray) and self._x_post is None:
+            return self.layout.split(self._full_reset(G))
         if names is None:  # all blocks (the usual full feedback)
             names = self.layout.names
             u = self._x.copy()

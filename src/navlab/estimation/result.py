@@ -1,7 +1,7 @@
 """The estimator result: filtered and smoothed navigation, σ, sensor errors, innovations.
 
-:func:`make_result` turns a :class:`~navlab.estimation.ins_filter.FilterRun` (and its
-:class:`~navlab.estimation.ins_filter.SmoothedRun`) into a :class:`Result` of plain arrays:
+:func:`make_result` turns a :class:`~navlab.processing.loop.FilterRun` (and its
+:class:`~navlab.processing.smoothing.SmoothedRun`) into a :class:`Result` of plain arrays:
 per solution (``filter``, ``smoother``) the time series at the output samples of ``t`` [s],
 ``lat``/``lon`` [rad], ``height`` [m], ``n_EB_E``, ``z_EB`` [m], ``v_EB_N`` [m/s],
 ``roll``/``pitch``/``yaw`` [rad] (z-y-x Euler angles of ``R_NB``), ``omega_IB_B`` [rad/s],
@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 
 from navlab import nvector as nv
 from navlab.data import Dataset, Provenance, Series, read_dataset
-from navlab.rotations import R2zyx, zyx2R
+from navlab.rotations import R2zyx, rot_z, zyx2R
 
 Array = NDArray[np.float64]
 
@@ -121,7 +121,7 @@ def solution_from_arrays(t: Array, nav: dict[str, Array], P: Array | Mapping[str
     ``pos``, ``vel``, ``att`` blocks; ``FilterRun.out_cov``) —, the sensor-error estimates
     ``est`` (block → (M, nb)) and the compensated rates. Computed in blocks of ``rows`` rows
     (bounded temporaries)."""
-    from navlab.estimation.ins_filter import pos_jacobian_NED, wander_R_NL
+    from navlab.estimation.initial import pos_jacobian_NED
     from navlab.estimation.storage import cov_blocks
 
     R_EL = np.asarray(nav["R_EL"])
@@ -274,6 +274,14 @@ class Result:
                    sol(ds.series["smoother"]) if "smoother" in ds.series else None, inn, rej, la,
                    blocks, ds.provenance.config_text, str(meta.get("dataset_sha256", "")),
                    dict(meta.get("extra", {}) or {}))
+
+
+def wander_R_NL(R_EL: Array) -> Array:
+    """``R_NL`` (M, 3, 3) of navigation arrays ``R_EL`` (M, 3, 3): ``rot_z`` of the wander
+    azimuth."""
+    n = -np.asarray(R_EL)[..., :, 2]
+    R_NL = np.swapaxes(nv.n_E2R_EN(n), -1, -2) @ np.asarray(R_EL)
+    return rot_z(np.arctan2(R_NL[..., 1, 0], R_NL[..., 0, 0]))
 
 
 def _key(name: str) -> str:

@@ -153,7 +153,7 @@ def run_oneclick(cfg: OneClickConfig, config_text: str = "", *, base_dir: str | 
     into ``outdir`` (default: ``outputs.dir`` relative to ``base_dir``, or ``<name>_oneclick``
     in the current folder, so a shipped configuration never writes into the package).
     ``progress(stage, fraction)`` reports the overall progress."""
-    from navlab.estimation.ins_filter import run_estimator
+    from navlab.processing.pipeline import run_estimator
     from navlab.report import make_report
 
     base = Path(base_dir)

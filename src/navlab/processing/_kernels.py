@@ -158,43 +158,134 @@ def _accumulate(Phi, Qd, Phi_s, Qd_s):
     Qd[:, :] = 0.5 * (Q2 + Q2.T)
 
 
+#: largest ‖F g‖₁ evaluated by the series directly (longer steps: scaling and squaring)
+THETA = 1.0
+#: most terms of the series tables
+P_MAX = 40
+
+
 @numba.njit(cache=True)
-def row_transitions(F, Q, t0, t_rows, method, order, Phi_acc, Qd_acc, Phi_out, Qd_out):
+def _norm1(F):
+    n = F.shape[0]
+    nrm = 0.0
+    for j in range(n):
+        c = 0.0
+        for i in range(n):
+            c += abs(F[i, j])
+        nrm = max(nrm, c)
+    return nrm
+
+
+@numba.njit(cache=True)
+def series_tables(F, Q, x_max, M, N):
+    """Taylor tables of one sub-chunk's constant ``F``, ``Q``: ``M[k] = F^k/k!`` and
+    ``N[k] = N_k/(k+1)!`` (``N_0 = Q``, ``N_{k+1} = F N_k + N_k Fᵀ``), for every ``k`` whose
+    terms at ``‖F g‖₁ ≤ x_max`` can exceed 1e-18 relative; returns that order ``p``
+    (``M``, ``N``: (P_MAX + 1, n, n) work arrays). With them ``Φ(g) = Σ M_k g^k`` and
+    ``Q_d(g) = Σ N_k g^{k+1}`` at any step ``g`` for O(p n²) each. F is sparse (the INS
+    error model): the products run over its non-zeros only."""
+    n = F.shape[0]
+    x = min(x_max, THETA)
+    p = 1
+    tp, tq = x, x
+    while p < P_MAX and (tp > 1e-18 or tq > 1e-18):
+        p += 1
+        tp *= x / p
+        tq *= 2.0 * x / (p + 1)
+    nz = 0
+    for i in range(n):
+        for l in range(n):
+            if F[i, l] != 0.0:
+                nz += 1
+    ri = np.empty(nz, dtype=np.int64)
+    ci = np.empty(nz, dtype=np.int64)
+    fv = np.empty(nz)
+    q = 0
+    for i in range(n):
+        for l in range(n):
+            if F[i, l] != 0.0:
+                ri[q], ci[q], fv[q] = i, l, F[i, l]
+                q += 1
+    for i in range(n):
+        for j in range(n):
+            M[0, i, j] = 1.0 if i == j else 0.0
+            N[0, i, j] = Q[i, j]
+    B = np.empty((n, n))
+    for k in range(1, p + 1):
+        for i in range(n):
+            for j in range(n):
+                M[k, i, j] = 0.0
+                B[i, j] = 0.0
+        for q in range(nz):
+            i, l, f = ri[q], ci[q], fv[q]
+            for j in range(n):
+                M[k, i, j] += f * M[k - 1, l, j]
+                B[i, j] += f * N[k - 1, l, j]
+        for i in range(n):
+            for j in range(n):
+                M[k, i, j] /= k
+        for i in range(n):
+            for j in range(i, n):
+                v = (B[i, j] + B[j, i]) / (k + 1)
+                N[k, i, j] = v
+                N[k, j, i] = v
+    return p
+
+
+@numba.njit(cache=True)
+def series_step(M, N, p, nrmF, g, Phi, Qd):
+    """``Φ(g)``, ``Q_d(g)`` from the tables: Horner in ``g`` at ``g/2^s`` with
+    ``‖F g‖₁/2^s ≤ THETA``, then ``s`` doublings ``Q_d ← Φ Q_d Φᵀ + Q_d``, ``Φ ← Φ²``."""
+    n = Phi.shape[0]
+    s = 0
+    h = g
+    while nrmF * h > THETA and s < 60:
+        h *= 0.5
+        s += 1
+    for i in range(n):
+        for j in range(n):
+            Phi[i, j] = M[p, i, j]
+            Qd[i, j] = N[p, i, j]
+    for k in range(p - 1, -1, -1):
+        for i in range(n):
+            for j in range(n):
+                Phi[i, j] = Phi[i, j] * h + M[k, i, j]
+                Qd[i, j] = Qd[i, j] * h + N[k, i, j]
+    for i in range(n):
+        for j in range(n):
+            Qd[i, j] *= h
+    for _ in range(s):
+        Q2 = Phi @ Qd @ Phi.T + Qd
+        P2 = Phi @ Phi
+        Phi[:, :] = P2
+        Qd[:, :] = 0.5 * (Q2 + Q2.T)
+
+
+@numba.njit(cache=True)
+def row_transitions(F, Q, t0, t_rows, t_end, Phi_acc, Qd_acc, Phi_out, Qd_out, M, N):
     """Partial transitions ``Φ(t, t_k)``, ``Q_d(t, t_k)`` of rows at ``t_rows`` (m,) inside a
-    sub-chunk with constant ``F``, ``Q`` starting at ``t0``, given ``(Φ, Q_d)`` at its start:
-    the steps between consecutive rows are discretised once per distinct length (rounded to
-    1e-12 s) and chained (:meth:`navlab.estimation.storage.TransitionSegments.rows`)."""
+    sub-chunk with constant ``F``, ``Q`` from ``t0`` to ``t_end``, given ``(Φ, Q_d)`` from the
+    epoch to ``t0``: the exact steps between consecutive rows (:func:`series_step`) chained
+    onto them. ``Phi_acc``, ``Qd_acc`` are advanced to ``t_end`` in place (the sub-chunk's
+    contribution to the interval)."""
     m = t_rows.shape[0]
     n = F.shape[0]
-    gaps = np.empty(m)
-    prev = 0.0
-    for r in range(m):
-        d = t_rows[r] - t0
-        gaps[r] = np.round(d - prev, 12)
-        prev = d
-    keys = np.empty(m)
-    nk = 0
-    Pk = np.empty((m, n, n))
-    Qk = np.empty((m, n, n))
-    Pp = np.eye(n)
-    Qp = np.zeros((n, n))
-    for r in range(m):
-        j = -1
-        for u in range(nk):
-            if keys[u] == gaps[r]:
-                j = u
-                break
-        if j < 0:
-            j = nk
-            keys[j] = gaps[r]
-            _discretize(F, Q, gaps[r], method, order, Pk[j], Qk[j])
-            nk += 1
-        A = np.ascontiguousarray(Pk[j])
-        Pp = A @ Pp
-        Qp = A @ Qp @ A.T + Qk[j]
-        Qp = 0.5 * (Qp + Qp.T)
-        Phi_out[r] = Pp @ Phi_acc
-        Qd_out[r] = Pp @ Qd_acc @ Pp.T + Qp
+    nrmF = _norm1(F)
+    gmax = t_end - t0
+    p = series_tables(F, Q, nrmF * gmax, M, N)
+    Ps = np.empty((n, n))
+    Qs = np.empty((n, n))
+    prev = t0
+    for r in range(m + 1):
+        tr = t_rows[r] if r < m else t_end
+        g = tr - prev
+        prev = tr
+        if g > 0.0:
+            series_step(M, N, p, nrmF, g, Ps, Qs)
+            _accumulate(Phi_acc, Qd_acc, Ps, Qs)
+        if r < m:
+            Phi_out[r] = Phi_acc
+            Qd_out[r] = Qd_acc
 
 
 @numba.njit(cache=True)
@@ -256,6 +347,13 @@ def estimates(nom, est_tab, out):
             for i in range(nb):
                 out[k + i] = nom[o + i]
         k += nb
+
+
+@numba.njit(cache=True)
+def estimates_rows(noms, est_tab, out):
+    """:func:`estimates` of every row of ``noms`` (m, K) into ``out`` (m, Σ nb)."""
+    for r in range(noms.shape[0]):
+        estimates(noms[r], est_tab, out[r])
 
 
 @numba.njit(cache=True)
@@ -357,8 +455,8 @@ def propagate_interval(
     dec_idx, dec_rate, rot_off, rot_rate, est_tab, nav_off, epoch,
     w_b, w_seg, w_frac, w_idx, w_flag,
     row_t, row_k, row_c, row_nav, row_omega, row_var, row_pos, row_vel, row_att, row_est,
-    n_rows, seg_F, seg_Q, seg_T, seg_t0, seg_first, n_seg,
-    Phi_acc, Qd_acc,
+    n_rows, seg_F, seg_Q, seg_T, seg_t0, seg_first, acc_F, acc_Q, n_seg,
+    Phi_acc, Qd_acc, TM, TN,
 ):
     """Propagate the nominal from ``t_cur`` to the epoch at ``T`` [s] and return
     ``(new t_cur, deferred)``.
@@ -368,7 +466,10 @@ def propagate_interval(
     exactly at an epoch T is left to the caller, after the epoch's feedback); the (F, Q, T,
     start) of the sub-chunks that hold rows — and of the rows-less ones before them in the
     interval — to the ``seg_*`` arrays from ``n_seg[0]`` on (``seg_first``: the first segment
-    of its interval), so the smoother can rebuild every row's transition bit for bit. ``w_*``:
+    of its interval; ``acc_F``, ``acc_Q``: the interval's (Φ, Q_d) at the segment's start), so
+    the smoother can rebuild every row's transition bit for bit. Sub-chunks with rows are
+    discretised by the exact series of :func:`row_transitions` (steps between rows), the
+    others by Van Loan (or the configured series). ``TM``, ``TN``: series work arrays. ``w_*``:
     work arrays of at least the interval's sample count (:func:`take`). The filter's
     ``P`` is the covariance of the current epoch after its reset (rows are propagated from
     it). Row covariances are compact: ``row_var`` (n) and the 3×3 ``pos``, ``vel``, ``att``
@@ -469,7 +570,8 @@ def propagate_interval(
             mis_g = mis_g or nom[IMU_MG + i] != 0.0
         _ins_FQ_kernel(R_EL, z[0], v, Rm, f_L, Pf, Pw, Ag, Aa, a, e2, omega_ie, ins_off,
                        ins_flags, ins_tau, ins_q2, _MI, F, Q)
-        _discretize(F, Q, Tsub, method, order, Phi_s, Qd_s)
+        if nout == 0:
+            _discretize(F, Q, Tsub, method, order, Phi_s, Qd_s)
         # the sub-chunk as a (pending) segment
         j_seg = p_start + pending
         seg_F[j_seg] = F
@@ -494,7 +596,10 @@ def propagate_interval(
                     q += 1
             Pr = np.empty((nout, n, n))
             Qr = np.empty((nout, n, n))
-            row_transitions(F, Q, seg_t0[j_seg], rt, method, order, Phi_acc, Qd_acc, Pr, Qr)
+            acc_F[j_seg] = Phi_acc
+            acc_Q[j_seg] = Qd_acc
+            row_transitions(F, Q, seg_t0[j_seg], rt, seg_t0[j_seg] + Tsub, Phi_acc, Qd_acc,
+                            Pr, Qr, TM, TN)
             r0 = n_rows[0]
             cov_rows(Pr, Qr, P, nav_off, row_var[r0:r0 + nout], row_pos[r0:r0 + nout],
                      row_vel[r0:r0 + nout], row_att[r0:r0 + nout])
@@ -526,7 +631,8 @@ def propagate_interval(
                 for i in range(est.shape[0]):
                     row_est[r, i] = est[i]
             n_rows[0] = r0 + nout
-        _accumulate(Phi_acc, Qd_acc, Phi_s, Qd_s)
+        else:
+            _accumulate(Phi_acc, Qd_acc, Phi_s, Qd_s)
         for i in range(3):
             for j in range(3):
                 nom[NAV_R_EL + 3 * i + j] = R_EL[i, j]
@@ -654,18 +760,15 @@ def reset_matrix(dx, pos_off, vel_off, att_off, G):
 
 
 @numba.njit(cache=True)
-def rebuild_rows(out_t, out_c, lo, hi, seg_F, seg_Q, seg_T, seg_t0, seg_first, method, order,
-                 Phi, Qd):
+def rebuild_rows(out_t, out_c, lo, hi, seg_F, seg_Q, seg_T, seg_t0, acc_F, acc_Q, Phi, Qd,
+                 TM, TN):
     """``Φ(t, t_k)``, ``Q_d(t, t_k)`` of output rows ``lo:hi`` (written to ``Phi``, ``Qd``
     (hi − lo, n, n); rows at an epoch, ``out_c < 0``, are left as they are) from the stored
-    segments, by the filter's own computation: the segments of the row's interval before its
-    own chained (:func:`_accumulate`), then :func:`row_transitions` over all rows of the
-    segment."""
+    segments by the filter's own computation (:func:`row_transitions` over all rows of each
+    segment from its stored start transition)."""
     n = seg_F.shape[1]
     M = out_c.shape[0]
     r = lo
-    Ps = np.empty((n, n))
-    Qs = np.empty((n, n))
     while r < hi:
         j = out_c[r]
         if j < 0:
@@ -677,16 +780,13 @@ def rebuild_rows(out_t, out_c, lo, hi, seg_F, seg_Q, seg_T, seg_t0, seg_first, m
         b = r
         while b < M and out_c[b] == j:
             b += 1
-        Phi_acc = np.eye(n)
-        Qd_acc = np.zeros((n, n))
-        for s in range(seg_first[j], j):
-            _discretize(np.ascontiguousarray(seg_F[s]), np.ascontiguousarray(seg_Q[s]),
-                        seg_T[s], method, order, Ps, Qs)
-            _accumulate(Phi_acc, Qd_acc, Ps, Qs)
+        Phi_acc = np.ascontiguousarray(acc_F[j]).copy()
+        Qd_acc = np.ascontiguousarray(acc_Q[j]).copy()
         Pr = np.empty((b - a, n, n))
         Qr = np.empty((b - a, n, n))
         row_transitions(np.ascontiguousarray(seg_F[j]), np.ascontiguousarray(seg_Q[j]),
-                        seg_t0[j], out_t[a:b], method, order, Phi_acc, Qd_acc, Pr, Qr)
+                        seg_t0[j], out_t[a:b], seg_t0[j] + seg_T[j], Phi_acc, Qd_acc, Pr, Qr,
+                        TM, TN)
         for q in range(a, b):
             if lo <= q < hi:
                 Phi[q - lo] = Pr[q - a]

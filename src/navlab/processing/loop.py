@@ -257,7 +257,8 @@ class FilterRun:
         Qd = np.zeros((hi - lo, n, n))
         s = self.segments
         K.rebuild_rows(self.out_t, self.out_c, lo, hi, s["F"], s["Q"], s["T"], s["t0"],
-                       s["first"], self.method, self.order, Phi, Qd)
+                       s["acc_F"], s["acc_Q"], Phi, Qd, np.empty((K.P_MAX + 1, n, n)),
+                       np.empty((K.P_MAX + 1, n, n)))
         return Phi, Qd
 
     def out_P_rows(self, lo: int = 0, hi: int | None = None) -> Array:
@@ -294,11 +295,9 @@ class FilterRun:
 
 
 def _estimates_rows(nominal: NominalLayout, noms: Array) -> dict[str, Array]:
-    m = noms.shape[0]
     w = int(nominal.est_tab[:, 0].sum()) if len(nominal.est_tab) else 0
-    out = np.empty((m, w))
-    for r in range(m):
-        K.estimates(np.ascontiguousarray(noms[r]), nominal.est_tab, out[r])
+    out = np.empty((noms.shape[0], w))
+    K.estimates_rows(np.ascontiguousarray(noms), nominal.est_tab, out)
     return nominal.split_estimates(out)
 
 
@@ -329,6 +328,8 @@ class _Segments:
         self.T = np.empty(cap)
         self.t0 = np.empty(cap)
         self.first = np.empty(cap, dtype=np.int64)
+        self.acc_F = np.empty((cap, n, n))
+        self.acc_Q = np.empty((cap, n, n))
         self.count = np.zeros(1, dtype=np.int64)
 
     def reserve(self, extra: int) -> None:
@@ -337,7 +338,7 @@ class _Segments:
         if need <= cap:
             return
         new = max(need, 2 * cap)
-        for name in ("F", "Q", "T", "t0", "first"):
+        for name in ("F", "Q", "T", "t0", "first", "acc_F", "acc_Q"):
             old = getattr(self, name)
             arr = np.empty((new, *old.shape[1:]), dtype=old.dtype)
             arr[:cap] = old
@@ -346,7 +347,7 @@ class _Segments:
     def arrays(self) -> dict[str, Array]:
         c = int(self.count[0])
         return {"F": self.F[:c], "Q": self.Q[:c], "T": self.T[:c], "t0": self.t0[:c],
-                "first": self.first[:c]}
+                "first": self.first[:c], "acc_F": self.acc_F[:c], "acc_Q": self.acc_Q[:c]}
 
 
 class FilterLoop:
@@ -416,6 +417,7 @@ class FilterLoop:
         self.rows = _Rows(int(out_idx.size) + 1, n, int(self.nominal.est_tab[:, 0].sum())
                           if len(self.nominal.est_tab) else 0)
         self.segs = _Segments(n)
+        self.tables = (np.empty((K.P_MAX + 1, n, n)), np.empty((K.P_MAX + 1, n, n)))
         wmax = self._max_samples()
         self.work = (np.empty(wmax), np.empty(wmax), np.empty(wmax),
                      np.empty(wmax, dtype=np.int64), np.empty(wmax, dtype=np.bool_))
@@ -519,7 +521,8 @@ class FilterLoop:
             self.kf._P, self.F0, self.Q0, fq.off, fq.flags, fq.tau, fq.q2, fq.a, fq.e2,
             fq.omega_ie, nl.dec_idx, nl.dec_rate, nl.rot_off, nl.rot_rate, nl.est_tab,
             nl.nav_off, self.kf.epoch, *self.work, r.t, r.k, r.c, r.nav, r.omega, r.var, r.pos,
-            r.vel, r.att, r.est, r.count, s.F, s.Q, s.T, s.t0, s.first, s.count, Phi, Qd)
+            r.vel, r.att, r.est, r.count, s.F, s.Q, s.T, s.t0, s.first, s.acc_F, s.acc_Q,
+            s.count, Phi, Qd, *self.tables)
         self.t_cur = float(t_new)
         return Phi, Qd, bool(deferred)
 
@@ -587,10 +590,9 @@ class FilterLoop:
         self.epoch_t.append(kf.t)
         self.epoch_nom.append(self.nom.copy())
         x = kf._x
-        if np.any(x != 0):
-            G = self.nominal.reset_matrix(x)
-            u = kf.take_feedback(G=G)
-            K.oplus(self.nom, self.layout.join(u), self.nominal.tab)
+        if x.any():
+            u = kf.feedback_all(self.nominal.reset_matrix(x))
+            K.oplus(self.nom, u, self.nominal.tab)
         if deferred:
             self._epoch_row()
 

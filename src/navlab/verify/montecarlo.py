@@ -111,7 +111,8 @@ def _errors(true: dict[str, Array], nav: dict[str, Array],
             cov: dict[str, Array]) -> tuple[Array, Array]:
     """NEES (M, 3) of pos/vel/att and N-E-D errors (M, 9) of the solution arrays ``nav``;
     ``cov``: the rows' 3×3 blocks by name (``FilterRun.out_cov``, ``SmoothedRun.out_cov``)."""
-    from navlab.estimation.ins_filter import pos_jacobian_NED, wander_R_NL
+    from navlab.estimation.initial import pos_jacobian_NED
+    from navlab.estimation.result import wander_R_NL
 
     e = nav_errors(true, nav)
     M = e.shape[0]
@@ -138,7 +139,9 @@ def run_once(scenario: Any, config: Any, seed: int, *, perturb_init: bool = True
 
     from threadpoolctl import threadpool_limits
 
-    from navlab.estimation.ins_filter import prepare_run, run_filter, smooth
+    from navlab.processing.loop import run_filter
+    from navlab.processing.pipeline import prepare_run
+    from navlab.processing.smoothing import smooth
     from navlab.sim.run import simulate
 
     tic = time.perf_counter()

@@ -1,0 +1,92 @@
+"""The estimator pipeline behind ``navlab process``: configuration + dataset → models from the
+registry → initial state → :class:`~navlab.processing.loop.FilterLoop` → RTS smoothing →
+:class:`~navlab.estimation.result.Result` and the output files."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from threadpoolctl import threadpool_limits
+
+from navlab.estimation.config import EstimatorConfig, ImuErrorModel
+from navlab.estimation.initial import FilterInit, init_from_config
+
+from .loop import run_filter
+from .smoothing import smooth
+
+__all__ = ["prepare_run", "run_estimator"]
+
+
+def prepare_run(config: EstimatorConfig, dataset: Any) -> tuple[Any, dict, list, FilterInit,
+                                                                  ImuErrorModel]:
+    """What :func:`run_filter` needs from a configuration and a loaded dataset: the IMU stream,
+    the enabled aiding streams by name, their models (from the registry), the initial state
+    and the IMU error model. Errors name the configuration key."""
+    from navlab.estimation.models import build_model
+
+    streams = dataset.streams
+    if config.imu.stream not in streams:
+        raise KeyError(f"imu.stream: no stream {config.imu.stream!r} in the dataset; streams "
+                       f"are {sorted(streams)}")
+    imu_model = config.imu.error_model()
+    imu = streams[config.imu.stream]
+    models, used = [], {}
+    for name, sc in config.streams.items():
+        if not sc.enabled:
+            continue
+        if name not in streams:
+            raise KeyError(f"streams.{name}: no such stream in the dataset; streams are "
+                           f"{sorted(streams)}")
+        try:
+            models.append(build_model(sc.model, streams[name], **sc.options))
+        except (TypeError, ValueError, KeyError) as e:
+            raise type(e)(f"streams.{name}: {e}") from None
+        used[name] = streams[name]
+    init = init_from_config(config.init, imu, imu_model, dataset.truth,  # init: the streams
+                            streams={n: streams[n] for n in config.streams if n in streams},
+                            filter_streams=list(used))
+    return imu, used, models, init, imu_model
+
+
+def run_estimator(config: EstimatorConfig, config_text: str = "", *, base_dir: Any = None,
+                  dataset: Any = None, progress: Any = None) -> Any:
+    """The whole pipeline from a configuration: read the dataset, build the models from the
+    registry, initialise, filter, smooth, write the outputs; returns the
+    :class:`~navlab.estimation.result.Result`. Relative paths are relative to ``base_dir``.
+    ``dataset``: an already loaded :class:`~navlab.data.Dataset` (then ``config.dataset`` only
+    names it for the hash, if the file exists). ``progress(stage, fraction)`` is called
+    as the work proceeds (``stage`` ∈ filter, smoother, done)."""
+    from pathlib import Path
+
+    from navlab.data import read_dataset
+    from navlab.estimation.result import dataset_hash, export_csv, make_result
+
+    base = Path(base_dir) if base_dir is not None else Path(".")
+    path = None if config.dataset is None else base / config.dataset
+    if dataset is None:
+        if path is None:
+            raise ValueError("dataset: no dataset path in the configuration")
+        dataset = read_dataset(path)
+    imu, used, models, init, imu_model = prepare_run(config, dataset)
+
+    def stage(name: str, frac: float) -> None:
+        if progress is not None:
+            progress(name, frac)
+
+    # The per-epoch linear algebra is on small matrices (n ≈ 15–40): multi-threaded BLAS only
+    # adds overhead there, and on a loaded machine it was measured 3.6× slower. One thread.
+    with threadpool_limits(limits=1, user_api="blas"):
+        run = run_filter(imu, used, models, init, config, imu_model=imu_model,
+                         progress=lambda f: stage("filter", f))
+        stage("smoother", 0.0)
+        sm = smooth(run) if config.filter.smoother else None
+    stage("done", 1.0)
+    h = dataset_hash(path) if path is not None and path.is_file() else ""
+    res = make_result(run, sm, config_text=config_text, dataset_hash=h)
+    out = config.outputs
+    if out.result:
+        res.write(base / out.result)
+    if out.csv:
+        export_csv(res, base / out.csv, solution=out.csv_solution if sm is not None else "filter",
+                   point=out.csv_point)
+    return res
