@@ -16,7 +16,6 @@ import math
 
 import numba
 import numpy as np
-from scipy.linalg import expm
 
 from navlab.estimation._kernels import van_loan_ss
 
@@ -64,6 +63,8 @@ def van_loan_expm(F: Array, Q: Array, dt: float) -> tuple[Array, Array]:
 
     ``expm([[−F, Q], [0, Fᵀ]] dt) = [[·, Φ⁻¹Q_d], [0, Φᵀ]]``, so ``Φ = M₂₂ᵀ``, ``Q_d = Φ M₁₂``.
     """
+    from scipy.linalg import expm
+
     F, Q = _check_FQ(F, Q, dt)
     n = F.shape[0]
     M = np.zeros((2 * n, 2 * n))

@@ -16,16 +16,15 @@ re-symmetrised. Gating compares the normalised innovation squared ``NIS = νᵀ 
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.stats import chi2
 
 from navlab.estimation import _kernels as _k
 from navlab.estimation.blocks import ErrorState
+from navlab.estimation.chi2 import chi2_ppf
 from navlab.estimation.discretize import discretize
 from navlab.estimation.gating import GateCheck, Readmission
 from navlab.estimation.storage import EpochStorage
@@ -58,10 +57,9 @@ class UpdateRecord:
     nis_gate: float | None = None
 
 
-@functools.lru_cache(maxsize=256)
 def _chi2_ppf(prob: float, m: int) -> float:
     """χ² quantile (cached: the gate needs the same few values at every update)."""
-    return float(chi2.ppf(prob, m))
+    return float(chi2_ppf(prob, m))
 
 
 def _solve(S: Array, b: Array) -> Array:

@@ -271,7 +271,12 @@ def row_transitions(F, Q, t0, t_rows, t_end, Phi_acc, Qd_acc, Phi_out, Qd_out, M
     m = t_rows.shape[0]
     n = F.shape[0]
     nrmF = _norm1(F)
-    gmax = t_end - t0
+    gmax = 0.0  # the longest step between rows (and to the sub-chunk's ends)
+    prev = t0
+    for r in range(m + 1):
+        tr = t_rows[r] if r < m else t_end
+        gmax = max(gmax, tr - prev)
+        prev = tr
     p = series_tables(F, Q, nrmF * gmax, M, N)
     Ps = np.empty((n, n))
     Qs = np.empty((n, n))
