@@ -31,13 +31,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from navlab.estimation.blocks import ErrorState, StateBlock, random_constant
-from navlab.estimation.config import EstimatorConfig, FilterConfig, ImuErrorModel
+from navlab.estimation.config import EstimatorConfig, FilterConfig
 from navlab.estimation.gating import GateMonitor
 from navlab.estimation.initial import FilterInit, imu_arrays
 from navlab.estimation.kalman import KalmanFilter
 from navlab.estimation.storage import cov_blocks
 from navlab.ins.error_model import F_ins, InsFQ, Q_state
 from navlab.ins.strapdown import MISALIGNMENT_INDEX, Accumulated
+from navlab.sensors.imu import ImuErrorModel
 
 from . import _kernels as K
 from .nominal import INS_BLOCKS, NAV_BLOCKS, NominalLayout

@@ -8,8 +8,9 @@ from typing import Any
 
 from threadpoolctl import threadpool_limits
 
-from navlab.estimation.config import EstimatorConfig, ImuErrorModel
+from navlab.estimation.config import EstimatorConfig
 from navlab.estimation.initial import FilterInit, init_from_config
+from navlab.sensors.imu import ImuErrorModel
 
 from .loop import run_filter
 from .smoothing import smooth
