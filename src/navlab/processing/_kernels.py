@@ -461,7 +461,7 @@ def propagate_interval(
     w_b, w_seg, w_frac, w_idx, w_flag,
     row_t, row_k, row_c, row_nav, row_omega, row_var, row_pos, row_vel, row_att, row_est,
     n_rows, seg_F, seg_Q, seg_T, seg_t0, seg_first, acc_F, acc_Q, n_seg,
-    Phi_acc, Qd_acc, TM, TN,
+    Phi_acc, Qd_acc, TM, TN, row_Phi, row_Qd,
 ):
     """Propagate the nominal from ``t_cur`` to the epoch at ``T`` [s] and return
     ``(new t_cur, deferred)``.
@@ -472,7 +472,9 @@ def propagate_interval(
     start) of the sub-chunks that hold rows — and of the rows-less ones before them in the
     interval — to the ``seg_*`` arrays from ``n_seg[0]`` on (``seg_first``: the first segment
     of its interval; ``acc_F``, ``acc_Q``: the interval's (Φ, Q_d) at the segment's start), so
-    the smoother can rebuild every row's transition bit for bit. Sub-chunks with rows are
+    the smoother can rebuild every row's transition bit for bit (or, when ``row_Phi``,
+    ``row_Qd`` have room for the rows, the rows' transitions are kept there). Sub-chunks with
+    rows are
     discretised by the exact series of :func:`row_transitions` (steps between rows), the
     others by Van Loan (or the configured series). ``TM``, ``TN``: series work arrays. ``w_*``:
     work arrays of at least the interval's sample count (:func:`take`). The filter's
@@ -606,6 +608,9 @@ def propagate_interval(
             row_transitions(F, Q, seg_t0[j_seg], rt, seg_t0[j_seg] + Tsub, Phi_acc, Qd_acc,
                             Pr, Qr, TM, TN)
             r0 = n_rows[0]
+            if row_Phi.shape[0] >= r0 + nout:
+                row_Phi[r0:r0 + nout] = Pr
+                row_Qd[r0:r0 + nout] = Qr
             cov_rows(Pr, Qr, P, nav_off, row_var[r0:r0 + nout], row_pos[r0:r0 + nout],
                      row_vel[r0:r0 + nout], row_att[r0:r0 + nout])
             estimates(nom, est_tab, est)

@@ -183,6 +183,7 @@ class FilterRun:
     out_estvec: Array
     segments: dict[str, Array]
     skipped: dict[str, dict[str, int]]
+    out_Phi_kept: Array | None
     lever_arms: dict[str, Array]
     imu_model: ImuErrorModel
     method: int = 0
@@ -254,6 +255,11 @@ class FilterRun:
         ``lo:hi`` from the post-reset error at their epoch ``out_k`` (rebuilt bit for bit)."""
         hi = self.out_t.size if hi is None else hi
         n = self.layout.n
+        if self.out_Phi_kept is not None:  # kept by the filter (rows at an epoch: I, 0)
+            Phi, Qd = (a[lo:hi].copy() for a in self.out_Phi_kept)
+            at = self.out_c[lo:hi] < 0
+            Phi[at], Qd[at] = np.eye(n), 0.0
+            return Phi, Qd
         Phi = np.broadcast_to(np.eye(n), (hi - lo, n, n)).copy()
         Qd = np.zeros((hi - lo, n, n))
         s = self.segments
@@ -303,9 +309,13 @@ def _estimates_rows(nominal: NominalLayout, noms: Array) -> dict[str, Array]:
 
 
 class _Rows:
-    """Preallocated output-row arrays (capacity = the number of output IMU samples)."""
+    """Preallocated output-row arrays (capacity = the number of output IMU samples); the
+    rows' partial transitions too when they fit in ``keep_bytes``."""
 
-    def __init__(self, cap: int, n: int, n_est: int) -> None:
+    def __init__(self, cap: int, n: int, n_est: int, keep_bytes: int) -> None:
+        keep = cap if 16 * n * n * cap <= keep_bytes else 0
+        self.Phi = np.empty((keep, n, n))
+        self.Qd = np.empty((keep, n, n))
         self.t = np.empty(cap)
         self.k = np.empty(cap, dtype=np.int64)
         self.c = np.empty(cap, dtype=np.int64)
@@ -359,6 +369,10 @@ class FilterLoop:
     (``model.name`` = stream name); ``init``: :class:`~navlab.estimation.initial.FilterInit`;
     ``fcfg``: :class:`~navlab.estimation.config.FilterConfig`; ``imu_model``: the IMU error
     model."""
+
+    #: memory [bytes] up to which the output rows' partial transitions are kept for the
+    #: smoother (beyond: rebuilt from the segments, same numbers)
+    KEEP_TRANSITIONS = 512 * 2**20
 
     def __init__(self, imu_stream: Any, aiding_streams: Mapping[str, Any] | Sequence[Any],
                  models: Sequence[Any], init: FilterInit, fcfg: FilterConfig,
@@ -416,7 +430,7 @@ class FilterLoop:
         self._schedule()
         n = layout.n
         self.rows = _Rows(int(out_idx.size) + 1, n, int(self.nominal.est_tab[:, 0].sum())
-                          if len(self.nominal.est_tab) else 0)
+                          if len(self.nominal.est_tab) else 0, self.KEEP_TRANSITIONS)
         self.segs = _Segments(n)
         self.tables = (np.empty((K.P_MAX + 1, n, n)), np.empty((K.P_MAX + 1, n, n)))
         wmax = self._max_samples()
@@ -523,7 +537,7 @@ class FilterLoop:
             fq.omega_ie, nl.dec_idx, nl.dec_rate, nl.rot_off, nl.rot_rate, nl.est_tab,
             nl.nav_off, self.kf.epoch, *self.work, r.t, r.k, r.c, r.nav, r.omega, r.var, r.pos,
             r.vel, r.att, r.est, r.count, s.F, s.Q, s.T, s.t0, s.first, s.acc_F, s.acc_Q,
-            s.count, Phi, Qd, *self.tables)
+            s.count, Phi, Qd, *self.tables, r.Phi, r.Qd)
         self.t_cur = float(t_new)
         return Phi, Qd, bool(deferred)
 
@@ -624,6 +638,7 @@ class FilterLoop:
                      "att": r.att[:c].copy()},
             out_estvec=r.est[:c].copy(), segments={k: v.copy() for k, v in
                                                    self.segs.arrays().items()},
+            out_Phi_kept=(r.Phi[:c], r.Qd[:c]) if r.Phi.shape[0] else None,
             skipped={k: v for k, v in self.skipped.items() if v}, lever_arms=lever,
             imu_model=self.imu_model, method=self.method, order=int(self.fcfg.series_order),
             timing={"filter_s": seconds}, readmissions=list(self.monitor.readmissions))

@@ -86,43 +86,49 @@ class SmoothedRun:
 @numba.njit(cache=True)
 def _rows_kernel(k, c, Phi_tk, Qd_tk, e0, dx_reset, lam, G, P_post, P_prior, Pinv_prior,
                  P_s, Phi_n, last_epoch, nav_off, full, dx_out, var, Ppos, Pvel, Patt, P_full):
-    """Smoothed error and covariance of rows (epoch arrays indexed from epoch ``e0``):
-    at an epoch (``c < 0``) ``δx = δx^r_s(k)``, ``P = G_k P_s(k) G_kᵀ``; between epochs the
-    interpolation of :func:`navlab.estimation.smoother.interpolate` (``Φ(t_{k+1}, t) =
-    Φ_k Φ(t, t_k)⁻¹``; after the last epoch the pure prediction)."""
+    """Smoothed error and covariance of rows (epoch arrays indexed from epoch ``e0``; rows in
+    epoch order): at an epoch (``c < 0``) ``δx = δx^r_s(k)``, ``P = G_k P_s(k) G_kᵀ``; between
+    epochs the interpolation of :func:`navlab.estimation.smoother.interpolate` (``Φ(t_{k+1},
+    t) = Φ_k Φ(t, t_k)⁻¹``; after the last epoch the pure prediction). The per-epoch products
+    (``G P Gᵀ``, ``P_s(k+1) − P⁻_{k+1}``) are formed once per epoch."""
     m = k.shape[0]
     n = dx_reset.shape[1]
+    jc = -1
+    GPG = np.empty((n, n))
+    D = np.empty((n, n))
+    P = np.empty((n, n))
     for r in range(m):
         j = k[r] - e0
+        last = k[r] == last_epoch
+        if j != jc:  # the epoch's products, once
+            Gj = np.ascontiguousarray(G[j])
+            Pb = np.ascontiguousarray(P_s[j]) if (last or c[r] < 0) else \
+                np.ascontiguousarray(P_post[j])
+            GPG[:, :] = Gj @ Pb @ Gj.T
+            if not last:
+                D[:, :] = np.ascontiguousarray(P_s[j + 1]) - np.ascontiguousarray(P_prior[j + 1])
+            jc = j if c[r] >= 0 else -1
         if c[r] < 0:
             for i in range(n):
                 dx_out[r, i] = dx_reset[j, i]
-            Gj = np.ascontiguousarray(G[j])
-            P = Gj @ np.ascontiguousarray(P_s[j]) @ Gj.T
+            P[:, :] = GPG
         else:
             Pt0 = np.ascontiguousarray(Phi_tk[r])
             Qt = np.ascontiguousarray(Qd_tk[r])
-            Gj = np.ascontiguousarray(G[j])
             d = Pt0 @ dx_reset[j]
-            last = k[r] == last_epoch
+            Pt = Pt0 @ GPG @ Pt0.T + Qt
             if last:
-                Pb = np.ascontiguousarray(P_s[j])
-            else:
-                Pb = np.ascontiguousarray(P_post[j])
-            Pt = Pt0 @ (Gj @ Pb @ Gj.T) @ Pt0.T + Qt
-            if last:
-                P = Pt
+                P[:, :] = Pt
             else:
                 jn = j + 1
                 Phi_k1t = np.ascontiguousarray(Phi_n[jn]) @ np.linalg.inv(Pt0)
                 d = d + Qt @ (Phi_k1t.T @ lam[jn])
                 At = Pt @ Phi_k1t.T @ np.ascontiguousarray(Pinv_prior[jn])
-                P = Pt + At @ (np.ascontiguousarray(P_s[jn]) - np.ascontiguousarray(
-                    P_prior[jn])) @ At.T
+                P[:, :] = Pt + At @ D @ At.T
             for i in range(n):
                 dx_out[r, i] = d[i]
         for i in range(n):
-            var[r, i] = 0.5 * (P[i, i] + P[i, i])
+            var[r, i] = P[i, i]
         for b in range(3):
             o = nav_off[b]
             if o < 0:
