@@ -1,68 +1,45 @@
-"""Helpers shared by the aiding models of :mod:`navlab.estimation.models`.
+"""Python-side helpers shared by the measurement models of :mod:`navlab.estimation.models`.
 
 * Streams: the kind check (:func:`check_kind`), the mounting ``(R_BS, p_BS_B)``
   (:func:`read_mounting`), the uncertainty check (:func:`check_uncertainty`) and one sample
-  ``(z, R)`` (:func:`read_sample`); headings wrapped to (−π, π] (:func:`wrap_angle`).
-* Own blocks: :func:`make_block`, :func:`take_feedback`, :func:`check_gyro_blocks`.
-* Geometry of the sensor point S (lever arm ``p_BS_B``): position :func:`sensor_position` and
-  velocity :func:`sensor_velocity` in E, their error-state Jacobians
-  (:func:`position_jacobian`, :func:`velocity_jacobian`), the true gyro rate's Jacobian
-  (:func:`omega_true_jacobian`) and the motion of the north-east-down frame with the position
-  error (:func:`n_frame_jacobian`).
+  ``(z, R)`` (:func:`read_sample`, the per-sample rule that ``Model.samples`` applies to a
+  whole stream at once).
+* Options and blocks: :func:`make_block` (an own or shared error block with its nominal),
+  :func:`check_gyro_blocks`, :func:`vec3`, and :func:`column_offsets` (where a kernel writes
+  an optional column block).
 
-Error-state conventions: those of :mod:`navlab.ins.error_model` (``pos`` ``[δθ_x, δθ_y, δz]``,
-``vel``, ``att`` in the estimated L, "true − estimated"). Derivations:
-``docs/measurement_models.md``.
+The compiled geometry of the sensor point is in :mod:`._geo`.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
-from typing import TYPE_CHECKING, Any
+from collections.abc import Sequence
+from dataclasses import replace
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from navlab import nvector as nv
-from navlab.earth import OMEGA_IE, WGS84, Ellipsoid
 from navlab.estimation.blocks import StateBlock, gauss_markov, random_constant, random_walk
-from navlab.rotations import skew
-
-if TYPE_CHECKING:
-    from .base import NavContext
 
 Array = NDArray[np.float64]
 
 __all__ = [
     "GYRO_BLOCKS",
-    "OMEGA_IE_E",
-    "S_OMEGA_IE_E",
     "check_gyro_blocks",
     "check_kind",
     "check_uncertainty",
-    "dp_dn",
+    "column_offsets",
+    "gyro_columns",
     "make_block",
-    "n_frame_jacobian",
-    "nav_R_EN",
-    "nav_R_NL",
-    "omega_true_jacobian",
-    "position_jacobian",
     "read_mounting",
     "read_sample",
-    "sensor_position",
-    "sensor_velocity",
-    "take_feedback",
-    "velocity_jacobian",
-    "wrap_angle",
+    "vec3",
 ]
 
-OMEGA_IE_E = np.array([0.0, 0.0, OMEGA_IE])
-"""Earth rate ω_IE_E [rad/s]."""
-S_OMEGA_IE_E = skew(OMEGA_IE_E)
-"""``S(ω_IE_E)``."""
-
-_S_E3_XY = skew([0.0, 0.0, 1.0])[:, :2]  # δn_L = e3 × [δθ_x, δθ_y, 0]
-GYRO_BLOCKS = ("gyro_bias", "gyro_scale")
+#: IMU blocks a lever-arm velocity term may couple to (``gyro_blocks`` options), in the order
+#: of the kernels' column-offset constants
+GYRO_BLOCKS = ("gyro_bias", "gyro_scale", "gyro_misalignment")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -146,129 +123,62 @@ def read_sample(stream: Any, i: int, field: str, k: int, sigma: Array | None = N
     return z, np.diag(s * s)
 
 
-def wrap_angle(x: ArrayLike) -> Array:
-    """Angle wrapped to (−π, π] [rad] (same rule as the simulator)."""
-    x = np.asarray(x, dtype=float)
-    return x - 2.0 * np.pi * np.ceil((x - np.pi) / (2.0 * np.pi))
-
-
 # ---------------------------------------------------------------------------------------------
-# own blocks
+# options and blocks
 
 
 def make_block(name: str, components: int | Sequence[str], sigma: ArrayLike,
-               psd: ArrayLike = 0.0, tau: float | None = None) -> StateBlock:
+               psd: ArrayLike = 0.0, tau: float | None = None, *, nominal0: Any = None,
+               oplus: str = "add", truth: str | None = None, shared: bool = False
+               ) -> StateBlock:
     """Random constant (``psd = 0``), random walk (root-PSD ``psd``) or first-order Gauss–Markov
-    (``tau`` [s], stationary σ ``sigma``) block."""
+    (``tau`` [s], stationary σ ``sigma``; its nominal decays with ``tau``) block, with its
+    nominal: ``nominal0`` (default zeros / identity), ``oplus`` (``"add"`` or ``"rotation"``),
+    ``truth`` key and ``shared`` (a world state several models may declare)."""
     if tau is not None:
-        return gauss_markov(name, components, sigma, tau)
-    if np.any(np.asarray(psd, dtype=float) > 0):
-        return random_walk(name, components, sigma, psd)
-    return random_constant(name, components, sigma)
-
-
-def take_feedback(dx: Mapping[str, ArrayLike], name: str, n: int) -> Array | None:
-    """Block ``name`` of the feedback ``dx`` as (n,) (``None`` if absent); checks shape/values."""
-    if name not in dx:
-        return None
-    v = np.asarray(dx[name], dtype=float).reshape(-1)
-    if v.shape != (n,) or not np.all(np.isfinite(v)):
-        raise ValueError(f"apply_feedback: block {name!r} must be {n} finite values, got {v}")
-    return v
+        b = gauss_markov(name, components, sigma, tau)
+    elif np.any(np.asarray(psd, dtype=float) > 0):
+        b = random_walk(name, components, sigma, psd)
+    else:
+        b = random_constant(name, components, sigma)
+    return replace(b, nominal0=nominal0, oplus=oplus, truth=truth, shared=shared)
 
 
 def check_gyro_blocks(blocks: Sequence[str], who: str) -> tuple[str, ...]:
     """``blocks`` as a tuple after checking each is one of :data:`GYRO_BLOCKS`."""
+    if isinstance(blocks, str):
+        blocks = (blocks,)
     out = tuple(blocks)
     bad = [b for b in out if b not in GYRO_BLOCKS]
     if bad:
         raise ValueError(f"{who}: gyro_blocks may contain {GYRO_BLOCKS}, got {bad}")
+    if len(set(out)) != len(out):
+        raise ValueError(f"{who}: gyro_blocks names a block twice: {out}")
     return out
 
 
-# ---------------------------------------------------------------------------------------------
-# geometry
+def gyro_columns(gyro_blocks: Sequence[str]) -> list[tuple[str, int]]:
+    """The column blocks ``[(block, size), …]`` of ``gyro_blocks`` (misalignment: 6 angles)."""
+    return [(b, 6 if b == "gyro_misalignment" else 3) for b in gyro_blocks]
 
 
-def dp_dn(n_E: Array, z: float, ellipsoid: Ellipsoid = WGS84) -> Array:
-    """∂p_EB_E/∂n_EB_E (3, 3) [m] of ``p = ((N+h)n_x, (N+h)n_y, (N(1−e²)+h)n_z)`` at fixed depth
-    (apply to tangent δn only); ``N = a/√(1 − e² n_z²)``, ``h = −z``."""
-    a, e2 = ellipsoid.a, ellipsoid.e2
-    nz = n_E[2]
-    W2 = 1.0 - e2 * nz * nz
-    Nr = a / np.sqrt(W2)
-    h = -z
-    J = np.diag([Nr + h, Nr + h, Nr * (1.0 - e2) + h])
-    J[:, 2] += (Nr * e2 * nz / W2) * np.array([n_E[0], n_E[1], (1.0 - e2) * nz])
-    return J
+def vec3(x: ArrayLike, what: str) -> Array:
+    """``x`` as 3 finite floats (a scalar is broadcast); an error naming ``what`` otherwise."""
+    try:
+        a = np.broadcast_to(np.asarray(x, dtype=float), (3,)).copy()
+    except ValueError:
+        raise ValueError(f"{what} must be a scalar or 3 values, got {x!r}") from None
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{what} must be finite, got {a}")
+    return a
 
 
-def sensor_position(nav: Any, p_BS_B: Array, ellipsoid: Ellipsoid = WGS84) -> Array:
-    """``p_ES_E = p_EB_E + R_EB p_BS_B`` (3,) [m]."""
-    return np.asarray(nav.p_EB_E(ellipsoid), dtype=float) + nav.R_EB @ p_BS_B
-
-
-def position_jacobian(nav: Any, p_BS_B: Array, ellipsoid: Ellipsoid = WGS84) -> dict[str, Array]:
-    """``∂p_ES_E/∂δx``: ``pos`` (3, 3) from ``δn_E = R_EL (e3 × δθ)`` and ``∂p/∂z = −n``,
-    ``att`` (3, 3) ``= −S(R_EB p_BS_B) R_EL`` (``R_EB,true ≈ (I + S(R_EL δψ)) R_EB``)."""
-    n = nav.n_EB_E
-    Hp = np.empty((3, 3))
-    Hp[:, :2] = dp_dn(n, nav.z_EB, ellipsoid) @ nav.R_EL @ _S_E3_XY
-    Hp[:, 2] = -n
-    return {"pos": Hp, "att": -skew(nav.R_EB @ p_BS_B) @ nav.R_EL}
-
-
-def omega_true_jacobian(ctx: NavContext, gyro_blocks: Sequence[str]) -> dict[str, Array]:
-    """``∂ω_IB_B,true/∂δx`` of the gyro blocks, ``ω_true = ω − (δb_g + diag(ω) δs_g)/(1 + ŝ_g)``
-    (``ω`` compensated with the context's ``comp``)."""
-    s = np.asarray(ctx.comp.scale_g, dtype=float)
-    out = {}
-    if "gyro_bias" in gyro_blocks:
-        out["gyro_bias"] = -np.diag(1.0 / (1.0 + s))
-    if "gyro_scale" in gyro_blocks:
-        out["gyro_scale"] = -np.diag(np.asarray(ctx.omega_IB_B, dtype=float) / (1.0 + s))
-    return out
-
-
-def sensor_velocity(ctx: NavContext, p_BS_B: Array) -> Array:
-    """``v_ES_E = v_EB_E + R_EB (ω_EB_B × p_BS_B)`` (3,) [m/s], written as
-    ``v_EB_E + R_EB (ω_IB_B × l) − ω_IE_E × (R_EB l)`` (``ω_EB_B = ω_IB_B − R_BE ω_IE_E``)."""
-    nav = ctx.nav
-    R_EB = nav.R_EB
-    w = np.asarray(ctx.omega_IB_B, dtype=float)
-    return nav.R_EL @ nav.v_EB_L + R_EB @ (skew(w) @ p_BS_B) - S_OMEGA_IE_E @ (R_EB @ p_BS_B)
-
-
-def velocity_jacobian(ctx: NavContext, p_BS_B: Array,
-                      gyro_blocks: Sequence[str] = ()) -> dict[str, Array]:
-    """``∂v_ES_E/∂δx``: ``vel`` = R_EL, ``att`` = (−S(R_EB(ω×l)) + S(ω_IE) S(R_EB l)) R_EL,
-    gyro blocks ``−R_EB S(l) ∂ω/∂δx`` (no ``pos`` dependence)."""
-    nav = ctx.nav
-    R_EB, R_EL = nav.R_EB, nav.R_EL
-    w = np.asarray(ctx.omega_IB_B, dtype=float)
-    H = {"vel": R_EL.copy(),
-         "att": (-skew(R_EB @ (skew(w) @ p_BS_B)) + S_OMEGA_IE_E @ skew(R_EB @ p_BS_B))
-         @ R_EL}
-    for b, J in omega_true_jacobian(ctx, gyro_blocks).items():
-        H[b] = -R_EB @ skew(p_BS_B) @ J
-    return H
-
-
-def n_frame_jacobian(nav: Any, R_NL: Array | None = None) -> Array:
-    """``Φ`` (3, 2): the N frame at the true position is ``R_EN exp(S(Φ [δθ_x, δθ_y]))`` to
-    first order; ``Φ = T R_NL[:, :2]`` with ``T`` adding the vertical ``−tan(lat) φ_north``
-    (singular at the exact poles, where N is undefined). ``R_NL``: precomputed, optional."""
-    n = nav.n_EB_E
-    T = np.eye(3)
-    T[2, 0] = -n[2] / np.hypot(n[0], n[1])
-    return T @ (nav_R_NL(nav) if R_NL is None else R_NL)[:, :2]
-
-
-def nav_R_EN(nav: Any) -> Array:
-    """``R_EN`` at B (:func:`navlab.nvector.n_E2R_EN` of ``n_EB_E``)."""
-    return nv.n_E2R_EN(nav.n_EB_E)
-
-
-def nav_R_NL(nav: Any, R_EN: Array | None = None) -> Array:
-    """``R_NL = R_ENᵀ R_EL`` (equal to ``NavState.R_NL`` to rounding, one n→R_EN less)."""
-    return (nav_R_EN(nav) if R_EN is None else R_EN).T @ nav.R_EL
+def column_offsets(columns: Sequence[tuple[str, int]], names: Sequence[str]) -> Array:
+    """The column offset of each of ``names`` in ``columns`` (``[(block, size), …]``, a model's
+    :meth:`~.base.Model.columns`), −1 for a name that is not a column: constants telling a
+    kernel where (and whether) to write an optional block."""
+    off, k = {}, 0
+    for nm, n in columns:
+        off[nm] = k
+        k += n
+    return np.array([float(off.get(nm, -1)) for nm in names])

@@ -4,65 +4,178 @@ bias and sea-current states.
 Bottom track (kind ``dvl``): ``v_meas = (I + diag(ŝ)) R̂_mis R_SB u_B + b̂``,
 ``u_B = v_EB_B + ω_EB_B × p_BS_B = R_BE v_ES_E`` (the sensor point's velocity over ground, in B).
 Water track (kind ``dvl_water``): ``u_B = R_BE (v_ES_E − R_EN ĉ_N)`` with the sea current
-``ĉ_N = v_EW_N`` (in N at B) as a state block.
+``ĉ_N = v_EW_N`` (in N at B), a **shared** world-state block: every water-track stream (or
+other model) naming the same ``current_name`` sees one current.
 
-Own blocks (each enabled by its σ; random constant, random walk with ``*_psd``, or first-order
-Gauss–Markov with ``*_tau``, whose nominal estimate then decays as ``e^{−Δt/τ}`` like the
-process mean):
-``"<stream>.scale"`` δs [1], ``"<stream>.bias"`` δb [m/s] (in S), ``"<stream>.misalignment"`` δm
-[rad] with ``R_mis,true = exp(S(δm)) R̂_mis`` (feedback ``R̂_mis ← exp(S(δm̂)) R̂_mis``), and for
-water track ``"<current>.v_EW_N"`` [m/s] (Gauss–Markov with ``current_tau`` or random walk with
-``current_psd``). Derivations: ``docs/measurement_models.md``.
+Nominals (always read by the kernel; estimated when their σ is given — random constant, random
+walk with ``*_psd``, or first-order Gauss–Markov with ``*_tau``, whose nominal then decays as
+``e^{−Δt/τ}`` like the process mean): ``"<stream>.scale"`` s [1], ``"<stream>.bias"`` b [m/s]
+(in S), ``"<stream>.misalignment"`` a **rotation** block (nominal ``R̂_mis`` (3, 3), error δm
+[rad] with ``R_mis,true = exp(S(δm)) R̂_mis``), and for water track ``"<current>.v_EW_N"``
+[m/s] (Gauss–Markov with ``current_tau`` or random walk with ``current_psd``).
+Derivations: ``docs/measurement_models.md``.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from typing import Any
 
+import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from navlab.estimation.blocks import StateBlock
-from navlab.rotations import R2rotvec, rotvec2R, skew
+from navlab.rotations import rotvec2R
 
-from ._geometry import (
-    OMEGA_IE_E,
-    S_OMEGA_IE_E,
-    make_block,
-    n_frame_jacobian,
-    nav_R_EN,
-    nav_R_NL,
-    omega_true_jacobian,
-    take_feedback,
-)
-from .base import ModelBase, NavContext
+from . import _geo
+from ._geometry import GYRO_BLOCKS, column_offsets, gyro_columns, make_block, vec3
+from .base import Model, Nominal
 
 Array = NDArray[np.float64]
 
-__all__ = ["DvlBottomTrack", "DvlWaterTrack"]
+__all__ = ["DvlBottomTrack", "DvlWaterTrack", "dvl_kernel"]
 
 _XYZ = ("x", "y", "z")
 
 
-class DvlBottomTrack(ModelBase):
+@numba.njit(cache=True)
+def dvl_kernel(nom, rates, c, ic, z, aux, h, H):
+    """``h = (I + diag ŝ) R̂_mis R_SB u_B + b̂`` (3,) and H over ``[pos (water track), vel,
+    att, gyro blocks…, scale, bias, misalignment, current (water track)]``. ``c``: ``R_BS``
+    (9), ``p_BS_B`` (3), the column offsets (−1: absent) of gyro_bias, gyro_scale,
+    gyro_misalignment, scale, bias, misalignment, pos, vel, att, current (10), the water-track
+    flag; ``ic``: the scale, bias, misalignment (3×3) and (water track) current nominals."""
+    R_EL = np.empty((3, 3))
+    R_LB = np.empty((3, 3))
+    R_EB = np.empty((3, 3))
+    n = np.empty(3)
+    _geo.frames(nom, R_EL, R_LB, R_EB, n)
+    w = rates[0:3]
+    l = c[9:12]
+    T1 = np.empty((3, 3))
+    T2 = np.empty((3, 3))
+    vL = np.empty(3)
+    for i in range(3):
+        vL[i] = nom[10 + i]
+    vE = np.empty(3)
+    _geo.mv(R_EL, vL, vE)
+    u = np.empty(3)
+    _geo.mtv(R_EB, vE, u)  # R_BE v_EB_E
+    w_ie_B = np.empty(3)  # R_BE ω_IE_E
+    for i in range(3):
+        w_ie_B[i] = R_EB[2, i] * _geo.W_IE
+    wl = np.empty(3)
+    _geo.cross(w, l, wl)
+    el = np.empty(3)
+    _geo.cross(w_ie_B, l, el)
+    for i in range(3):
+        u[i] += wl[i] - el[i]
+    S_l = np.empty((3, 3))
+    _geo.skew(l, S_l)
+    dU_vel = np.empty((3, 3))
+    _geo.mtm(R_EB, R_EL, dU_vel)
+    # ∂u/∂att = R_BE S(v_E) R_EL + S(l) R_BE S(ω_IE) R_EL
+    S = np.empty((3, 3))
+    _geo.skew(vE, S)
+    _geo.mm(S, R_EL, T1)
+    dU_att = np.empty((3, 3))
+    _geo.mtm(R_EB, T1, dU_att)
+    for j in range(3):  # S(ω_IE) R_EL
+        T1[0, j] = -_geo.W_IE * R_EL[1, j]
+        T1[1, j] = _geo.W_IE * R_EL[0, j]
+        T1[2, j] = 0.0
+    _geo.mtm(R_EB, T1, T2)
+    _geo.mm(S_l, T2, T1)
+    for i in range(3):
+        for j in range(3):
+            dU_att[i, j] += T1[i, j]
+    dU_pos = np.zeros((3, 3))
+    dU_cur = np.zeros((3, 3))
+    if c[22] > 0:  # water track: u −= R_BE R_EN ĉ
+        R_EN = np.empty((3, 3))
+        R_NL = np.empty((3, 3))
+        Phi = np.empty((3, 2))
+        _geo.n_frame(nom, R_EN, R_NL, Phi)
+        cur = np.empty(3)
+        for i in range(3):
+            cur[i] = nom[ic[3] + i]
+        cE = np.empty(3)
+        _geo.mv(R_EN, cur, cE)
+        cB = np.empty(3)
+        _geo.mtv(R_EB, cE, cB)
+        for i in range(3):
+            u[i] -= cB[i]
+        _geo.skew(cE, S)  # ∂/∂att −= R_BE S(c_E) R_EL
+        _geo.mm(S, R_EL, T1)
+        _geo.mtm(R_EB, T1, T2)
+        for i in range(3):
+            for j in range(3):
+                dU_att[i, j] -= T2[i, j]
+        _geo.skew(cur, S)  # ∂/∂pos = R_BE R_EN S(ĉ) Φ (the current is fixed in the moving N)
+        _geo.mm(R_EN, S, T1)
+        _geo.mtm(R_EB, T1, T2)
+        for i in range(3):
+            for j in range(2):
+                dU_pos[i, j] = T2[i, 0] * Phi[0, j] + T2[i, 1] * Phi[1, j] + T2[i, 2] * Phi[2, j]
+        _geo.mtm(R_EB, R_EN, dU_cur)
+        for i in range(3):
+            for j in range(3):
+                dU_cur[i, j] = -dU_cur[i, j]
+    R_mis = np.empty((3, 3))
+    _geo.nav_R(nom, ic[2], R_mis)
+    R_BS = np.empty((3, 3))
+    _geo.nav_R(c, 0, R_BS)
+    RmS = np.empty((3, 3))  # R_mis R_SB
+    _geo.mmt(R_mis, R_BS, RmS)
+    mu = np.empty(3)
+    _geo.mv(RmS, u, mu)
+    A = np.empty((3, 3))
+    for i in range(3):
+        d = 1.0 + nom[ic[0] + i]
+        h[i] = d * mu[i] + nom[ic[1] + i]
+        for j in range(3):
+            A[i, j] = d * RmS[i, j]
+    for k, dU in ((18, dU_pos), (19, dU_vel), (20, dU_att), (21, dU_cur)):
+        if c[k] >= 0:
+            _geo.mm(A, dU, T1)
+            _geo.put(H, 0, int(c[k]), T1)
+    _geo.mm(A, S_l, T1)  # ∂h/∂ω = −A S(l)
+    for i in range(3):
+        for j in range(3):
+            T1[i, j] = -T1[i, j]
+    _geo.add_gyro_columns(nom, w, T1, c[12:15], H)
+    _geo.skew(mu, S)
+    k_s, k_b, k_m = int(c[15]), int(c[16]), int(c[17])
+    for i in range(3):
+        d = 1.0 + nom[ic[0] + i]
+        if k_s >= 0:
+            H[i, k_s + i] = mu[i]
+        if k_b >= 0:
+            H[i, k_b + i] = 1.0
+        if k_m >= 0:
+            for j in range(3):
+                H[i, k_m + j] = -d * S[i, j]
+
+
+class DvlBottomTrack(Model):
     """DVL bottom-track velocity ``v_ES_S`` (field ``v_S``, σ (N,3)).
 
     ``scale_sigma``, ``bias_sigma`` [m/s], ``misalignment_sigma`` [rad]: initial σ (3,) of the
-    own blocks (``None``: block not estimated, its estimate stays at the initial value);
+    own blocks (``None``: not estimated, the nominal stays at its initial value);
     ``*_psd``: random-walk root-PSDs (0: random constant); ``scale_tau``, ``bias_tau``,
     ``misalignment_tau`` [s]: Gauss–Markov correlation times (σ is then the stationary σ; not
-    with a ``*_psd``). The nominal of a Gauss–Markov block decays as ``e^{−Δt/τ}``; the
-    filter moves it to every epoch's time (:meth:`estimates`, before that epoch's feedback),
-    so feedback from any stream is added at its own time. ``scale0``, ``bias0``,
-    ``misalignment0`` (rotation vector): initial estimates. ``gyro_blocks``: IMU blocks whose
-    coupling through ``ω × l`` goes into H (default none; see :class:`~.gnss.GnssVelocity`).
-    ``sigma`` (3,) [m/s] overrides the stream's σ.
+    with a ``*_psd``; the nominal decays as ``e^{−Δt/τ}``, the misalignment's rotation vector
+    likewise). ``scale0``, ``bias0``, ``misalignment0`` (rotation vector [rad]): the initial
+    nominals. ``gyro_blocks``: IMU blocks whose coupling through ``ω × l`` goes into H (default
+    none; see :class:`~.gnss.GnssVelocity`). ``sigma`` (3,) [m/s] overrides the stream's σ.
     """
 
     kinds: tuple[str, ...] = ("dvl",)
     field = "v_S"
     size = 3
+    kernel = dvl_kernel
+    water = False
 
     def __init__(self, stream: Any, *, scale_sigma: ArrayLike | None = None,
                  bias_sigma: ArrayLike | None = None,
@@ -73,19 +186,17 @@ class DvlBottomTrack(ModelBase):
                  sigma: ArrayLike | None = None, min_quality: int = 1,
                  scale_tau: float | None = None, bias_tau: float | None = None,
                  misalignment_tau: float | None = None) -> None:
-        super().__init__(stream, sigma=sigma, min_quality=min_quality, require_field=True,
-                         gyro_blocks=gyro_blocks)
+        opts = {"scale": (scale_sigma, scale_psd, scale_tau),
+                "bias": (bias_sigma, bias_psd, bias_tau),
+                "misalignment": (misalignment_sigma, misalignment_psd, misalignment_tau)}
+        self._est = {what: o[0] is not None for what, o in opts.items()}
+        super().__init__(stream, sigma=sigma, min_quality=min_quality, gyro_blocks=gyro_blocks)
         who = type(self).__name__
-        self.scale = _vec3(scale0, f"{who}.scale0")
-        self.bias = _vec3(bias0, f"{who}.bias0")
-        self.R_mis = rotvec2R(_vec3(misalignment0, f"{who}.misalignment0"))
-        self._blocks: dict[str, StateBlock] = {}
-        self._tau: dict[str, float] = {}  # Gauss–Markov blocks: "scale" etc. -> τ [s]
-        self._t_nominal: float | None = None  # time the GM nominals refer to
-        for what, s0, q, tau in (("scale", scale_sigma, scale_psd, scale_tau),
-                                 ("bias", bias_sigma, bias_psd, bias_tau),
-                                 ("misalignment", misalignment_sigma, misalignment_psd,
-                                  misalignment_tau)):
+        self.scale0 = vec3(scale0, f"{who}.scale0")
+        self.bias0 = vec3(bias0, f"{who}.bias0")
+        self.R_mis0 = rotvec2R(vec3(misalignment0, f"{who}.misalignment0"))
+        self._blocks: list[StateBlock] = []
+        for what, (s0, q, tau) in opts.items():
             if tau is not None:
                 tau = float(tau)
                 if not np.isfinite(tau) or tau <= 0:
@@ -95,152 +206,71 @@ class DvlBottomTrack(ModelBase):
                                      "(random walk), not both")
                 if s0 is None:
                     raise ValueError(f"{who}: {what}_tau needs {what}_sigma (the stationary σ)")
-                self._tau[what] = tau
             if s0 is not None:
-                nm = f"{self.name}.{what}"
-                self._blocks[nm] = make_block(nm, _XYZ, s0, q, tau)
+                rot = what == "misalignment"
+                self._blocks.append(make_block(
+                    self._name(what), _XYZ, s0, q, tau, nominal0=self._value0(what),
+                    oplus="rotation" if rot else "add",
+                    truth=f"{self.name}.{'scale_factor' if what == 'scale' else what}"))
 
-    @property
-    def misalignment(self) -> Array:
-        """Rotation vector of the estimated ``R_mis`` [rad]."""
-        return R2rotvec(self.R_mis)
+    def _name(self, what: str) -> str:
+        return f"{self.name}.{what}"
+
+    def _value0(self, what: str) -> Array:
+        return {"scale": self.scale0, "bias": self.bias0, "misalignment": self.R_mis0}[what]
+
+    def nominals(self) -> list[Nominal]:
+        return [Nominal(self._name(w), self._value0(w), "rotation" if w == "misalignment"
+                        else "add") for w in ("scale", "bias", "misalignment")]
 
     def blocks(self) -> list[StateBlock]:
-        return list(self._blocks.values())
+        return list(self._blocks)
 
-    # the velocity of S in B that the DVL sees (over ground / through water) and ∂/∂δx
-    def _u_B(self, ctx: NavContext, jacobian: bool) -> tuple[Array, dict[str, Array]]:
-        nav = ctx.nav
-        R_EL, R_BE = nav.R_EL, nav.R_EB.T
-        l = self.p_BS_B
-        w = np.asarray(ctx.omega_IB_B, dtype=float)
-        v_E = R_EL @ nav.v_EB_L
-        u = R_BE @ v_E + skew(w) @ l - skew(R_BE @ OMEGA_IE_E) @ l
-        if not jacobian:
-            return u, {}
-        H = {"vel": R_BE @ R_EL,
-             "att": R_BE @ skew(v_E) @ R_EL + skew(l) @ R_BE @ S_OMEGA_IE_E @ R_EL}
-        for b, J in omega_true_jacobian(ctx, self.gyro_blocks).items():
-            H[b] = -skew(l) @ J
-        return u, H
+    def columns(self) -> list[tuple[str, int]]:
+        return ([("vel", 3), ("att", 3)] + gyro_columns(self.gyro_blocks)
+                + [(self._name(w), 3) for w in ("scale", "bias", "misalignment")
+                   if self._est[w]])
 
-    def _nominal(self, t: float) -> tuple[Array, Array, Array]:
-        """Scale, bias and ``R_mis`` estimates at ``t`` (Gauss–Markov ones decayed from their
-        time; the misalignment's rotation vector decays, its mean to first order)."""
-        scale, bias, R_mis = self.scale, self.bias, self.R_mis
-        if self._tau and self._t_nominal is not None:
-            dt = float(t) - self._t_nominal
-            if "scale" in self._tau:
-                scale = scale * np.exp(-dt / self._tau["scale"])
-            if "bias" in self._tau:
-                bias = bias * np.exp(-dt / self._tau["bias"])
-            if "misalignment" in self._tau:
-                R_mis = rotvec2R(R2rotvec(R_mis) * np.exp(-dt / self._tau["misalignment"]))
-        return scale, bias, R_mis
-
-    def _evaluate(self, ctx: NavContext, jacobian: bool, stream: Any = None,
-                  i: int | None = None) -> tuple[Array, dict[str, Array]]:
-        """Measured velocity (3,) [m/s] in S and its H."""
-        u, dU = self._u_B(ctx, jacobian)
-        scale, bias, R_mis = self._nominal(ctx.t)
-        mu = R_mis @ (self.R_BS.T @ u)
-        h = (1.0 + scale) * mu + bias
-        if not jacobian:
-            return h, {}
-        D = np.diag(1.0 + scale)
-        A = D @ R_mis @ self.R_BS.T
-        H = {k: A @ J for k, J in dU.items()}
-        nm = self.name
-        if f"{nm}.scale" in self._blocks:
-            H[f"{nm}.scale"] = np.diag(mu)
-        if f"{nm}.bias" in self._blocks:
-            H[f"{nm}.bias"] = np.eye(3)
-        if f"{nm}.misalignment" in self._blocks:
-            H[f"{nm}.misalignment"] = -D @ skew(mu)
-        return h, H
-
-    def _begin_sample(self, ctx: NavContext, stream: Any, i: int) -> None:
-        """Move the Gauss–Markov nominals to this sample's time."""
-        if self._tau:
-            self.scale, self.bias, self.R_mis = self._nominal(ctx.t)
-            self._t_nominal = float(ctx.t)
-
-    def estimates(self, t: float) -> dict[str, Array]:
-        """The estimates of this model's blocks at ``t`` (the filter's epoch): scale [-], bias
-        [m/s], misalignment as the rotation vector of ``R̂_mis`` [rad]. Side effect: the
-        Gauss–Markov nominals are moved (decayed) to ``t``, so that this epoch's feedback is
-        added at its own time; ``t`` must not go backwards."""
-        if self._tau:
-            self.scale, self.bias, self.R_mis = self._nominal(t)
-            self._t_nominal = float(t)
-        scale, bias, R_mis = self.scale, self.bias, self.R_mis
-        nm = self.name
-        vals = {f"{nm}.scale": scale, f"{nm}.bias": bias, f"{nm}.misalignment": R2rotvec(R_mis)}
-        return {k: np.array(v, dtype=float) for k, v in vals.items() if k in self._blocks}
-
-    def apply_feedback(self, dx: Mapping[str, ArrayLike]) -> None:
-        """``ŝ += δs``, ``b̂ += δb``, ``R̂_mis ← exp(S(δm)) R̂_mis`` for the blocks present."""
-        nm = self.name
-        if f"{nm}.scale" in self._blocks and (d := take_feedback(dx, f"{nm}.scale", 3)) is not None:
-            self.scale = self.scale + d
-        if f"{nm}.bias" in self._blocks and (d := take_feedback(dx, f"{nm}.bias", 3)) is not None:
-            self.bias = self.bias + d
-        if f"{nm}.misalignment" in self._blocks and (
-                d := take_feedback(dx, f"{nm}.misalignment", 3)) is not None:
-            self.R_mis = rotvec2R(d) @ self.R_mis
+    def constants(self) -> Array:
+        own = [self._name(w) for w in ("scale", "bias", "misalignment")]
+        cur = [getattr(self, "current_block", "")]
+        return np.concatenate([
+            super().constants(),
+            column_offsets(self.columns(), (*GYRO_BLOCKS, *own, "pos", "vel", "att", *cur)),
+            [1.0 if self.water else 0.0]])
 
 
 class DvlWaterTrack(DvlBottomTrack):
     """DVL water-track velocity ``v_WS_S`` (kind ``dvl_water``) with the sea current
-    ``v_EW_N`` (north, east, down, in N at B) as block ``"<current_name>.v_EW_N"``.
+    ``v_EW_N`` (north, east, down, in N at B) as the shared block
+    ``"<current_name>.v_EW_N"``.
 
     ``current_sigma`` (3,) [m/s]: initial σ (stationary σ with ``current_tau`` [s] for a
     Gauss–Markov current; else random walk with ``current_psd`` [m/s/√s], or constant);
-    ``current0``: initial estimate. Other options as :class:`DvlBottomTrack`.
+    ``current0``: initial estimate. Streams that name the same ``current_name`` must declare
+    it the same way (σ, dynamics, ``current0``): they see one current. Other options as
+    :class:`DvlBottomTrack`.
     """
 
     kinds = ("dvl_water",)
+    water = True
 
     def __init__(self, stream: Any, *, current_sigma: ArrayLike = (0.5, 0.5, 0.0),
                  current_psd: ArrayLike = 0.0, current_tau: float | None = None,
                  current0: ArrayLike = 0.0, current_name: str = "current",
                  **kwargs: Any) -> None:
-        super().__init__(stream, **kwargs)
+        if not isinstance(current_name, str) or not current_name:
+            raise ValueError(f"DvlWaterTrack: current_name must be non-empty text, got "
+                             f"{current_name!r}")
         self.current_block = f"{current_name}.v_EW_N"
-        self.current = _vec3(current0, f"{type(self).__name__}.current0")
-        self._blocks[self.current_block] = make_block(
+        super().__init__(stream, **kwargs)
+        self.current0 = vec3(current0, f"{type(self).__name__}.current0")
+        self._blocks.append(make_block(
             self.current_block, ("north", "east", "down"), current_sigma, current_psd,
-            current_tau)
+            current_tau, nominal0=self.current0, shared=True))
 
-    def _u_B(self, ctx: NavContext, jacobian: bool) -> tuple[Array, dict[str, Array]]:
-        nav = ctx.nav
-        u, H = super()._u_B(ctx, jacobian)
-        R_BE = nav.R_EB.T
-        R_EN = nav_R_EN(nav)
-        c_E = R_EN @ self.current
-        u = u - R_BE @ c_E
-        if not jacobian:
-            return u, H
-        H["att"] = H["att"] - R_BE @ skew(c_E) @ nav.R_EL
-        Hp = np.zeros((3, 3))
-        Hp[:, :2] = R_BE @ R_EN @ skew(self.current) @ n_frame_jacobian(nav, nav_R_NL(nav, R_EN))
-        H["pos"] = Hp
-        H[self.current_block] = -R_BE @ R_EN
-        return u, H
+    def nominals(self) -> list[Nominal]:
+        return [*super().nominals(), Nominal(self.current_block, self.current0)]
 
-    def apply_feedback(self, dx: Mapping[str, ArrayLike]) -> None:
-        """As :class:`DvlBottomTrack`, plus ``ĉ += δc``."""
-        super().apply_feedback(dx)
-        d = take_feedback(dx, self.current_block, 3)
-        if d is not None:
-            self.current = self.current + d
-
-
-def _vec3(x: ArrayLike, what: str) -> Array:
-    try:
-        a = np.broadcast_to(np.asarray(x, dtype=float), (3,)).copy()
-    except ValueError:
-        raise ValueError(f"{what} must be a scalar or 3 values, got {x!r}") from None
-    if not np.all(np.isfinite(a)):
-        raise ValueError(f"{what} must be finite, got {a}")
-    return a
+    def columns(self) -> list[tuple[str, int]]:
+        return [("pos", 3), *super().columns(), (self.current_block, 3)]

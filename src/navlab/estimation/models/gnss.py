@@ -2,7 +2,7 @@
 
 * :class:`GnssPosition` — ``p_ES_E = p_EB_E + R_EB p_BS_B`` (ECEF), residual and R in E.
 * :class:`GnssVelocity` — ``v_ES_E = v_EB_E + R_EB (ω_EB_B × p_BS_B)``,
-  ``ω_EB_B = ω_IB_B − R_BE ω_IE_E`` (the compensated gyro rate of the context), residual in E.
+  ``ω_EB_B = ω_IB_B − R_BE ω_IE_E`` (the compensated gyro rate), residual in E.
 * :class:`GnssHeading` — heading of the baseline (S x-axis) in N, wrapped residual.
 
 Error-state conventions of :mod:`navlab.ins.error_model`; derivations in
@@ -14,19 +14,21 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
+import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from navlab.earth import WGS84, Ellipsoid
 
-from ._geometry import sensor_velocity, velocity_jacobian
-from .base import ModelBase, NavContext
+from . import _geo
+from ._geometry import GYRO_BLOCKS, column_offsets, gyro_columns
+from .base import Model
 from .heading import HeadingModel
 from .position_fix import PositionFix
 
 Array = NDArray[np.float64]
 
-__all__ = ["GnssHeading", "GnssPosition", "GnssVelocity"]
+__all__ = ["GnssHeading", "GnssPosition", "GnssVelocity", "velocity_kernel"]
 
 
 class GnssPosition(PositionFix):
@@ -38,30 +40,47 @@ class GnssPosition(PositionFix):
     kinds = ("gnss_position",)
 
 
-class GnssVelocity(ModelBase):
+@numba.njit(cache=True)
+def velocity_kernel(nom, rates, c, ic, z, aux, h, H):
+    """``h = v_ES_E`` (3,) and ``H = [∂/∂vel, ∂/∂att, gyro blocks…]``. ``c``: ``R_BS`` (9),
+    ``p_BS_B`` (3), the column offsets of ``gyro_bias``, ``gyro_scale``,
+    ``gyro_misalignment`` (3, −1: absent)."""
+    Hv = np.empty((3, 3))
+    Ha = np.empty((3, 3))
+    Dw = np.empty((3, 3))
+    _geo.sensor_velocity(nom, rates[0:3], c[9:12], h, Hv, Ha, Dw)
+    _geo.put(H, 0, 0, Hv)
+    _geo.put(H, 0, 3, Ha)
+    _geo.add_gyro_columns(nom, rates[0:3], Dw, c[12:15], H)
+
+
+class GnssVelocity(Model):
     """GNSS antenna velocity (kind ``gnss_velocity``, field ``v_EB_E`` = ``v_ES_E`` in E).
 
     ``gyro_blocks``: the IMU blocks whose coupling through the lever-arm term ``ω × l`` goes
-    into H (subset of ``("gyro_bias", "gyro_scale")``; default none — name only blocks the
-    filter's layout has, ``ErrorState.assemble_H`` rejects others).
-    ``sigma`` (3,) [m/s] overrides the stream's uncertainty; ``min_quality`` as for position.
+    into H (subset of ``("gyro_bias", "gyro_scale", "gyro_misalignment")``; default none —
+    blocks the filter does not estimate are dropped). ``sigma`` (3,) [m/s] overrides the
+    stream's uncertainty; ``min_quality`` as for position. ``ellipsoid`` is accepted for
+    symmetry with the position models (the velocity does not depend on it).
     """
 
     kinds = ("gnss_velocity",)
     field = "v_EB_E"
     size = 3
+    kernel = velocity_kernel
 
     def __init__(self, stream: Any, *, gyro_blocks: Sequence[str] = (),
                  sigma: ArrayLike | None = None, min_quality: int = 1,
                  ellipsoid: Ellipsoid = WGS84) -> None:
-        super().__init__(stream, sigma=sigma, min_quality=min_quality, gyro_blocks=gyro_blocks)
         self.ellipsoid = ellipsoid
+        super().__init__(stream, sigma=sigma, min_quality=min_quality, gyro_blocks=gyro_blocks)
 
-    def _evaluate(self, ctx: NavContext, jacobian: bool, stream: Any = None,
-                  i: int | None = None) -> tuple[Array, dict[str, Array]]:
-        """``v_ES_E`` (3,) [m/s] and ``∂v_ES_E/∂δx``."""
-        h = sensor_velocity(ctx, self.p_BS_B)
-        return h, velocity_jacobian(ctx, self.p_BS_B, self.gyro_blocks) if jacobian else {}
+    def columns(self) -> list[tuple[str, int]]:
+        return [("vel", 3), ("att", 3)] + gyro_columns(self.gyro_blocks)
+
+    def constants(self) -> Array:
+        return np.concatenate([super().constants(),
+                               column_offsets(self.columns(), GYRO_BLOCKS)])
 
 
 class GnssHeading(HeadingModel):

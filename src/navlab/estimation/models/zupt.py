@@ -9,17 +9,29 @@ from __future__ import annotations
 
 from typing import Any
 
+import numba
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
-from .base import ModelBase, NavContext
+from . import _geo
+from .base import Model
 
-Array = NDArray[np.float64]
-
-__all__ = ["Zupt"]
+__all__ = ["Zupt", "zupt_kernel"]
 
 
-class Zupt(ModelBase):
+@numba.njit(cache=True)
+def zupt_kernel(nom, rates, c, ic, z, aux, h, H):
+    """``h = v_EB_E = R_EL v_EB_L`` (3,) and ``H = ∂/∂vel = R_EL`` (3, 3)."""
+    R_EL = np.empty((3, 3))
+    _geo.nav_R(nom, 0, R_EL)
+    v = np.empty(3)
+    for i in range(3):
+        v[i] = nom[10 + i]
+    _geo.mv(R_EL, v, h)
+    _geo.put(H, 0, 0, R_EL)
+
+
+class Zupt(Model):
     """ZUPT (kind ``zupt``, field ``v_EB_E``, σ (N,3)); ``sigma`` (3,) [m/s] overrides the
     stream's σ."""
 
@@ -27,13 +39,11 @@ class Zupt(ModelBase):
     field = "v_EB_E"
     size = 3
     mounted = False
+    kernel = zupt_kernel
 
     def __init__(self, stream: Any, *, sigma: ArrayLike | None = None,
                  min_quality: int = 1) -> None:
         super().__init__(stream, sigma=sigma, min_quality=min_quality)
 
-    def _evaluate(self, ctx: NavContext, jacobian: bool, stream: Any = None,
-                  i: int | None = None) -> tuple[Array, dict[str, Array]]:
-        """``v_EB_E`` (3,) [m/s] and ``H_vel = R_EL``."""
-        nav = ctx.nav
-        return nav.R_EL @ nav.v_EB_L, {"vel": np.array(nav.R_EL, dtype=float)} if jacobian else {}
+    def columns(self) -> list[tuple[str, int]]:
+        return [("vel", 3)]
