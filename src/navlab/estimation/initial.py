@@ -352,7 +352,7 @@ def _auto_init(cfg: InitConfig, t: Array, dt: Array, dth: Array, dv: Array,
                            "sigma_course_deg": float(np.rad2deg(s_course)),
                            "speed_mps": float(sp[k_c])}))
     if al is None and src in ("auto", "heading_stream") and hstr is not None:
-        from navlab.estimation.models.position_fix import read_sample
+        from navlab.estimation.models._geometry import read_sample
 
         inw = np.flatnonzero((np.asarray(hstr.t) >= t_s - tol) & (np.asarray(hstr.t) <= t_e))
         got = [g for g in (read_sample(hstr, int(i), "heading", 1) for i in inw)
