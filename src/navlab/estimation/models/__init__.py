@@ -5,7 +5,7 @@ returns the model of that :class:`navlab.sensors.SensorKind` (``"module:Class"``
 first use, so a broken or missing model module only affects that model). Other code adds
 models with :func:`register_model`, e.g. ``register_model("my_sensor", MySensorModel)`` where
 ``MySensorModel(stream, **options)`` follows
-:class:`~navlab.estimation.models.base.MeasurementModel`; a registered name takes precedence
+:class:`~navlab.estimation.models.base.Model`; a registered name takes precedence
 over a kind's model. An unknown name is an error listing the known names.
 """
 
@@ -30,7 +30,7 @@ _REGISTRY: dict[str, Callable[..., Any]] = {}
 
 
 def register_model(name: str, factory: Callable[..., Any], *, replace: bool = False) -> None:
-    """Register ``factory(stream, **options) -> MeasurementModel`` under ``name``."""
+    """Register ``factory(stream, **options) -> Model`` under ``name``."""
     if not isinstance(name, str) or not name:
         raise ValueError(f"model name must be non-empty text, got {name!r}")
     if not callable(factory):
