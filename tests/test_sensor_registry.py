@@ -3,8 +3,9 @@ alone that goes through simulate → process → report without editing any navl
 
 The toy kind is a barometric altimeter ``toy_baro``: the height of the body origin,
 ``h = −z_EB + b + w`` (b a random-constant bias, w white), with a measurement model that
-estimates b as the block ``"<stream>.bias"`` (ModelBase interface of
-``navlab.estimation.models.base``). docs/ARCHITECTURE.md ("Adding a sensor") walks through it.
+estimates b as the block ``"<stream>.bias"`` (the stateless ``Model`` interface of
+``navlab.estimation.models.base``, in plain Python). docs/ARCHITECTURE.md ("Adding a sensor")
+walks through it.
 """
 
 from __future__ import annotations
@@ -19,10 +20,11 @@ from navlab import sensors
 from navlab.data import FieldSpec, Stream, read_dataset
 from navlab.data.kinds import get_kind
 from navlab.estimation.config import parse_config
-from navlab.estimation.ins_filter import run_estimator
 from navlab.estimation.models import build_model, get_model, model_names
-from navlab.estimation.models._geometry import make_block, take_feedback
-from navlab.estimation.models.base import ModelBase
+from navlab.estimation.models._geometry import make_block
+from navlab.estimation.models.base import Model, Nominal
+from navlab.processing._kernels import NAV_Z
+from navlab.processing.pipeline import run_estimator
 from navlab.report import make_report
 from navlab.sensors.base import (
     SensorParams,
@@ -69,8 +71,9 @@ def simulate_baro(truth: Any, params: BaroParams, rng: Any, t_stamp: Any = None)
                   constants={"bias": np.array(b)}, sigma=np.full((t.size, 1), params.sigma))
 
 
-class BaroModel(ModelBase):
-    """``h = −z_EB + b̂``; ``H_pos = [0, 0, −1]`` (pos block [δθx, δθy, δz]), ``H_bias = 1``."""
+class BaroModel(Model):
+    """``h = −ẑ_EB + b̂``; ``H_pos = [0, 0, −1]`` (pos block [δθx, δθy, δz]), ``H_bias = 1``;
+    written in plain Python (``kernel = None``, ``evaluate`` overridden)."""
 
     kinds = ("toy_baro",)
     field = "height"
@@ -78,28 +81,28 @@ class BaroModel(ModelBase):
     mounted = False
 
     def __init__(self, stream: Any, *, bias_sigma: float | None = None, **kw: Any) -> None:
+        self._estimated = bias_sigma is not None
         super().__init__(stream, **kw)
         self.bias_block = f"{self.name}.bias"
-        self.bias = 0.0
         self._blocks = ([] if bias_sigma is None
                         else [make_block(self.bias_block, ("height",), bias_sigma)])
+
+    def columns(self) -> list:
+        return [("pos", 3)] + ([(f"{self.name}.bias", 1)] if self._estimated else [])
+
+    def nominals(self) -> list:
+        return [Nominal(f"{self.name}.bias", np.zeros(1))]  # read even when not estimated
 
     def blocks(self) -> list:
         return list(self._blocks)
 
-    def _evaluate(self, ctx, jacobian, stream=None, i=None):
-        h = np.array([-ctx.nav.z_EB + self.bias])
-        if not jacobian:
-            return h, {}
-        H = {"pos": np.array([[0.0, 0.0, -1.0]])}
-        if self._blocks:
-            H[self.bias_block] = np.ones((1, 1))
+    def evaluate(self, nom, rates, z=None, aux=None):
+        h = np.array([-nom[NAV_Z] + nom[self.ic[0]]])
+        H = np.zeros((1, self.ncols))
+        H[0, 2] = -1.0
+        if self._estimated:
+            H[0, 3] = 1.0
         return h, H
-
-    def apply_feedback(self, dx) -> None:
-        d = take_feedback(dx, self.bias_block, 1)
-        if d is not None:
-            self.bias += float(d[0])
 
 
 TOY = sensors.SensorKind(
