@@ -133,8 +133,8 @@ def process(
     from rich.console import Console
 
     from navlab.estimation.config import ConfigError, load_config
-    from navlab.estimation.summary import print_summary
     from navlab.processing.pipeline import run_estimator
+    from navlab.report.text import print_summary
 
     console = Console(stderr=True)
     try:

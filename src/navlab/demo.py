@@ -91,10 +91,10 @@ def run_demo(console: Console | None = None, outdir: str | Path = "navlab-demo")
     from navlab.data import write_dataset
     from navlab.estimation.config import load_config
     from navlab.estimation.result import export_csv
-    from navlab.estimation.summary import print_summary
     from navlab.export import write_kml
     from navlab.processing.pipeline import run_estimator
     from navlab.report import make_report
+    from navlab.report.text import print_summary
     from navlab.sim.run import simulate
     from navlab.sim.scenario import load_scenario
 

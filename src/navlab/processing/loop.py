@@ -420,7 +420,6 @@ class FilterLoop:
         self.samples = {m.name: m.samples(self.streams[m.name]) for m in self.models}
         self.kf = KalmanFilter(layout, t0=self.t0, P0=init.P0(layout), gate_prob=fcfg.gate_prob)
         self.fq = _ins_fq(layout, imu_model)
-        _check_fast_FQ(layout, self.fq, init.nav, init.comp)
         F0, Q0, dynamic = layout._split_constant()
         if dynamic:
             raise ValueError("run_filter: a block with navigation-dependent F or Q; the compiled "
@@ -443,6 +442,12 @@ class FilterLoop:
         self.epoch_t: list[float] = []
 
     # --- set-up ----------------------------------------------------------------------------
+    def check_compiled_FQ(self) -> None:
+        """Raise if the compiled INS ``(F, Q)`` differ from the layout's generic assembly (the
+        tests call this for every layout option; it loads the generic complex-step kernels,
+        so the run itself does not)."""
+        _check_fast_FQ(self.layout, self.fq, self.init.nav, self.init.comp)
+
     def _extra_nominals(self) -> list:
         """Nominals the models read that are not estimated blocks (fixed values)."""
         seen: dict[str, Any] = {}

@@ -12,8 +12,8 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from scipy.stats import chi2
 
+from navlab.estimation.chi2 import chi2_ppf
 from navlab.report.errors import NavErrors
 
 AXES_P = ("north", "east", "down")
@@ -41,7 +41,7 @@ def innovation_stats(inn: dict[str, Any]) -> dict[str, Any]:
     ka = nis_a.size
     out["mean_nis"] = _f(nis_a.mean()) if ka else None
     if ka:
-        lo, hi = chi2.ppf([0.025, 0.975], ka * m) / ka
+        lo, hi = chi2_ppf(np.array([0.025, 0.975]), ka * m) / ka
         out["mean_nis_95"] = [float(lo), float(hi)]
         out["nis_consistent"] = bool(lo <= nis_a.mean() <= hi)
     else:

@@ -1,4 +1,4 @@
-"""The short summary printed after ``navlab process`` (and by the demo): innovation statistics
+"""The short text summary printed after ``navlab process`` (and by the demo): innovation statistics
 per stream and, when a truth is available, actual error against predicted σ for the filter and
 the smoother. The numbers are those of the report's ``summary.json`` (:mod:`navlab.report`)."""
 
