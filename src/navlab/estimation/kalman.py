@@ -26,7 +26,7 @@ from navlab.estimation import _kernels as _k
 from navlab.estimation.blocks import ErrorState
 from navlab.estimation.chi2 import chi2_ppf
 from navlab.estimation.discretize import discretize
-from navlab.estimation.gating import GateCheck, Readmission
+from navlab.estimation.gating import GateCheck, Readmission, drift_posterior_noise
 from navlab.estimation.storage import EpochStorage
 
 Array = np.ndarray
@@ -167,7 +167,9 @@ class KalmanFilter:
 
     def innovations(self, name: str) -> dict[str, Array]:
         """Records of measurement ``name`` as arrays: ``t`` (M,), ``innovation`` (M, m),
-        ``S`` (M, m, m), ``nis`` (M,), ``accepted`` (M,) — for plots and consistency checks."""
+        ``S`` (M, m, m), ``nis`` (M,), ``accepted`` (M,), ``inflation`` (M,) (λ of a
+        re-admission, 1 otherwise) and ``nis_gate`` (M,) (the NIS the gate rejected, NaN
+        otherwise) — for plots and consistency checks."""
         recs = [r for r in self.records if r.name == name]
         if not recs:
             raise KeyError(f"no updates recorded for measurement {name!r}; recorded names are "
@@ -176,7 +178,10 @@ class KalmanFilter:
                 "innovation": np.stack([r.innovation for r in recs]),
                 "S": np.stack([r.S for r in recs]),
                 "nis": np.array([r.nis for r in recs]),
-                "accepted": np.array([r.accepted for r in recs])}
+                "accepted": np.array([r.accepted for r in recs]),
+                "inflation": np.array([r.inflation for r in recs], dtype=float),
+                "nis_gate": np.array([np.nan if r.nis_gate is None else r.nis_gate
+                                      for r in recs])}
 
     # --- epochs -------------------------------------------------------------------------
     def _open_epoch(self, t: float, Phi: Array) -> None:
@@ -275,7 +280,11 @@ class KalmanFilter:
         rejects; a returned :class:`~navlab.estimation.gating.Readmission` has the sample
         processed without the gate, with ``R·R_factor``, after adding its ``Q`` (if any) to
         the prior as process noise of this epoch (stored, so the smoother sees it; only
-        before the epoch's first update).
+        before the epoch's first update). A drift (``R_factor = 1/λ``) then closes the epoch
+        and opens a zero-length one at the same time with ``Φ = I``,
+        ``Q_d = drift_posterior_noise(P, H, R, λ)``: the posterior is that of the prior
+        inflated by λ in the measured subspace with ``R``, the gain that of ``R/λ``, and the
+        smoother still bridges the outage before it (docs/estimator.md §8).
         """
         self._can_update(name)
         z = np.atleast_1d(np.asarray(z, dtype=float))
@@ -301,7 +310,7 @@ class KalmanFilter:
             _chol(S, f"measurement {name!r} at t={self.t}")
         thr = self._threshold(gate, m)
         accepted = thr is None or nis <= thr
-        lam, nis_gate = 1.0, None
+        lam, nis_gate, D = 1.0, None, None
         if not accepted and readmit is not None:
             clean = bool(np.array_equal(x0, self._x_prior) and np.array_equal(P0, self._P_prior))
             ra = readmit(GateCheck(name, self.t, nu, S, Hm, Rm, P0, nis, thr, clean))
@@ -314,6 +323,8 @@ class KalmanFilter:
                     # process noise of this epoch: the stored prior includes it (smoother)
                     self._P = P0 = _sym(P0 + ra.Q)
                     self._P_prior = P0.copy()
+                if ra.R_factor != 1.0:  # drift: the posterior of the inflated prior with R
+                    D = drift_posterior_noise(P0, Hm, Rm, 1.0 / ra.R_factor)
                 Rm = Rm * ra.R_factor
                 S = _sym(Hm @ P0 @ Hm.T + Rm)
                 cS = _chol(S, f"measurement {name!r} at t={self.t} (re-admitted)")
@@ -334,6 +345,8 @@ class KalmanFilter:
         rec = UpdateRecord(self.t, self.epoch, name, nu, S, nis, thr, accepted, its, lam,
                            nis_gate)
         self.records.append(rec)
+        if D is not None:  # a zero-length epoch after the R/λ update (docs/estimator.md §8)
+            self.predict(np.eye(self.n), D, self.t)
         return rec
 
     def _h(self, name: str, h: Callable[[Array], Array], x: Array, m: int) -> Array:

@@ -33,7 +33,7 @@ from numpy.typing import NDArray
 from navlab.estimation.blocks import ErrorState, StateBlock, random_constant
 from navlab.estimation.config import EstimatorConfig, FilterConfig
 from navlab.estimation.gating import GateMonitor
-from navlab.estimation.initial import FilterInit, imu_arrays
+from navlab.estimation.initial import FilterInit, alignment_summary, imu_arrays
 from navlab.estimation.kalman import KalmanFilter
 from navlab.estimation.storage import cov_blocks
 from navlab.ins.error_model import F_ins, InsFQ, Q_state
@@ -190,17 +190,15 @@ class FilterRun:
     order: int = 3
     timing: dict[str, float] = field(default_factory=dict)
     readmissions: list = field(default_factory=list)
-    """Re-admissions of rejected samples by the gate's fault detection
-    (:class:`~navlab.estimation.gating.Readmission`)."""
+    """Rejected samples re-admitted by the gate's fault detection (``FilterConfig.gate_confirm``,
+    ``gate_recovery_s``): :class:`~navlab.estimation.gating.Readmission` records (a drift
+    re-admission adds a zero-length epoch, :mod:`~navlab.estimation.gating`)."""
+    alignment: dict = field(default_factory=dict)
+    """What the initialisation found (:func:`~navlab.estimation.initial.alignment_summary`)."""
 
     @property
     def storage(self):
         return self.kf.storage
-
-    @property
-    def gate_recoveries(self) -> list[tuple[float, str]]:
-        """``(t, stream)`` of the re-admissions."""
-        return [(r.t, r.stream) for r in self.readmissions]
 
     @property
     def sensor_blocks(self) -> tuple[str, ...]:
@@ -569,6 +567,7 @@ class FilterLoop:
             H = np.zeros((m.size, n))
             keep = m.cols >= 0
             H[:, m.cols[keep]] = Hc[:, keep]
+            epoch = kf.epoch
             try:
                 if self.fcfg.iekf_iterations > 1:
                     rec = self._iterated(m, smp, i, rates, r, H)
@@ -577,6 +576,9 @@ class FilterLoop:
             except (ValueError, np.linalg.LinAlgError) as exc:
                 raise type(exc)(f"stream {m.name!r} sample {i} (t = {t} s): {exc}") from None
             self.monitor.observe(m.name, rec.accepted)
+            if kf.epoch != epoch:  # a drift re-admission closed the epoch (no feedback in it)
+                self.epoch_t.append(kf.t)
+                self.epoch_nom.append(self.nom.copy())
 
     def _iterated(self, m: Any, smp: Any, i: int, rates: Array, r: Array, H: Array) -> Any:
         """Iterated update: ``h(δx)`` is the model at ``nom ⊕ δx`` (every block, through the
@@ -646,7 +648,8 @@ class FilterLoop:
             out_Phi_kept=(r.Phi[:c], r.Qd[:c]) if r.Phi.shape[0] else None,
             skipped={k: v for k, v in self.skipped.items() if v}, lever_arms=lever,
             imu_model=self.imu_model, method=self.method, order=int(self.fcfg.series_order),
-            timing={"filter_s": seconds}, readmissions=list(self.monitor.readmissions))
+            timing={"filter_s": seconds}, readmissions=list(self.monitor.readmissions),
+            alignment=alignment_summary(self.init))
 
 
 def run_filter(imu_stream: Any, aiding_streams: Mapping[str, Any] | Sequence[Any],
