@@ -99,6 +99,30 @@ def innovation(x, P, H, z, R, nu, S):
 
 
 @numba.njit(cache=True)
+def linearized_innovation(x, P, cols, Hc, h, z, R, angles, H, nu, S):
+    """A model's prediction ``h`` and Jacobian columns ``Hc`` (m, k) → the full ``H`` (m, n)
+    (column ``j`` of ``Hc`` to state ``cols[j]``, dropped when −1), the residual ``z − h``
+    (components where ``angles`` is non-zero wrapped to (−π, π]) and :func:`innovation`;
+    returns the NIS (−1: S not positive definite)."""
+    m = h.shape[0]
+    for i in range(m):
+        for j in range(H.shape[1]):
+            H[i, j] = 0.0
+    for j in range(cols.shape[0]):
+        c = cols[j]
+        if c >= 0:
+            for i in range(m):
+                H[i, c] = Hc[i, j]
+    r = np.empty(m)
+    for i in range(m):
+        d = z[i] - h[i]
+        if angles[i]:
+            d = d - 2.0 * np.pi * np.ceil((d - np.pi) / (2.0 * np.pi))
+        r[i] = d
+    return innovation(x, P, H, r, R, nu, S)
+
+
+@numba.njit(cache=True)
 def joseph(x, P, H, nu, S, R):
     """The update in place: ``K = (S⁻¹ H P)ᵀ``, ``δx += K ν``,
     ``P ← sym((I − K H) P (I − K H)ᵀ + K R Kᵀ)``."""

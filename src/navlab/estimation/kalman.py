@@ -306,6 +306,22 @@ class KalmanFilter:
             zz = z - self._h(name, h, x0, m) + Hm @ x0  # so that ν = z − h(δx⁻)
         nu, S = np.empty(m), np.empty((m, m))
         nis = _k.innovation(x0, P0, Hm, zz, Rm, nu, S)
+        return self.process(name, z, Hm, Rm, nu, S, nis, gate=gate, readmit=readmit, h=h,
+                            jac=jac, H=H, iterations=iterations, tol=tol,
+                            line_search=line_search, sequential=sequential)
+
+    def process(self, name: str, z: Array, Hm: Array, Rm: Array, nu: Array, S: Array,
+                nis: float, *, gate: bool | float | None = None,
+                readmit: Callable[[GateCheck], Readmission | None] | None = None,
+                h: Callable[[Array], Array] | None = None, jac: Callable | None = None,
+                H: HSource | None = None, iterations: int = 1, tol: float = 1e-10,
+                line_search: bool = True, sequential: bool = False) -> UpdateRecord:
+        """Gate and process one measurement whose innovation ``ν``, covariance ``S`` and
+        ``NIS`` (−1: S not positive definite) are already formed at the current ``δx``, ``P``
+        with the full ``Hm`` (m, n) and ``Rm`` (m, m): the second half of :meth:`update`
+        (the filter loop forms ``ν`` in a compiled kernel and calls this directly)."""
+        x0, P0 = self._x, self._P
+        m = nu.shape[0]
         if nis < 0:  # S not positive definite: the error names its eigenvalues
             _chol(S, f"measurement {name!r} at t={self.t}")
         thr = self._threshold(gate, m)

@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from navlab.estimation import _kernels as _ek
 from navlab.estimation.blocks import ErrorState, StateBlock, random_constant
 from navlab.estimation.config import EstimatorConfig, FilterConfig
 from navlab.estimation.gating import GateMonitor
@@ -554,6 +555,7 @@ class FilterLoop:
     def _updates(self, g: int) -> None:
         kf, rates, t = self.kf, self._rates(), float(self.g_t[g])
         n = self.layout.n
+        readmit = self.monitor.screen
         for e in range(self.g_start[g], self.g_stop[g]):
             m = self.models[self.ev_m[e]]
             i = int(self.ev_i[e])
@@ -562,17 +564,19 @@ class FilterLoop:
                 key = "invalid (model returned None)"
                 self.skipped[m.name][key] = self.skipped[m.name].get(key, 0) + 1
                 continue
-            h, Hc = m.evaluate(self.nom, rates, smp.z[i], smp.aux[i])
-            r = m.residual(smp.z[i], h)
-            H = np.zeros((m.size, n))
-            keep = m.cols >= 0
-            H[:, m.cols[keep]] = Hc[:, keep]
             epoch = kf.epoch
             try:
                 if self.fcfg.iekf_iterations > 1:
-                    rec = self._iterated(m, smp, i, rates, r, H)
+                    rec = self._iterated(m, smp, i, rates)
                 else:
-                    rec = kf.update(m.name, r, H, smp.R[i], readmit=self.monitor.screen)
+                    h, Hc = m.evaluate(self.nom, rates, smp.z[i], smp.aux[i])
+                    k = m.size
+                    H, nu, S = np.empty((k, n)), np.empty(k), np.empty((k, k))
+                    z, R = smp.z[i], smp.R[i]
+                    nis = _ek.linearized_innovation(kf._x, kf._P, m.cols, Hc, h, z, R,
+                                                    m.angle_mask, H, nu, S)
+                    kf._can_update(m.name)
+                    rec = kf.process(m.name, z - h, H, R, nu, S, nis, readmit=readmit)
             except (ValueError, np.linalg.LinAlgError) as exc:
                 raise type(exc)(f"stream {m.name!r} sample {i} (t = {t} s): {exc}") from None
             self.monitor.observe(m.name, rec.accepted)
@@ -580,7 +584,7 @@ class FilterLoop:
                 self.epoch_t.append(kf.t)
                 self.epoch_nom.append(self.nom.copy())
 
-    def _iterated(self, m: Any, smp: Any, i: int, rates: Array, r: Array, H: Array) -> Any:
+    def _iterated(self, m: Any, smp: Any, i: int, rates: Array) -> Any:
         """Iterated update: ``h(δx)`` is the model at ``nom ⊕ δx`` (every block, through the
         one ⊕), the Jacobian re-evaluated there."""
         n = self.layout.n
@@ -595,6 +599,7 @@ class FilterLoop:
 
         angles = list(m.angle_components)
         z = smp.z[i]
+        H = at(np.zeros(n))[1]
 
         def h(x: Array) -> Array:
             y = at(x)[0]

@@ -104,6 +104,8 @@ class Model:
         self._sigma = check_uncertainty(stream, self.size, sigma, who)
         self.min_quality = int(min_quality)
         self.cols: NDArray[np.int64] | None = None
+        self.angle_mask = np.array([i in self.angle_components for i in range(self.size)],
+                                   dtype=np.bool_)
         self.ic: NDArray[np.int64] | None = None
         self.c: Array = np.ascontiguousarray(self.constants(), dtype=float)
 
@@ -178,6 +180,7 @@ class Model:
             aux = np.column_stack([np.asarray(stream.fields[f], dtype=float).reshape(n, -1)
                                    for f in self.aux_fields()])
         z = np.where(valid[:, None], z, 0.0)
+        R = 0.5 * (R + np.swapaxes(R, 1, 2))  # as the filter's update symmetrises R
         return Samples(np.ascontiguousarray(z), np.ascontiguousarray(R), valid,
                        np.ascontiguousarray(aux, dtype=float))
 
