@@ -192,30 +192,13 @@ def _init_stream(streams: Mapping[str, Any] | None, name: str | None, kind: str 
 
 def _valid_rows(stream: Any, field_name: str) -> tuple[Array, Array, Array]:
     """``t, value (K, 3), cov (K, 3, 3)`` of the usable samples of a 3-vector stream, by the
-    rules of ``models._geometry.read_sample`` (quality ≥ 1, finite value and σ/covariance; a
-    negative variance is an error naming the sample), for the whole stream at once."""
+    filter's own rules (:func:`~navlab.estimation.models.base.stream_samples`: quality ≥ 1,
+    finite value and σ/covariance; a negative variance is an error naming the sample)."""
+    from navlab.estimation.models.base import stream_samples
+
+    smp = stream_samples(stream, field_name, 3)
     t = np.asarray(stream.t, dtype=float)
-    n = t.size
-    z = np.asarray(stream.fields[field_name], dtype=float).reshape(n, 3)
-    ok = np.isfinite(z).all(axis=1)
-    q = getattr(stream, "quality", None)
-    if q is not None:
-        ok &= np.asarray(q).reshape(n) >= 1
-    if getattr(stream, "cov", None) is not None:
-        R = np.asarray(stream.cov, dtype=float).reshape(n, 3, 3)
-        ok &= np.isfinite(R).all(axis=(1, 2))
-        neg = ok & (np.diagonal(R, axis1=1, axis2=2) < 0).any(axis=1)
-        what = "negative variance in cov"
-    else:
-        sig = np.asarray(stream.sigma, dtype=float).reshape(n, 3)
-        ok &= np.isfinite(sig).all(axis=1)
-        neg = ok & (sig < 0).any(axis=1)
-        R = sig[:, :, None] * sig[:, None, :] * np.eye(3)
-        what = "negative sigma"
-    if neg.any():
-        i = int(np.argmax(neg))
-        raise ValueError(f"stream {stream.name!r}: sample {i}: {what}")
-    return t[ok], z[ok], R[ok]
+    return t[smp.valid], smp.z[smp.valid], smp.R[smp.valid]
 
 
 def _auto_init(cfg: InitConfig, t: Array, dt: Array, dth: Array, dv: Array,
@@ -354,11 +337,12 @@ def _auto_init(cfg: InitConfig, t: Array, dt: Array, dth: Array, dv: Array,
                            "sigma_course_deg": float(np.rad2deg(s_course)),
                            "speed_mps": float(sp[k_c])}))
     if al is None and src in ("auto", "heading_stream") and hstr is not None:
-        from navlab.estimation.models._geometry import read_sample
+        from navlab.estimation.models.base import stream_samples
 
-        inw = np.flatnonzero((np.asarray(hstr.t) >= t_s - tol) & (np.asarray(hstr.t) <= t_e))
-        got = [g for g in (read_sample(hstr, int(i), "heading", 1) for i in inw)
-               if g is not None]
+        smp = stream_samples(hstr, "heading", 1)
+        inw = np.flatnonzero((np.asarray(hstr.t) >= t_s - tol) & (np.asarray(hstr.t) <= t_e)
+                             & smp.valid)
+        got = [(smp.z[i], smp.R[i]) for i in inw]
         if not got:
             if src == "heading_stream":
                 raise ValueError(f"init.heading 'heading_stream': stream {hstr.name!r} has no "

@@ -40,7 +40,7 @@ from ._geometry import check_gyro_blocks, check_kind, check_uncertainty, read_mo
 
 Array = NDArray[np.float64]
 
-__all__ = ["Model", "Nominal", "Samples", "wrap_angle"]
+__all__ = ["Model", "Nominal", "Samples", "stream_samples", "wrap_angle"]
 
 
 def wrap_angle(x: ArrayLike) -> Array:
@@ -69,6 +69,48 @@ class Samples:
     R: Array
     valid: NDArray[np.bool_]
     aux: Array
+
+
+def stream_samples(stream: Any, field: str, m: int, sigma: Array | None = None,
+                   min_quality: int = 1) -> Samples:
+    """Values ``z`` (N, m) of ``field``, their ``R`` (N, m, m) — ``diag(sigma²)`` with an
+    override, else the stream's ``cov`` or ``sigma`` — and validity (quality ≥
+    ``min_quality``, finite value and σ/covariance) of every sample at once. A negative
+    variance is an error naming the sample; a stream with neither σ nor covariance (and no
+    override) is an error saying what to give."""
+    n = len(stream.t)
+    z = np.asarray(stream.fields[field], dtype=float).reshape(n, m)
+    valid = np.isfinite(z).all(axis=1)
+    q = getattr(stream, "quality", None)
+    if q is not None:
+        valid &= np.asarray(q).astype(np.int64).reshape(n) >= min_quality
+    if sigma is not None:
+        R = np.broadcast_to(np.diag(np.asarray(sigma, dtype=float) ** 2), (n, m, m)).copy()
+    elif getattr(stream, "cov", None) is not None:
+        R = np.asarray(stream.cov, dtype=float).reshape(n, m, m).copy()
+        ok = np.isfinite(R).all(axis=(1, 2))
+        neg = ok & valid & (np.diagonal(R, axis1=1, axis2=2) < 0).any(axis=1)
+        if neg.any():
+            i = int(np.argmax(neg))
+            raise ValueError(f"stream {stream.name!r}: sample {i}: negative variance in cov")
+        valid &= ok
+    elif getattr(stream, "sigma", None) is not None:
+        s = np.asarray(stream.sigma, dtype=float).reshape(n, m)
+        ok = np.isfinite(s).all(axis=1)
+        neg = ok & valid & (s < 0).any(axis=1)
+        if neg.any():
+            i = int(np.argmax(neg))
+            raise ValueError(f"stream {stream.name!r}: sample {i}: negative sigma {s[i]}")
+        valid &= ok
+        R = np.zeros((n, m, m))
+        idx = np.arange(m)
+        R[:, idx, idx] = np.where(ok[:, None], s * s, 0.0)
+    else:
+        raise ValueError(f"stream {stream.name!r} has neither sigma nor cov: give the model a "
+                         "'sigma' option (or the importer a constant sigma)")
+    z = np.where(valid[:, None], z, 0.0)
+    R = 0.5 * (R + np.swapaxes(R, 1, 2))  # as the filter's update symmetrises R
+    return Samples(np.ascontiguousarray(z), np.ascontiguousarray(R), valid, np.zeros((n, 0)))
 
 
 class Model:
@@ -145,44 +187,15 @@ class Model:
         self.ic = np.array([nominal.offset[q.name] for q in self.nominals()], dtype=np.int64)
 
     def samples(self, stream: Any) -> Samples:
-        """All samples of ``stream`` at once: values, R and validity (the rules of
-        ``read_sample``: quality ≥ ``min_quality``, finite value and σ/covariance; a negative
-        variance is an error naming the sample)."""
-        n, m = len(stream.t), self.size
-        z = np.asarray(stream.fields[self.field], dtype=float).reshape(n, m)
-        valid = np.isfinite(z).all(axis=1)
-        q = getattr(stream, "quality", None)
-        if q is not None:
-            valid &= np.asarray(q).astype(np.int64) >= self.min_quality
-        if self._sigma is not None:
-            R = np.broadcast_to(np.diag(self._sigma**2), (n, m, m)).copy()
-        elif getattr(stream, "cov", None) is not None:
-            R = np.asarray(stream.cov, dtype=float).reshape(n, m, m).copy()
-            ok = np.isfinite(R).all(axis=(1, 2))
-            neg = ok & valid & (np.diagonal(R, axis1=1, axis2=2) < 0).any(axis=1)
-            if neg.any():
-                i = int(np.argmax(neg))
-                raise ValueError(f"stream {stream.name!r}: sample {i}: negative variance in cov")
-            valid &= ok
-        else:
-            s = np.asarray(stream.sigma, dtype=float).reshape(n, m)
-            ok = np.isfinite(s).all(axis=1)
-            neg = ok & valid & (s < 0).any(axis=1)
-            if neg.any():
-                i = int(np.argmax(neg))
-                raise ValueError(f"stream {stream.name!r}: sample {i}: negative sigma {s[i]}")
-            valid &= ok
-            R = np.zeros((n, m, m))
-            idx = np.arange(m)
-            R[:, idx, idx] = np.where(ok[:, None], s * s, 0.0)
-        aux = np.zeros((n, 0))
+        """All samples of ``stream`` at once: values, R and validity (:func:`stream_samples`
+        with this model's σ override and ``min_quality``) and the kernel's auxiliary values."""
+        smp = stream_samples(stream, self.field, self.size, self._sigma, self.min_quality)
         if self.aux_fields():
-            aux = np.column_stack([np.asarray(stream.fields[f], dtype=float).reshape(n, -1)
-                                   for f in self.aux_fields()])
-        z = np.where(valid[:, None], z, 0.0)
-        R = 0.5 * (R + np.swapaxes(R, 1, 2))  # as the filter's update symmetrises R
-        return Samples(np.ascontiguousarray(z), np.ascontiguousarray(R), valid,
-                       np.ascontiguousarray(aux, dtype=float))
+            n = len(stream.t)
+            smp.aux = np.ascontiguousarray(np.column_stack(
+                [np.asarray(stream.fields[f], dtype=float).reshape(n, -1)
+                 for f in self.aux_fields()]), dtype=float)
+        return smp
 
     # --- evaluation ----------------------------------------------------------------------
     @property
