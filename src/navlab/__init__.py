@@ -5,11 +5,7 @@ into Kalman-filtered and optimally smoothed estimates of position, velocity, att
 errors. Names carry frames (Gade's notation): ``R_AB``, ``p_AB_C``, ``v_AB_C``, ``n_EB_E``.
 """
 
-from importlib.metadata import PackageNotFoundError, version
-
-try:
-    __version__ = version("navlab")
-except PackageNotFoundError:  # pragma: no cover - running from a source tree
-    __version__ = "0.0.0+unknown"
+#: the package version (pyproject.toml reads it from here; no importlib.metadata at start-up)
+__version__ = "0.3.0"
 
 __all__ = ["__version__"]
