@@ -9,7 +9,8 @@ The names below are imported on first use, so the text summary does not pull in 
 import importlib
 
 _LAZY = {
-    "ReportFiles": "build", "make_report": "build", "sensor_truth": "build",
+    "ReportFiles": "build", "make_report": "build", "report_outputs": "build",
+    "sensor_truth": "build",
     "NavErrors": "errors", "reference_errors": "errors", "truth_at": "errors",
     "truth_errors": "errors", "wrap_angle": "errors",
     "error_stats": "summary", "innovation_stats": "summary", "summarize": "summary",
