@@ -94,8 +94,8 @@ def test_compiled_van_loan_of_the_ins_model():
     nav, comp, mean = _chunk()
     F = assemble(F_ins(nav, comp=comp, mean=mean, scale_factors=True, misalignment=True),
                  FQ_BLOCKS)
-    Q = assemble(Q_state(nav, comp, gyro_arw=1e-5, acc_vrw=1e-3, gyro_bias_rw=1e-7,
-                         acc_bias_rw=1e-6, mean=mean), FQ_BLOCKS)
+    Q = assemble(Q_state(nav, comp, gyro_arw=1e-5, accel_vrw=1e-3, gyro_bias_rw=1e-7,
+                         accel_bias_rw=1e-6, mean=mean), FQ_BLOCKS)
     Q = 0.5 * (Q + Q.T)
     for dt in (0.01, 1.0, 10.0):
         P1, Q1 = van_loan(F, Q, dt)
@@ -120,12 +120,12 @@ def _offsets(blocks):
                                     ("vel", "att", "gyro_bias", "gyro_scale")])
 def test_compiled_ins_FQ_equals_block_dictionaries(sf, mis, tg, ta, blocks):
     nav, comp, mean = _chunk(mis=mis)
-    noise = dict(gyro_arw=[1e-5, 2e-5, 3e-5], acc_vrw=1e-3, gyro_bias_rw=1e-7, acc_bias_rw=2e-6)
+    noise = dict(gyro_arw=[1e-5, 2e-5, 3e-5], accel_vrw=1e-3, gyro_bias_rw=1e-7, accel_bias_rw=2e-6)
     Fd = F_ins(nav, comp=comp, mean=mean, scale_factors=sf, misalignment=mis, gyro_bias_tau=tg,
-               acc_bias_tau=ta)
+               accel_bias_tau=ta)
     Qd = Q_state(nav, comp, mean=mean, **noise)
     off, n = _offsets(blocks)
-    fq = InsFQ(off, scale_factors=sf, misalignment=mis, gyro_bias_tau=tg, acc_bias_tau=ta,
+    fq = InsFQ(off, scale_factors=sf, misalignment=mis, gyro_bias_tau=tg, accel_bias_tau=ta,
                **noise)
     F, Q = np.zeros((n, n)), np.zeros((n, n))
     fq.add(nav, comp, mean, F, Q)

@@ -207,8 +207,8 @@ def test_noise_model_monte_carlo():
         e = nav_error(s, sol.final)
         errs[r] = np.concatenate([e["pos"], e["vel"], e["att"]])
     F = assemble(F_ins(s, f_B, w_B), ("pos", "vel", "att"))
-    G = assemble(G_ins(s), ("pos", "vel", "att"), ("gyro_arw", "acc_vrw"))
-    Q = assemble({(k, k): v for k, v in Q_ins(q_g, q_a).items()}, ("gyro_arw", "acc_vrw"))
+    G = assemble(G_ins(s), ("pos", "vel", "att"), ("gyro_arw", "accel_vrw"))
+    Q = assemble({(k, k): v for k, v in Q_ins(q_g, q_a).items()}, ("gyro_arw", "accel_vrw"))
     # Van Loan
     m = 9
     T = n * dt
@@ -237,20 +237,20 @@ def test_blocks_and_bad_input():
         assemble(F, ("pos", "velocity"))
     with pytest.raises(ValueError, match="f_IB_B"):
         F_ins(s)
-    with pytest.raises(ValueError, match="acc_bias_tau"):
-        F_ins(s, [0, 0, -9.8], [0, 0, 0], acc_bias_tau=0.0)
+    with pytest.raises(ValueError, match="accel_bias_tau"):
+        F_ins(s, [0, 0, -9.8], [0, 0, 0], accel_bias_tau=0.0)
     with pytest.raises(ValueError, match="gyro_arw"):
         Q_ins(-1.0, 0.0)
     # state-space PSD blocks equal the assembled G Q Gᵀ
     rows = ("pos", "vel", "att", "gyro_bias", "accel_bias")
-    noises = ("gyro_arw", "acc_vrw", "gyro_bias_rw", "acc_bias_rw")
-    Qs = Q_state(s, comp, gyro_arw=1e-4, acc_vrw=1e-3, gyro_bias_rw=1e-7, acc_bias_rw=1e-6)
+    noises = ("gyro_arw", "accel_vrw", "gyro_bias_rw", "accel_bias_rw")
+    Qs = Q_state(s, comp, gyro_arw=1e-4, accel_vrw=1e-3, gyro_bias_rw=1e-7, accel_bias_rw=1e-6)
     Gm = assemble(G_ins(s, comp), rows, noises)
     Qm = assemble({(k, k): v for k, v in Q_ins(1e-4, 1e-3, 1e-7, 1e-6).items()}, noises)
     np.testing.assert_allclose(assemble(Qs, rows), Gm @ Qm @ Gm.T, rtol=1e-14, atol=1e-30)
     # G for white noise equals the bias columns of F (noise enters like a bias)
     G = G_ins(s, comp)
-    np.testing.assert_allclose(G["vel", "acc_vrw"], F["vel", "accel_bias"])
+    np.testing.assert_allclose(G["vel", "accel_vrw"], F["vel", "accel_bias"])
     np.testing.assert_allclose(G["att", "gyro_arw"], F["att", "gyro_bias"])
     assert np.allclose(zyx2R(0, 0, 0), np.eye(3))
 

@@ -71,7 +71,7 @@ def synthetic_run(seed=11, M=600, dt=0.5):
                                          units={"accel_bias": "m/s^2"}, name="errors.imu")}
     tg = np.arange(1.0, 300.0, 1.0)
     pg = circle_truth(tg)["p_EB_E"] + rng.normal(0, 1.0, (tg.size, 3))
-    gnss = Stream("gnss", "gnss_position", tg, {"p_EB_E": pg}, sigma=np.ones((tg.size, 3)))
+    gnss = Stream("gnss", "gnss_position", tg, {"p_ES_E": pg}, sigma=np.ones((tg.size, 3)))
     imu = Stream("imu", "imu", tt[1:], {"dtheta": np.zeros((tt.size - 1, 3)),
                                         "dv": np.zeros((tt.size - 1, 3)),
                                         "dt": np.full(tt.size - 1, 0.1)})
@@ -163,7 +163,7 @@ def test_reference_stream_errors(run):
     """Scoring against a position stream (σ 1 m noise): RMS per axis ≈ √(σ_sol² + 1)."""
     res, ds = run
     g = ds.streams["gnss"]
-    g0 = Stream("gnss0", "gnss_position", g.t, {"p_EB_E": g.fields["p_EB_E"]},
+    g0 = Stream("gnss0", "gnss_position", g.t, {"p_ES_E": g.fields["p_ES_E"]},
                 sigma=np.ones((g.t.size, 3)))
     err = reference_errors(res.smoother, g0)
     n = err.t.size
@@ -199,7 +199,7 @@ def test_report_files_and_page(report):
     page.feed(report.index.read_text())
     expected = {"track.png", "position.png", "velocity.png", "attitude.png", "sigma.png",
                 "error_position.png", "error_velocity.png", "error_attitude.png",
-                "sensor_acc_bias.png", "innovations_gnss.png", "innovations_depth.png"}
+                "sensor_accel_bias.png", "innovations_gnss.png", "innovations_depth.png"}
     assert set(page.imgs) == expected
     assert {p.name for p in report.plots} == expected
     for f in expected:
@@ -329,12 +329,10 @@ def test_end_to_end_filter_run_report(tmp_path):
     """A real filter + smoother run (test_result's car/GNSS case, with one outlier at 30 s):
     the report scores it against the simulated truth; a consistent filter has RMS/mean σ of
     order one, the smoother beats the filter, and the outlier is counted as rejected."""
-    try:
-        from navlab.estimation.result import make_result
-        from test_ins_filter import _world
-        from test_result import _run
-    except Exception as e:  # pragma: no cover - depends on the estimator modules
-        pytest.skip(f"estimator not importable: {e}")
+    from navlab.estimation.result import make_result
+    from test_ins_filter import _world
+    from test_result import _run
+
     run_, sm = _run()
     res = make_result(run_, sm)
     _, tr, _ = _world("car")

@@ -32,7 +32,7 @@ EXACT_HEADER = ("time_s,lat_deg,lon_deg,height_m,vel_n_mps,vel_e_mps,vel_d_mps,r
 def _run():
     _, truth, _ = _world("car")
     g = _gnss(truth, 21, lever=(0.5, -0.3, -1.2))
-    g.fields["p_EB_E"][30] += 80.0  # an outlier for the rejected list
+    g.fields["p_ES_E"][30] += 80.0  # an outlier for the rejected list
     m = GnssDouble(g, lever=g.p_BS_B)
     run = run_filter(_imu("car", 21), [g], [m], _init(truth, 21),
                      FilterConfig(output_rate_hz=5.0, gate_prob=0.9999), imu_model=_imu_model())

@@ -18,7 +18,7 @@ from navlab.plots.style import COLORS, new_figure, save
 from navlab.rotations import R2zyx
 
 # the stream field that holds an ECEF position of the measured point (gnss_position, usbl)
-_POSITION_FIELD = "p_EB_E"
+_POSITION_FIELD = "p_ES_E"
 
 
 def _north_east_down(n_E0, z0, n_E, z):

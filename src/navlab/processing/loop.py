@@ -68,18 +68,18 @@ def build_layout(init: FilterInit, imu: ImuErrorModel, models: Sequence[Any]) ->
         b = random_constant(name, ("x", "y", "z"), 0.0)
         blocks.append(StateBlock(name, b.components, P0[name], b.F, b.Q))
     for name, sig, q in (("gyro_bias", imu.gyro_bias_sigma, imu.gyro_bias_q),
-                         ("accel_bias", imu.acc_bias_sigma, imu.acc_bias_q)):
+                         ("accel_bias", imu.accel_bias_sigma, imu.accel_bias_q)):
         if sig > 0 or q > 0:
             blocks.append(random_constant(name, ("x", "y", "z"), sig))
     if imu.scale_factors:
         for name, sig in (("gyro_scale", imu.gyro_scale_sigma),
-                          ("accel_scale", imu.acc_scale_sigma)):
+                          ("accel_scale", imu.accel_scale_sigma)):
             if sig <= 0:
                 raise ValueError(f"imu.scale_factors: the spec's {name} σ is 0")
             blocks.append(random_constant(name, ("x", "y", "z"), sig))
     if imu.misalignment:
         for name, sig in (("gyro_misalignment", imu.gyro_mis_sigma),
-                          ("accel_misalignment", imu.acc_mis_sigma)):
+                          ("accel_misalignment", imu.accel_mis_sigma)):
             if sig <= 0:
                 raise ValueError(f"imu.misalignment: the spec's {name} σ is 0")
             blocks.append(random_constant(name, _MIS_COMPONENTS, sig))
@@ -93,11 +93,11 @@ def build_layout(init: FilterInit, imu: ImuErrorModel, models: Sequence[Any]) ->
 
     def F_terms(ctx: Any) -> dict:
         return F_ins(ctx.nav, comp=ctx.comp, mean=ctx.mean, scale_factors=imu.scale_factors,
-                     misalignment=imu.misalignment, gyro_bias_tau=tau_g, acc_bias_tau=tau_a)
+                     misalignment=imu.misalignment, gyro_bias_tau=tau_g, accel_bias_tau=tau_a)
 
     def Q_terms(ctx: Any) -> dict:
-        Qs = Q_state(ctx.nav, ctx.comp, gyro_arw=imu.gyro_arw, acc_vrw=imu.acc_vrw,
-                     gyro_bias_rw=imu.gyro_bias_q, acc_bias_rw=imu.acc_bias_q, mean=ctx.mean)
+        Qs = Q_state(ctx.nav, ctx.comp, gyro_arw=imu.gyro_arw, accel_vrw=imu.accel_vrw,
+                     gyro_bias_rw=imu.gyro_bias_q, accel_bias_rw=imu.accel_bias_q, mean=ctx.mean)
         # R q² Rᵀ is symmetric only to rounding; the layout checks symmetry element-wise
         return {k: (0.5 * (v + v.T) if k[0] == k[1] else v) for k, v in Qs.items()}
 
@@ -106,7 +106,7 @@ def build_layout(init: FilterInit, imu: ImuErrorModel, models: Sequence[Any]) ->
 
 def _bias_taus(imu: ImuErrorModel) -> tuple[float | None, float | None]:
     return (imu.gyro_bias_tau if imu.gyro_bias_model == "gauss_markov" else None,
-            imu.acc_bias_tau if imu.acc_bias_model == "gauss_markov" else None)
+            imu.accel_bias_tau if imu.accel_bias_model == "gauss_markov" else None)
 
 
 def _ins_fq(layout: ErrorState, imu: ImuErrorModel) -> InsFQ:
@@ -114,8 +114,9 @@ def _ins_fq(layout: ErrorState, imu: ImuErrorModel) -> InsFQ:
     tau_g, tau_a = _bias_taus(imu)
     return InsFQ({nm: layout.slice(nm).start for nm in INS_BLOCKS if nm in layout},
                  scale_factors=imu.scale_factors, misalignment=imu.misalignment,
-                 gyro_bias_tau=tau_g, acc_bias_tau=tau_a, gyro_arw=imu.gyro_arw,
-                 acc_vrw=imu.acc_vrw, gyro_bias_rw=imu.gyro_bias_q, acc_bias_rw=imu.acc_bias_q)
+                 gyro_bias_tau=tau_g, accel_bias_tau=tau_a, gyro_arw=imu.gyro_arw,
+                 accel_vrw=imu.accel_vrw, gyro_bias_rw=imu.gyro_bias_q,
+                 accel_bias_rw=imu.accel_bias_q)
 
 
 @dataclass

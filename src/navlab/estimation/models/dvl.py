@@ -1,9 +1,9 @@
 """Doppler velocity log: bottom track and water track with lever arm, misalignment, scale factor,
 bias and sea-current states.
 
-Bottom track (kind ``dvl``): ``v_meas = (I + diag(ŝ)) R̂_mis R_SB u_B + b̂``,
+Bottom track (kind ``dvl_bottom_track``): ``v_meas = (I + diag(ŝ)) R̂_mis R_SB u_B + b̂``,
 ``u_B = v_EB_B + ω_EB_B × p_BS_B = R_BE v_ES_E`` (the sensor point's velocity over ground, in B).
-Water track (kind ``dvl_water``): ``u_B = R_BE (v_ES_E − R_EN ĉ_N)`` with the sea current
+Water track (kind ``dvl_water_track``): ``u_B = R_BE (v_ES_E − R_EN ĉ_N)`` with the sea current
 ``ĉ_N = v_EW_N`` (in N at B), a **shared** world-state block: every water-track stream (or
 other model) naming the same ``current_name`` sees one current.
 
@@ -159,7 +159,7 @@ def dvl_kernel(nom, rates, c, ic, z, aux, h, H):
 
 
 class DvlBottomTrack(Model):
-    """DVL bottom-track velocity ``v_ES_S`` (field ``v_S``, σ (N,3)).
+    """DVL bottom-track velocity ``v_ES_S`` (field ``v_ES_S``, σ (N,3)).
 
     ``scale_sigma``, ``bias_sigma`` [m/s], ``misalignment_sigma`` [rad]: initial σ (3,) of the
     own blocks (``None``: not estimated, the nominal stays at its initial value);
@@ -171,8 +171,8 @@ class DvlBottomTrack(Model):
     none; see :class:`~.gnss.GnssVelocity`). ``sigma`` (3,) [m/s] overrides the stream's σ.
     """
 
-    kinds: tuple[str, ...] = ("dvl",)
-    field = "v_S"
+    kinds: tuple[str, ...] = ("dvl_bottom_track",)
+    field = "v_ES_S"
     size = 3
     kernel = dvl_kernel
     water = False
@@ -241,8 +241,8 @@ class DvlBottomTrack(Model):
 
 
 class DvlWaterTrack(DvlBottomTrack):
-    """DVL water-track velocity ``v_WS_S`` (kind ``dvl_water``) with the sea current
-    ``v_EW_N`` (north, east, down, in N at B) as the shared block
+    """DVL water-track velocity ``v_WS_S`` (kind ``dvl_water_track``, field ``v_WS_S``) with
+    the sea current ``v_EW_N`` (north, east, down, in N at B) as the shared block
     ``"<current_name>.v_EW_N"``.
 
     ``current_sigma`` (3,) [m/s]: initial σ (stationary σ with ``current_tau`` [s] for a
@@ -252,7 +252,8 @@ class DvlWaterTrack(DvlBottomTrack):
     :class:`DvlBottomTrack`.
     """
 
-    kinds = ("dvl_water",)
+    kinds = ("dvl_water_track",)
+    field = "v_WS_S"
     water = True
 
     def __init__(self, stream: Any, *, current_sigma: ArrayLike = (0.5, 0.5, 0.0),

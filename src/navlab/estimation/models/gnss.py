@@ -32,7 +32,7 @@ __all__ = ["GnssHeading", "GnssPosition", "GnssVelocity", "velocity_kernel"]
 
 
 class GnssPosition(PositionFix):
-    """GNSS antenna position (kind ``gnss_position``, field ``p_EB_E`` = antenna in ECEF).
+    """GNSS antenna position (kind ``gnss_position``, field ``p_ES_E`` = antenna in ECEF).
 
     Options as :class:`~.position_fix.PositionFix` (``sigma`` override [m], ``min_quality`` —
     the fix flag, e.g. 4 to accept RTK fixes only —, ``ellipsoid``)."""
@@ -55,7 +55,7 @@ def velocity_kernel(nom, rates, c, ic, z, aux, h, H):
 
 
 class GnssVelocity(Model):
-    """GNSS antenna velocity (kind ``gnss_velocity``, field ``v_EB_E`` = ``v_ES_E`` in E).
+    """GNSS antenna velocity (kind ``gnss_velocity``, field ``v_ES_E``, in E).
 
     ``gyro_blocks``: the IMU blocks whose coupling through the lever-arm term ``ω × l`` goes
     into H (subset of ``("gyro_bias", "gyro_scale", "gyro_misalignment")``; default none —
@@ -65,7 +65,7 @@ class GnssVelocity(Model):
     """
 
     kinds = ("gnss_velocity",)
-    field = "v_EB_E"
+    field = "v_ES_E"
     size = 3
     kernel = velocity_kernel
 

@@ -37,14 +37,14 @@ def position_kernel(nom, rates, c, ic, z, aux, h, H):
 class PositionFix(Model):
     """Position fix of the body point S: ``p_ES_E = p_EB_E + R_EB p_BS_B`` (ECEF, kind ``usbl``).
 
-    ``stream``: the fix stream (field ``p_EB_E``, ``cov`` (N,3,3) in E or ``sigma`` (N,3),
+    ``stream``: the fix stream (field ``p_ES_E``, ``cov`` (N,3,3) in E or ``sigma`` (N,3),
     mounting ``p_BS_B``); ``sigma`` (3,) [m] overrides the stream's uncertainty (then
     ``R = diag(σ²)`` in E); ``min_quality``: samples with lower ``quality`` are skipped;
     ``ellipsoid``: the Earth model of the navigation equations. No own blocks.
     """
 
     kinds: tuple[str, ...] = ("usbl",)
-    field = "p_EB_E"
+    field = "p_ES_E"
     size = 3
     kernel = position_kernel
 
