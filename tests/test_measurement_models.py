@@ -39,8 +39,8 @@ from navlab.processing.nominal import NominalLayout
 from navlab.rotations import R2rotvec, rotvec2R, zyx2R
 from navlab.sensors.compass import CompassParams, simulate_compass
 from navlab.sensors.depth import DepthParams, simulate_depth
-from navlab.sensors.dvl import DvlParams, simulate_dvl
-from navlab.sensors.dvl_water import DvlWaterParams, simulate_dvl_water
+from navlab.sensors.dvl_bottom_track import DvlParams, simulate_dvl_bottom_track
+from navlab.sensors.dvl_water_track import DvlWaterParams, simulate_dvl_water_track
 from navlab.sensors.gnss_heading import GnssHeadingParams, simulate_gnss_heading
 from navlab.sensors.gnss_position import GnssPositionParams, simulate_gnss_position
 from navlab.sensors.gnss_velocity import GnssVelocityParams, simulate_gnss_velocity
@@ -213,11 +213,11 @@ DVL_KW = dict(scale_sigma=0.01, bias_sigma=0.01, misalignment_sigma=0.02,
 def make_models(p_O):
     """(model, stream) pairs with every own block enabled and non-trivial nominals."""
     out = []
-    s = _one("gnss_position", {"p_EB_E": [[1.0, 2.0, 3.0]]}, 3)
+    s = _one("gnss_position", {"p_ES_E": [[1.0, 2.0, 3.0]]}, 3)
     out.append((GnssPosition(s), s))
-    s = _one("usbl", {"p_EB_E": [[1.0, 2.0, 3.0]]}, 3)
+    s = _one("usbl", {"p_ES_E": [[1.0, 2.0, 3.0]]}, 3)
     out.append((PositionFix(s), s))
-    s = _one("gnss_velocity", {"v_EB_E": [[1.0, 2.0, 3.0]]}, 3)
+    s = _one("gnss_velocity", {"v_ES_E": [[1.0, 2.0, 3.0]]}, 3)
     out.append((GnssVelocity(s, gyro_blocks=GYRO), s))
     s = _one("gnss_heading", {"heading": [0.3]}, 1)
     out.append((GnssHeading(s, bias_sigma=0.01), s))
@@ -227,9 +227,9 @@ def make_models(p_O):
     out.append((Zupt(s), s))
     s = _one("depth", {"depth": [10.0]}, 1, params={"bias": 0.7})
     out.append((Depth(s, bias_sigma=0.1, scale_sigma=0.01), s))
-    s = _one("dvl", {"v_S": [[1.0, 0.0, 0.0]]}, 3)
+    s = _one("dvl_bottom_track", {"v_ES_S": [[1.0, 0.0, 0.0]]}, 3, name="dvl")
     out.append((DvlBottomTrack(s, **DVL_KW), s))
-    s = _one("dvl_water", {"v_S": [[1.0, 0.0, 0.0]]}, 3)
+    s = _one("dvl_water_track", {"v_WS_S": [[1.0, 0.0, 0.0]]}, 3, name="dvl_water")
     out.append((DvlWaterTrack(s, current_sigma=0.5, current_tau=3600.0,
                               current0=[0.4, -0.3, 0.01], **DVL_KW), s))
     s = _one("range", {"range": [800.0], "transponder_id": [3], "p_EO_E": [p_O]}, 1,
@@ -283,7 +283,7 @@ def test_finite_difference_check_detects_a_wrong_jacobian():
     """The check above can fail: drop the lever-arm attitude term of the GNSS position, or
     the gyro-misalignment coupling of the GNSS velocity."""
     nav, comp = STATES[0]
-    s = _one("gnss_position", {"p_EB_E": [[1.0, 2.0, 3.0]]}, 3)
+    s = _one("gnss_position", {"p_ES_E": [[1.0, 2.0, 3.0]]}, 3)
 
     class Broken(GnssPosition):
         def evaluate(self, nom, rates, z=None, aux=None):
@@ -297,7 +297,7 @@ def test_finite_difference_check_detects_a_wrong_jacobian():
     nominal, nom = bind([broken], nav, comp)
     with pytest.raises(AssertionError, match=r"H\[att\]"):
         check_jacobian(broken, nominal, nom)
-    v = _one("gnss_velocity", {"v_EB_E": [[1.0, 2.0, 3.0]]}, 3)
+    v = _one("gnss_velocity", {"v_ES_E": [[1.0, 2.0, 3.0]]}, 3)
     m = GnssVelocity(v, gyro_blocks=("gyro_bias", "gyro_scale"))
     nominal, nom = bind([m], nav, comp)
     with pytest.raises(AssertionError, match=r"H\[gyro_misalignment\]"):
@@ -337,13 +337,14 @@ def test_models_declare_their_blocks_and_nominals():
     np.testing.assert_allclose(np.diag(es.P0())[-3:], [0.25] * 3)
     np.testing.assert_allclose(np.diag(es.F())[-3:], -1.0 / 3600.0)
     np.testing.assert_allclose(np.diag(es.Q())[-3:], 2 * 0.25 / 3600.0)
-    s = _one("dvl_water", {"v_S": [[1.0, 0.0, 0.0]]}, 3)
+    s = _one("dvl_water_track", {"v_WS_S": [[1.0, 0.0, 0.0]]}, 3, name="dvl_water")
     es = ErrorState(DvlWaterTrack(s, current_psd=0.01).blocks())  # default: horizontal σ
     np.testing.assert_allclose(np.diag(es.P0()), [0.25, 0.25, 0.0])
     np.testing.assert_allclose(np.diag(es.Q()), 1e-4)
     np.testing.assert_allclose(es.F(), 0.0)
     # nothing estimated: the nominals are still declared (fixed values the kernel reads)
-    d = DvlBottomTrack(_one("dvl", {"v_S": [[1.0, 0.0, 0.0]]}, 3), scale0=0.01)
+    d = DvlBottomTrack(_one("dvl_bottom_track", {"v_ES_S": [[1.0, 0.0, 0.0]]}, 3, name="dvl"),
+                       scale0=0.01)
     assert d.blocks() == [] and [q.name for q in d.nominals()] == [
         "dvl.scale", "dvl.bias", "dvl.misalignment"]
     assert [nm for nm, _ in d.columns()] == ["vel", "att"]
@@ -356,7 +357,8 @@ def test_gauss_markov_nominals_decay():
     c = Compass(_one("compass", {"heading": [0.3]}, 1), bias_sigma=0.02, bias_tau=600.0)
     d = Depth(_one("depth", {"depth": [10.0]}, 1), bias_sigma=0.1, bias_tau=100.0,
               scale_sigma=0.01)
-    v = DvlBottomTrack(_one("dvl", {"v_S": [[1.0, 0.0, 0.0]]}, 3), misalignment_sigma=0.02,
+    v = DvlBottomTrack(_one("dvl_bottom_track", {"v_ES_S": [[1.0, 0.0, 0.0]]}, 3, name="dvl"),
+                       misalignment_sigma=0.02,
                        misalignment_tau=50.0, misalignment0=[0.02, -0.01, 0.03])
     nominal, nom = bind([c, d, v], nav, comp)
     nom[nominal.offset["compass.bias"]] = 0.05
@@ -412,34 +414,34 @@ def test_predictions_equal_noise_free_simulators(truth):
     # GNSS position / USBL
     out = _sim(simulate_gnss_position, tr, GnssPositionParams(sigma_N=0.0, **common))
     np.testing.assert_allclose(predict_all(GnssPosition(out, sigma=1.0), tr, out),
-                               out.fields["p_EB_E"], atol=1e-6, rtol=0)
+                               out.fields["p_ES_E"], atol=1e-6, rtol=0)
     out = _sim(simulate_usbl, tr, UsblParams(sigma0_h=0, k_h=0, sigma0_v=0, k_v=0,
                                                   ship=(1.1, 0.18), **common))
     np.testing.assert_allclose(predict_all(PositionFix(out, sigma=1.0), tr, out),
-                               out.fields["p_EB_E"], atol=1e-6, rtol=0)
+                               out.fields["p_ES_E"], atol=1e-6, rtol=0)
     # GNSS velocity
     out = _sim(simulate_gnss_velocity, tr, GnssVelocityParams(sigma_N=0.0, **common))
     np.testing.assert_allclose(predict_all(GnssVelocity(out, sigma=0.1), tr, out),
-                               out.fields["v_EB_E"], atol=1e-9, rtol=0)
+                               out.fields["v_ES_E"], atol=1e-9, rtol=0)
     # DVL bottom track with scale, bias, misalignment: the simulator's constants as nominal0
     prm = DvlParams(scale_sigma=0.01, bias_sigma=0.02, misalignment_sigma=0.03, sigma=0.0,
                       **common)
-    out = _sim(simulate_dvl, tr, prm)
+    out = _sim(simulate_dvl_bottom_track, tr, prm)
     te = out.true_errors
     m = DvlBottomTrack(out, scale_sigma=0.01, bias_sigma=0.01, misalignment_sigma=0.01,
                        sigma=0.01, scale0=te["scale_factor"], bias0=te["bias"],
                        misalignment0=te["misalignment"])
-    np.testing.assert_allclose(predict_all(m, tr, out), out.fields["v_S"], atol=1e-10, rtol=0)
+    np.testing.assert_allclose(predict_all(m, tr, out), out.fields["v_ES_S"], atol=1e-10, rtol=0)
     # … and not estimated: the same values as fixed nominals
     m = DvlBottomTrack(out, scale0=te["scale_factor"], bias0=te["bias"],
                        misalignment0=te["misalignment"])
-    np.testing.assert_allclose(predict_all(m, tr, out), out.fields["v_S"], atol=1e-10, rtol=0)
-    assert np.abs(predict_all(DvlBottomTrack(out), tr, out) - out.fields["v_S"]).max() > 1e-3
+    np.testing.assert_allclose(predict_all(m, tr, out), out.fields["v_ES_S"], atol=1e-10, rtol=0)
+    assert np.abs(predict_all(DvlBottomTrack(out), tr, out) - out.fields["v_ES_S"]).max() > 1e-3
     # DVL water track with a constant current
     cur = np.array([0.4, -0.25, 0.02])
-    out = _sim(simulate_dvl_water, tr, DvlWaterParams(sigma=0.0, current_N=cur, **common))
+    out = _sim(simulate_dvl_water_track, tr, DvlWaterParams(sigma=0.0, current_N=cur, **common))
     m = DvlWaterTrack(out, current0=cur)
-    np.testing.assert_allclose(predict_all(m, tr, out), out.fields["v_S"], atol=1e-10, rtol=0)
+    np.testing.assert_allclose(predict_all(m, tr, out), out.fields["v_WS_S"], atol=1e-10, rtol=0)
     # depth with scale, known and random bias (set in the nominal vector)
     out = _sim(simulate_depth, tr, DepthParams(sigma=0.0, bias=0.8, bias_sigma=0.3,
                                                    scale_sigma=0.01, **common))
@@ -488,9 +490,9 @@ def test_residuals_are_first_order_in_the_true_error(truth):
     (the exact error of ``navlab.ins.error_model``) agree to first order."""
     tr = truth
     out = _sim(simulate_gnss_position, tr, GnssPositionParams(sigma_N=0.0, p_BS_B=LEVER))
-    out_v = _sim(simulate_dvl, tr, DvlParams(sigma=0.0, p_BS_B=LEVER, R_BS=R_MOUNT))
+    out_v = _sim(simulate_dvl_bottom_track, tr, DvlParams(sigma=0.0, p_BS_B=LEVER, R_BS=R_MOUNT))
     out_h = _sim(simulate_compass, tr, CompassParams(sigma=0.0, R_BS=R_MOUNT))
-    out_w = _sim(simulate_dvl_water, tr, DvlWaterParams(
+    out_w = _sim(simulate_dvl_water_track, tr, DvlWaterParams(
         sigma=0.0, current_N=(0.5, -0.3, 0.0), p_BS_B=LEVER, R_BS=R_MOUNT))
     models = [(GnssPosition(out, sigma=1.0), out), (DvlBottomTrack(out_v), out_v),
               (Compass(out_h), out_h),
@@ -559,7 +561,8 @@ def test_heading_jacobian_across_pi():
 def test_invalid_samples_are_not_valid():
     v = np.array([[1.0, 0, 0], [np.nan, 0, 0], [1.0, 0, 0], [1.0, 0, 0], [1.0, 0, 0]])
     sig = np.full((5, 3), 0.01)
-    s = stream("dvl", {"v_S": v}, n=5, sigma=sig, quality=np.array([1, 1, 0, 1, 2]))
+    s = stream("dvl_bottom_track", {"v_ES_S": v}, name="dvl", n=5, sigma=sig,
+               quality=np.array([1, 1, 0, 1, 2]))
     s.sigma[3, 1] = np.nan  # (a duck-typed stream may carry NaN σ; Stream itself rejects it)
     smp = DvlBottomTrack(s).samples(s)
     assert smp.valid.tolist() == [True, False, False, False, True]
@@ -590,7 +593,7 @@ def test_invalid_samples_are_not_valid():
 def test_gnss_covariance_is_used_as_R():
     nav, comp = STATES[1]
     C = np.array([[4.0, 1.0, 0.0], [1.0, 3.0, 0.5], [0.0, 0.5, 2.0]])
-    s = stream("gnss_position", {"p_EB_E": [nav.p_EB_E()]}, cov=C[None])
+    s = stream("gnss_position", {"p_ES_E": [nav.p_EB_E()]}, cov=C[None])
     m = GnssPosition(s)
     _, nom = bind([m], nav, comp)
     smp = m.samples(s)
@@ -600,15 +603,16 @@ def test_gnss_covariance_is_used_as_R():
 
 
 def test_bad_input_is_reported():
-    s = stream("dvl", {"v_S": [[1.0, 0, 0]]}, sigma=np.full((1, 3), 0.01))
-    with pytest.raises(ValueError, match=r"stream 'dvl' has kind 'dvl'.*gnss_position"):
+    s = stream("dvl_bottom_track", {"v_ES_S": [[1.0, 0, 0]]}, name="dvl",
+               sigma=np.full((1, 3), 0.01))
+    with pytest.raises(ValueError, match=r"stream 'dvl' has kind 'dvl_bottom_track'.*gnss_position"):
         GnssPosition(s)
     s2 = stream("zupt", {"v_EB_E": [[0.0, 0, 0]]})
     with pytest.raises(ValueError, match="neither sigma nor cov"):
         Zupt(s2)
     Zupt(s2, sigma=0.01)
     with pytest.raises(ValueError, match="gyro_blocks"):
-        GnssVelocity(stream("gnss_velocity", {"v_EB_E": [[0.0, 0, 0]]},
+        GnssVelocity(stream("gnss_velocity", {"v_ES_E": [[0.0, 0, 0]]},
                             sigma=np.ones((1, 3))), gyro_blocks=("accel_bias",))
     r = stream("range", {"range": [10.0], "transponder_id": [1]}, sigma=np.ones((1, 1)))
     with pytest.raises(ValueError, match="no position for transponder 1"):
@@ -632,7 +636,7 @@ def test_bad_input_is_reported():
     with pytest.raises(RuntimeError, match="bind"):
         DvlBottomTrack(s).evaluate(np.zeros(60), np.zeros(6))
     # the registry builds the shipped models and checks the interface
-    assert isinstance(build_model("dvl", s, bias_sigma=0.1), DvlBottomTrack)
+    assert isinstance(build_model("dvl_bottom_track", s, bias_sigma=0.1), DvlBottomTrack)
 
 
 def test_dvl_calibration_by_gauss_newton_is_statistically_consistent():
@@ -651,7 +655,7 @@ def test_dvl_calibration_by_gauss_newton_is_statistically_consistent():
     sig = 0.003
     prm = DvlParams(scale_sigma=0.01, bias_sigma=0.01, misalignment_sigma=0.02, sigma=sig,
                       p_BS_B=(1.0, 0.3, 0.8), R_BS=zyx2R(0.785, 0.0, 0.0))
-    out = simulate_dvl(tr, prm, 11)
+    out = simulate_dvl_bottom_track(tr, prm, 11)
     te = out.true_errors
     m = DvlBottomTrack(out, scale_sigma=0.01, bias_sigma=0.01, misalignment_sigma=0.02)
     nominal, nom = bind([m], NavState.from_truth(tr, 0), Compensation(), ins=INS[:3])
@@ -690,7 +694,7 @@ def test_rotation_block_oplus_keeps_a_rotation():
     """The misalignment nominal is a 3×3 rotation; ⊕ is ``exp(S(δ)) R̂`` exactly and the
     model's prediction at ``nom ⊕ δ`` equals the one with ``misalignment0`` composed."""
     nav, comp = STATES[2]
-    s = _one("dvl", {"v_S": [[1.0, 0.0, 0.0]]}, 3)
+    s = _one("dvl_bottom_track", {"v_ES_S": [[1.0, 0.0, 0.0]]}, 3, name="dvl")
     m = DvlBottomTrack(s, misalignment_sigma=0.02, misalignment0=[0.3, -0.2, 0.1])
     nominal, nom = bind([m], nav, comp)
     R0 = nominal.value(nom, "dvl.misalignment")
@@ -715,8 +719,10 @@ def test_two_water_track_streams_share_one_current():
     nav, comp = STATES[0]
     kw = dict(current_sigma=0.3, current_tau=1800.0, current0=[0.2, -0.1, 0.0],
               gyro_blocks=GYRO)
-    a = DvlWaterTrack(_one("dvl_water", {"v_S": [[1.0, 0.0, 0.0]]}, 3, name="dvl_a"), **kw)
-    b = DvlWaterTrack(_one("dvl_water", {"v_S": [[1.0, 0.0, 0.0]]}, 3, name="dvl_b"),
+    a = DvlWaterTrack(_one("dvl_water_track", {"v_WS_S": [[1.0, 0.0, 0.0]]}, 3,
+                           name="dvl_a"), **kw)
+    b = DvlWaterTrack(_one("dvl_water_track", {"v_WS_S": [[1.0, 0.0, 0.0]]}, 3,
+                           name="dvl_b"),
                       bias_sigma=0.01, **kw)
     nominal, nom = bind([a, b], nav, comp)
     lay = nominal.layout
@@ -736,10 +742,12 @@ def test_two_water_track_streams_share_one_current():
         np.testing.assert_allclose(h2 - h1, full_H(m, nominal, H)[:, sl] @ [0.1, 0, 0],
                                    atol=1e-9)
     # a different current_name is another current; a different declaration is an error
-    c = DvlWaterTrack(_one("dvl_water", {"v_S": [[1.0, 0.0, 0.0]]}, 3, name="dvl_c"),
+    c = DvlWaterTrack(_one("dvl_water_track", {"v_WS_S": [[1.0, 0.0, 0.0]]}, 3,
+                           name="dvl_c"),
                       current_name="tide", **kw)
     assert "tide.v_EW_N" in bind([a, c], nav, comp)[0].layout
-    d = DvlWaterTrack(_one("dvl_water", {"v_S": [[1.0, 0.0, 0.0]]}, 3, name="dvl_d"),
+    d = DvlWaterTrack(_one("dvl_water_track", {"v_WS_S": [[1.0, 0.0, 0.0]]}, 3,
+                           name="dvl_d"),
                       current_sigma=0.3)
     with pytest.raises(ValueError, match=r"shared block 'current\.v_EW_N'"):
         bind([a, d], nav, comp)
@@ -793,7 +801,7 @@ def test_two_range_streams_share_one_transponder():
 
 def test_gyro_coupling_only_on_request():
     nav, comp = STATES[0]
-    s = _one("gnss_velocity", {"v_EB_E": [[1.0, 2.0, 3.0]]}, 3)
+    s = _one("gnss_velocity", {"v_ES_E": [[1.0, 2.0, 3.0]]}, 3)
     assert [nm for nm, _ in GnssVelocity(s).columns()] == ["vel", "att"]
     m = GnssVelocity(s, gyro_blocks=("gyro_bias",))
     assert [nm for nm, _ in m.columns()] == ["vel", "att", "gyro_bias"]
