@@ -5,7 +5,9 @@
 runs each case of the test (all by default; the drive cases need ``../shared/data`` beside
 this checkout) with the navlab that ``PYTHONPATH`` selects — the reference code, e.g. a checkout
 of the commit to be preserved — and writes ``tests/data/reference_<case>.npz`` (the values of
-the test's ``compute``, the input fingerprint and ``meta.source``: the code's git commit). The
+the test's ``compute``, the input fingerprint, ``meta.source``: the code's git commit, and
+``floor.*``: the same values on the input perturbed by one unit in the last place, the
+reference's own rounding floor). The
 case definitions and ``compute`` are the test's own, imported from this checkout, so the
 reference code and the test agree on what was run. Afterwards the test must pass against the
 same code (it is run here once per case as a check).
@@ -46,6 +48,9 @@ def main(argv: list[str] | None = None) -> int:
         ds, cfg = case.build()
         values = {**T.fingerprint(ds), **T.compute(ds, cfg), "meta.source": np.array(source),
                   "meta.case": np.array(case.name)}
+        floor = T.compute(T.perturbed(ds), cfg)  # the reference's own rounding floor
+        values.update({f"floor.{k}": v for k, v in floor.items()
+                       if not k.startswith(("meta.", "input."))})
         path = T.reference_path(case.name)
         np.savez_compressed(path, **values)
         bad = T.differences(T.load_reference(case.name), T.compute(ds, cfg))
