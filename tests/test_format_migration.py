@@ -129,8 +129,8 @@ def test_old_kind_in_a_scenario_names_the_new_kind():
 
 def test_old_model_name_in_an_estimator_config_names_the_new_name(tmp_path):
     from navlab.estimation.config import parse_config
-    from navlab.processing.pipeline import run_estimator
     from navlab.estimation.models import get_model
+    from navlab.processing.pipeline import run_estimator
 
     with pytest.raises(KeyError, match="'dvl' is now called 'dvl_bottom_track': write model: "
                                        "dvl_bottom_track"):
