@@ -1,16 +1,84 @@
 """The ``navlab`` command line: one sub-command per step of the processing chain, and
-``oneclick`` for all of them."""
+``oneclick`` for all of them.
+
+Errors (``navlab.errors``, ``docs/cli.md``): an input error — a bad configuration key, scenario
+value, data file or path — prints one message naming the file and key and exits with code 2; any
+other exception is a bug in navlab and prints its traceback and a request to report it (exit
+code 1). User text is printed with rich markup escaped, so ``[nan nan nan]`` stays visible.
+"""
 
 from __future__ import annotations
 
+import sys
+import traceback
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 import typer
+from typer.core import TyperGroup
 
+from navlab.errors import (
+    EXIT_INPUT,
+    EXIT_INTERNAL,
+    EXIT_INTERRUPTED,
+    InputError,
+    about,
+    input_message,
+)
 from navlab.verify.cli import montecarlo_command
+
+
+def _stderr() -> Any:
+    from rich.console import Console
+
+    return Console(stderr=True, soft_wrap=True, highlight=False)
+
+
+def print_error(message: str, console: Any = None) -> None:
+    """``error: <message>`` on stderr, the message printed literally (markup escaped)."""
+    from rich.markup import escape
+
+    (console or _stderr()).print(f"[red]error:[/red] {escape(message)}")
+
+
+def _internal_error(exc: BaseException) -> None:
+    from navlab import __version__
+
+    traceback.print_exception(exc, file=sys.stderr)
+    sys.stderr.write(
+        f"navlab {__version__}: internal error ({type(exc).__name__}) — this is a bug in "
+        "navlab, not a problem with your input. Please report it to the navlab developers "
+        "with the command line, the traceback above and, if you can, the input files.\n")
+
+
+class NavlabGroup(TyperGroup):
+    """The command group: input errors (:func:`navlab.errors.input_message`) become one message
+    and exit code 2, every other exception (a bug) its traceback, "please report" and exit
+    code 1; Ctrl-C exits with 130."""
+
+    def invoke(self, ctx: Any) -> Any:
+        try:
+            return super().invoke(ctx)
+        except (typer.Exit, typer.Abort, typer.TyperException):
+            raise
+        except KeyboardInterrupt:
+            _stderr().print("interrupted")
+            raise typer.Exit(EXIT_INTERRUPTED) from None
+        except Exception as exc:
+            message = input_message(exc)
+            if message is None:
+                _internal_error(exc)
+                raise typer.Exit(EXIT_INTERNAL) from None
+            print_error(message)
+            raise typer.Exit(EXIT_INPUT) from None
+
+
+def _literal(text: Any) -> str:
+    from rich.markup import escape
+
+    return escape(str(text))
 
 
 @contextmanager
@@ -18,8 +86,8 @@ def _progress(console: Any, label: str) -> Iterator[Callable[[str, float], None]
     """A transient progress bar on ``console``; yields ``progress(stage, fraction)``."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    with Progress(TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(),
-                  console=console, transient=True) as bar:
+    with Progress(TextColumn("{task.description}", markup=False), BarColumn(),
+                  TimeElapsedColumn(), console=console, transient=True) as bar:
         task = bar.add_task(label, total=1.0)
 
         def progress(stage: str, frac: float) -> None:
@@ -31,17 +99,13 @@ def _progress(console: Any, label: str) -> Iterator[Callable[[str, float], None]
 def check_outputs_or_exit(**kw: Any) -> None:
     """Refuse, before any work, outputs that cannot be written or would overwrite an input
     (:func:`navlab.outputs.check_outputs`): print why and exit with code 2."""
-    from rich.markup import escape
-
     from navlab.outputs import OutputPathError, check_outputs
 
     try:
         check_outputs(**kw)
     except OutputPathError as exc:
-        from rich.console import Console
-
-        Console(stderr=True).print(f"[red]error:[/red] {escape(str(exc))}", highlight=False)
-        raise typer.Exit(2) from None
+        print_error(str(exc))
+        raise typer.Exit(EXIT_INPUT) from None
 
 
 def _scenario_file(scenario: str) -> Path | None:
@@ -56,7 +120,28 @@ app = typer.Typer(
     help="navlab — simulate, filter and optimally smooth inertial navigation.",
     no_args_is_help=True,
     add_completion=False,
+    cls=NavlabGroup,
+    pretty_exceptions_enable=False,
+    epilog="Exit codes: 0 success; 2 usage or input error (the message names the file and "
+           "key); 1 internal error (a bug: please report it) or a failed --strict check. "
+           "See docs/cli.md.",
 )
+
+
+def _print_version(value: bool) -> None:
+    if value:
+        from navlab import __version__
+
+        typer.echo(f"navlab {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def main(
+    version: bool = typer.Option(False, "--version", callback=_print_version, is_eager=True,
+                                 help="Print the navlab version and exit."),
+) -> None:
+    """navlab — simulate, filter and optimally smooth inertial navigation."""
 
 
 @app.command()
@@ -78,15 +163,10 @@ def info(
     """Summarise a dataset/result file: streams, kinds, counts, spans, rates, fields, truth."""
     from rich.console import Console
 
-    from navlab.data import DatasetError, info_text
+    from navlab.data import info_text
     from navlab.data.summary import styled
 
-    try:
-        text = info_text(file)
-    except DatasetError as e:
-        typer.echo(f"navlab info: {e}", err=True)
-        raise typer.Exit(code=1) from None
-    Console(highlight=False, soft_wrap=True).print(styled(text))
+    Console(highlight=False, soft_wrap=True).print(styled(info_text(file)))
 
 
 @app.command()
@@ -98,36 +178,27 @@ def simulate(
     """Simulate a scenario: trajectory, IMU and aiding sensors, written as a navlab dataset."""
     check_outputs_or_exit(files={"-o": output}, dirs={"--plots": plots},
                           inputs={"the scenario": _scenario_file(scenario)})
-    from rich.console import Console
-
     from navlab.data import write_dataset
     from navlab.sim.run import simulate as run_simulation
-    from navlab.sim.scenario import ScenarioError, load_scenario
+    from navlab.sim.scenario import load_scenario
 
-    console = Console(stderr=True)
-    try:
-        scn, text = load_scenario(scenario)
-    except ScenarioError as exc:
-        console.print(f"[red]error:[/red] {exc}", markup=True, highlight=False)
-        raise typer.Exit(2) from None
+    console = _stderr()
+    scn, text = load_scenario(scenario)
     with _progress(console, f"simulating {scn.name}") as progress:
-        try:
+        with about(scenario):
             result = run_simulation(scn, text, progress=progress)
-        except ValueError as exc:
-            console.print(f"[red]error:[/red] {scenario}: {exc}", highlight=False)
-            raise typer.Exit(2) from None
         progress("writing", 1.0)
         write_dataset(output, result.dataset)
     ds = result.dataset
-    console.print(
+    console.print(_literal(
         f"wrote {output}: {len(ds.streams)} streams, "
         f"{result.trajectory.duration:g} s of {scn.name!r}"
-    )
+    ))
     if plots is not None:
         from navlab.plots import save_simulation_plots
 
         paths = save_simulation_plots(ds.truth, ds.streams, plots, ds.truth.sensor_errors)
-        console.print(f"plots: {', '.join(str(p) for p in paths)}")
+        console.print(_literal(f"plots: {', '.join(str(p) for p in paths)}"))
 
 
 @app.command()
@@ -144,14 +215,7 @@ def report(
     from navlab.report import make_report, report_outputs
 
     check_outputs_or_exit(**report_outputs(output, result, dataset))
-    from navlab.data import DatasetError
-
-    try:
-        files = make_report(result, output, dataset=dataset, reference=reference, title=title)
-    except (DatasetError, OSError, KeyError, ValueError) as e:
-        msg = e.args[0] if isinstance(e, KeyError) and e.args else e
-        typer.echo(f"navlab report: {msg}", err=True)
-        raise typer.Exit(code=1) from None
+    files = make_report(result, output, dataset=dataset, reference=reference, title=title)
     typer.echo(f"wrote {files.index} ({len(files.plots)} plots) and {files.summary_json}")
 
 
@@ -168,38 +232,30 @@ def process(
     from navlab.estimation.summary import print_summary
     from navlab.memory import check_estimator_memory
 
-    console = Console(stderr=True)
-    try:
-        cfg, text = load_config(config)
-    except ConfigError as exc:
-        console.print(f"[red]error:[/red] {exc}", highlight=False)
-        raise typer.Exit(2) from None
+    console = _stderr()
+    cfg, text = load_config(config)
     if output is not None:
         cfg = cfg.model_copy(update={"outputs": cfg.outputs.model_copy(
             update={"result": str(output.resolve())})})
     if not cfg.outputs.result:
-        console.print("[red]error:[/red] no result file: give -o RESULT or outputs.result")
-        raise typer.Exit(2)
+        raise ConfigError(f"{config}: outputs.result: no result file: give -o RESULT or "
+                          "outputs.result")
     base = config.parent
     ds_path = base / cfg.dataset if cfg.dataset else None
     check_outputs_or_exit(
         files={"-o" if output is not None else "outputs.result": base / cfg.outputs.result,
                "outputs.csv": base / cfg.outputs.csv if cfg.outputs.csv else None},
         inputs={"the configuration": config, "the dataset": ds_path})
-    with _progress(console, "estimating") as progress:
-        try:
-            check_estimator_memory(cfg, ds_path)  # before the estimator allocates its rows
-            result = run_estimator(cfg, text, base_dir=config.parent, progress=progress)
-        except (ValueError, KeyError, OSError) as exc:
-            console.print(f"[red]error:[/red] {config}: {exc}", highlight=False)
-            raise typer.Exit(2) from None
+    with _progress(console, "estimating") as progress, about(config):
+        check_estimator_memory(cfg, ds_path)  # before the estimator allocates its rows
+        result = run_estimator(cfg, text, base_dir=config.parent, progress=progress)
     truth = None
     if cfg.dataset:
         from navlab.data import read_dataset
 
         truth = read_dataset(config.parent / cfg.dataset, streams=[]).truth
     print_summary(result, truth, console=Console())
-    console.print(f"wrote {cfg.outputs.result}")
+    console.print(_literal(f"wrote {cfg.outputs.result}"))
 
 
 @app.command()
@@ -217,28 +273,25 @@ def export(
     from navlab.estimation.result import Result, export_csv
     from navlab.export import write_geojson, write_kml, write_sbet
 
-    console = Console(stderr=True)
     writers = {".kml": write_kml, ".geojson": write_geojson, ".json": write_geojson,
                ".sbet": write_sbet}
-    try:
-        suffix = output.suffix.lower()
-        if suffix != ".csv" and suffix not in writers:  # before reading anything
-            raise ValueError(f"unknown output format {suffix!r}: use .csv, .kml, "
-                             ".geojson/.json or .sbet")
-        res = Result.read(result)
-        if suffix == ".csv":
-            export_csv(res, output, solution=solution, point=point)
-        else:
-            if point != "imu" and point not in res.lever_arms:
-                raise KeyError(f"point {point!r} is neither 'imu' nor a lever-arm name; "
-                               f"lever arms: {sorted(res.lever_arms)}")
-            lever = None if point == "imu" else res.lever_arms[point]
-            sol = res.solution(solution)
-            writers[suffix](sol, output, p_BS_B=lever)
-    except (ValueError, KeyError, OSError) as exc:
-        console.print(f"[red]error:[/red] {exc}", highlight=False)
-        raise typer.Exit(2) from None
-    console.print(f"wrote {output} ({solution}, point {point})")
+    suffix = output.suffix.lower()
+    if suffix != ".csv" and suffix not in writers:  # before reading anything
+        raise InputError(f"{output}: unknown output format {suffix or '(no suffix)'!r}: use "
+                         ".csv, .kml, .geojson/.json or .sbet")
+    if solution not in ("filter", "smoother"):
+        raise InputError(f"--solution must be 'filter' or 'smoother', got {solution!r}")
+    res = Result.read(result)
+    if suffix == ".csv":
+        export_csv(res, output, solution=solution, point=point)
+    else:
+        if point != "imu" and point not in res.lever_arms:
+            raise InputError(f"--point {point!r} is neither 'imu' nor a stream with a lever "
+                             f"arm; streams: {', '.join(sorted(res.lever_arms)) or 'none'}")
+        lever = None if point == "imu" else res.lever_arms[point]
+        writers[suffix](res.solution(solution), output, p_BS_B=lever)
+    Console(stderr=True, highlight=False).print(_literal(
+        f"wrote {output} ({solution}, point {point})"))
 
 
 @app.command()
@@ -251,37 +304,28 @@ def oneclick(
     """Import → preproc → process → export → report, ending with a GREEN/RED verdict."""
     from rich.console import Console
 
-    from navlab.oneclick import OneClickConfigError, OneClickError, load_oneclick, run_oneclick
+    from navlab.oneclick import load_oneclick, run_oneclick
 
-    console = Console(stderr=True)
-    try:
-        cfg, text = load_oneclick(config)
-    except OneClickConfigError as exc:
-        console.print(f"[red]error:[/red] {exc}", highlight=False)
-        raise typer.Exit(2) from None
+    console = _stderr()
+    cfg, text = load_oneclick(config)
     from navlab.oneclick.pipeline import oneclick_outputs, output_dir
 
     check_outputs_or_exit(**oneclick_outputs(cfg, config.parent, output_dir(
         cfg, config.parent, outdir), config=config))
-    with _progress(console, f"one-click {cfg.name}") as progress:
-        try:
-            run = run_oneclick(cfg, text, base_dir=config.parent, outdir=outdir,
-                               progress=progress)
-        except (OneClickError, OSError) as exc:
-            console.print(f"[red]error:[/red] {config}: {exc}", highlight=False)
-            raise typer.Exit(2) from None
-    out = Console(soft_wrap=True)
-    out.print(f"one-click {cfg.name}: verdict criteria", highlight=False)
+    with _progress(console, f"one-click {cfg.name}") as progress, about(config):
+        run = run_oneclick(cfg, text, base_dir=config.parent, outdir=outdir, progress=progress)
+    out = Console(soft_wrap=True, highlight=False)
+    out.print(_literal(f"one-click {cfg.name}: verdict criteria"))
     for line in run.verdict.lines():
-        out.print(line, highlight=False)
+        out.print(line)
     for note in run.verdict.notes:
-        out.print(f"[yellow]warning[/yellow] {note}", highlight=False)
+        out.print(f"[yellow]warning[/yellow] {_literal(note)}")
     for role, path in run.files.items():
-        out.print(f"{role:>8}: {path}", highlight=False)
+        out.print(_literal(f"{role:>8}: {path}"))
     v = run.verdict
     colour = "green" if v.green else "red"
     why = "" if v.green else " — failed: " + "; ".join(c.name for c in v.failed)
-    out.print(f"[bold {colour}]verdict: {v.light}[/]{why}", highlight=False)
+    out.print(f"[bold {colour}]verdict: {v.light}[/]{_literal(why)}")
     if strict and not v.green:
         raise typer.Exit(1)
 
@@ -306,15 +350,10 @@ def import_logs(
     from rich.markup import escape
 
     from navlab.oneclick.dataset_import import import_dataset
-    from navlab.oneclick.notes import OneClickError
 
     console = Console(stderr=True, soft_wrap=True)
-    try:
-        ds, notes = import_dataset(source, output, fmt=fmt, name=name,
-                                   time_policy=time_policy or None)
-    except (OneClickError, OSError, ValueError) as exc:
-        console.print(f"[red]error:[/red] {escape(str(exc))}", highlight=False)
-        raise typer.Exit(2) from None
+    ds, notes = import_dataset(source, output, fmt=fmt, name=name,
+                               time_policy=time_policy or None)
     for note in notes:
         console.print(f"[yellow]warning[/yellow] {escape(str(note))}", highlight=False)
     for s in ds.streams.values():

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from navlab import nvector as nv
@@ -108,7 +109,7 @@ def run_demo(console: Console | None = None, outdir: str | Path = "navlab-demo")
     table.add_column("example")
     table.add_column("navlab's answer")
     for name, answer in nvector_examples():
-        table.add_row(name, answer)
+        table.add_row(escape(name), escape(answer))
     console.print(table)
 
     out.mkdir(parents=True, exist_ok=True)
@@ -117,9 +118,9 @@ def run_demo(console: Console | None = None, outdir: str | Path = "navlab-demo")
         scn, text = load_scenario("demo_auv")
         sim = simulate(scn, text)
         write_dataset(out / "demo_auv.h5", sim.dataset)
-    console.print(
+    console.print(escape(
         f"simulated {sim.trajectory.duration:.0f} s of {scn.description!r} → {out / 'demo_auv.h5'}"
-    )
+    ))
     cfg_path = Path(__file__).resolve().parent / "configs" / "demo_auv.yaml"
     cfg, cfg_text = load_config(cfg_path)
     cfg = cfg.model_copy(
@@ -134,8 +135,8 @@ def run_demo(console: Console | None = None, outdir: str | Path = "navlab-demo")
     with console.status("writing the report ..."):
         rep = make_report(result, out / "report", dataset=sim.dataset)
     print_summary(result, sim.dataset.truth, console=console)
-    console.print(
+    console.print(escape(
         f"done in {time.perf_counter() - tic:.1f} s. Files in {out}/: dataset, result, "
         f"CSV, KML; report: {rep.index}"
-    )
+    ))
     return rep.index

@@ -20,6 +20,8 @@ import re
 from pathlib import Path
 from typing import Any
 
+from navlab.errors import InputError
+
 __all__ = ["MemoryBudgetError", "available_memory", "check_estimator_memory", "check_memory",
            "check_simulation_memory", "estimator_bytes", "format_bytes", "memory_limit",
            "simulation_bytes"]
@@ -40,7 +42,7 @@ _UNITS = {"": 1, "b": 1, "k": 1e3, "kb": 1e3, "m": 1e6, "mb": 1e6, "g": 1e9, "gb
           "t": 1e12, "tb": 1e12, "kib": 2**10, "mib": 2**20, "gib": 2**30, "tib": 2**40}
 
 
-class MemoryBudgetError(ValueError):
+class MemoryBudgetError(InputError):
     """A run that would not fit in memory; the message gives the estimate and what to change."""
 
 

@@ -28,6 +28,8 @@ import tempfile
 from collections.abc import Iterator, Mapping
 from pathlib import Path
 
+from navlab.errors import InputError
+
 __all__ = ["OutputPathError", "atomic_path", "atomic_write_bytes", "atomic_write_text",
            "check_outputs", "remove_stale_temporaries"]
 
@@ -35,7 +37,7 @@ log = logging.getLogger("navlab.outputs")
 PathLike = str | os.PathLike[str]
 
 
-class OutputPathError(ValueError):
+class OutputPathError(InputError):
     """An output path that cannot or must not be written; the message says which and why."""
 
 

@@ -233,11 +233,16 @@ def parse_quantity(value, dim: str, where: str = ""):
             return _convert(value["value"], str(value["unit"]), dim)
         if isinstance(value, str):
             num, _, unit = value.strip().partition(" ")
+            try:
+                float(num)
+            except ValueError:
+                raise ValueError(f"expected '<number> <unit>', e.g. '1 {SI_UNIT[dim]}', got "
+                                 f"{value!r}") from None
             if not unit:
                 raise ValueError(f"{value!r} has no unit; write e.g. '{num} {SI_UNIT[dim]}'")
             return _convert(float(num), unit, dim)
         if isinstance(value, list | tuple) and value and all(isinstance(v, str) for v in value):
-            return np.array([parse_quantity(v, dim, where) for v in value])
+            return np.array([parse_quantity(v, dim) for v in value])
         if isinstance(value, bool):
             raise ValueError(f"expected a number, got {value!r}")
         arr = np.asarray(value, dtype=float)
@@ -245,7 +250,8 @@ def parse_quantity(value, dim: str, where: str = ""):
             raise ValueError("must be finite")
         return float(arr) if arr.ndim == 0 else arr
     except (TypeError, ValueError) as exc:
-        raise ValueError(f"{where}: {exc}" if where else str(exc)) from None
+        msg = str(exc) if repr(value) in str(exc) else f"{exc} (got {value!r})"
+        raise ValueError(f"{where}: {msg}" if where else msg) from None
 
 
 def parse_in_unit(value, dim: str, unit: str, where: str = "") -> float:

@@ -4,10 +4,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from navlab.errors import InputError
+
 __all__ = ["DatasetError", "FormatError", "FormatVersionError"]
 
 
-class DatasetError(ValueError):
+class DatasetError(InputError):
     """Invalid dataset content; the message names the file, stream, field and row that failed.
 
     The parts are also available as attributes (``None`` when not applicable) so callers can

@@ -27,7 +27,8 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-from navlab.schema import format_validation_errors
+from navlab.errors import InputError
+from navlab.schema import format_validation_errors, read_yaml_file
 from navlab.sensors.imu import ImuErrorModel, ImuSpec, imu_preset
 
 __all__ = [
@@ -43,21 +44,24 @@ __all__ = [
 ]
 
 
-class ConfigError(ValueError):
+class ConfigError(InputError):
     """An invalid estimator configuration; the message names every offending key path."""
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
-def _vec3(value: Any) -> tuple[float, float, float]:
-    a = np.broadcast_to(np.asarray(value, dtype=float), (3,)) if np.ndim(value) == 0 \
-        else np.asarray(value, dtype=float)
+def _vec3(value: Any, nonneg: bool = True) -> tuple[float, float, float]:
+    try:
+        a = np.broadcast_to(np.asarray(value, dtype=float), (3,)) if np.ndim(value) == 0 \
+            else np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"expected a number or 3 numbers, got {value!r}") from None
     if a.shape != (3,):
         raise ValueError(f"expected a number or 3 numbers, got {value!r}")
-    if not np.all(np.isfinite(a)) or np.any(a < 0):
-        raise ValueError(f"expected finite values >= 0, got {value!r}")
+    if not np.all(np.isfinite(a)) or (nonneg and np.any(a < 0)):
+        raise ValueError(f"expected finite values{' >= 0' if nonneg else ''}, got {value!r}")
     return (float(a[0]), float(a[1]), float(a[2]))
 
 
@@ -83,8 +87,11 @@ class ImuModelConfig(_Strict):
 
     def error_model(self) -> ImuErrorModel:
         spec = self.spec if isinstance(self.spec, ImuSpec) else imu_preset(self.spec)
-        return ImuErrorModel.from_spec(spec, self.bias_model, self.scale_factors,
-                                       self.noise_factor, self.misalignment)
+        try:
+            return ImuErrorModel.from_spec(spec, self.bias_model, self.scale_factors,
+                                           self.noise_factor, self.misalignment)
+        except ValueError as exc:  # a bias model the spec cannot give
+            raise ConfigError(f"imu.bias_model: {exc}") from None
 
 
 class StreamConfig(_Strict):
@@ -130,7 +137,7 @@ class InitConfig(_Strict):
     sigma_pos_m: tuple[float, float, float] = (10.0, 10.0, 10.0)
     sigma_vel_mps: tuple[float, float, float] = (0.1, 0.1, 0.1)
     sigma_att_deg: tuple[float, float, float] = (1.0, 1.0, 5.0)
-    sigma_yaw_deg: float | None = None
+    sigma_yaw_deg: float | None = Field(None, gt=0)
     alignment_s: float = Field(60.0, gt=0)
     heading: Literal["auto", "gyrocompass", "heading_stream", "gnss_course", "given"] = "auto"
     max_sigma_yaw_deg: float = Field(10.0, gt=0)
@@ -150,11 +157,25 @@ class InitConfig(_Strict):
     def _sig(cls, v: Any) -> Any:
         return _vec3(v)
 
+    @field_validator("v_EB_N_mps", mode="before")
+    @classmethod
+    def _vel(cls, v: Any) -> Any:
+        if np.ndim(v) == 0:
+            raise ValueError(f"expected 3 numbers [north, east, down], got {v!r}")
+        return _vec3(v, nonneg=False)
+
     @field_validator("lat_deg")
     @classmethod
     def _lat(cls, v: float) -> float:
         if not -90.0 <= v <= 90.0:
             raise ValueError(f"latitude must be within ±90°, got {v}")
+        return v
+
+    @field_validator("lon_deg")
+    @classmethod
+    def _lon(cls, v: float) -> float:
+        if not -180.0 <= v <= 360.0:
+            raise ValueError(f"longitude must be within −180° … 360°, got {v}")
         return v
 
 
@@ -225,14 +246,7 @@ def read_config_data(path: str | Path, _seen: tuple[Path, ...] = ()) -> dict:
     if p in _seen:
         raise ConfigError(f"{path}: 'extends' loops back to this file "
                           f"({' -> '.join(x.name for x in (*_seen, p))})")
-    try:
-        text = p.read_text()
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read the configuration ({exc.strerror})") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML: {exc}") from None
+    data, _ = read_yaml_file(path, "configuration", ConfigError)
     if data is None:
         data = {}
     if not isinstance(data, dict):
@@ -252,7 +266,7 @@ def load_config(path: str | Path) -> tuple[EstimatorConfig, str]:
     :func:`read_config_data`); returns ``(config, text)`` — the text of the resolved
     configuration when the file extends another, else the file's own text."""
     data = read_config_data(path)
-    text = Path(path).read_text()
-    if "extends" in (yaml.safe_load(text) or {}):
+    own, text = read_yaml_file(path, "configuration", ConfigError)
+    if isinstance(own, dict) and "extends" in own:
         text = yaml.safe_dump(data, sort_keys=False)
     return parse_config(data, str(path)), text

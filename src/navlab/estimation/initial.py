@@ -15,9 +15,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from navlab import nvector as nv
+from navlab.data.errors import DatasetError
 from navlab.earth import WGS84
 from navlab.estimation.blocks import ErrorState
-from navlab.estimation.config import InitConfig
+from navlab.estimation.config import ConfigError, InitConfig
 from navlab.ins import Compensation, NavState, coarse_alignment
 from navlab.sensors.imu import ImuErrorModel
 from navlab.units import from_si
@@ -119,6 +120,9 @@ def init_from_config(cfg: InitConfig, imu_stream: Any, imu_model: ImuErrorModel,
     the start (simulations). ``filter_streams``: the names of the streams the filter processes
     (``None``: all of ``streams``), so ``auto`` does not count their information twice."""
     t, dt, dth, dv = imu_arrays(imu_stream)
+    if cfg.t0_s is not None and not t[0] - dt[0] - 1e-9 <= cfg.t0_s <= t[-1]:
+        raise ConfigError(f"init.t0_s: {cfg.t0_s:g} s is outside the IMU record "
+                          f"[{t[0] - dt[0]:g}, {t[-1]:g}] s")
     if cfg.mode == "auto":
         return _auto_init(cfg, t, dt, dth, dv, imu_model, streams, filter_streams)
     t_start = float(t[0] - dt[0]) if cfg.t0_s is None else float(cfg.t0_s)
@@ -127,10 +131,10 @@ def init_from_config(cfg: InitConfig, imu_stream: Any, imu_model: ImuErrorModel,
     s_att = deg(np.array(cfg.sigma_att_deg))
     if cfg.mode == "truth":
         if truth is None:
-            raise ValueError("init.mode: 'truth' needs a dataset with truth")
+            raise ConfigError("init.mode: 'truth' needs a dataset with truth")
         i = int(np.searchsorted(np.asarray(truth.t), t_start - 1e-9))
         if i >= len(truth.t) or abs(float(truth.t[i]) - t_start) > 1e-6:
-            raise ValueError(f"init.mode 'truth': the truth has no sample at t0 = {t_start} s")
+            raise ConfigError(f"init.mode 'truth': the truth has no sample at t0 = {t_start} s")
         R_EL = np.asarray(truth.R_EL[i])
         nav = NavState(t_start, R_EL, float(truth.z_EB[i]), R_EL.T @ np.asarray(truth.v_EB_E[i]),
                        np.asarray(truth.R_LB[i]))
@@ -138,7 +142,7 @@ def init_from_config(cfg: InitConfig, imu_stream: Any, imu_model: ImuErrorModel,
     lat, lon = deg(cfg.lat_deg), deg(cfg.lon_deg)
     if cfg.mode == "given":
         if cfg.yaw_deg is None:
-            raise ValueError("init.yaw_deg: required with init.mode 'given'")
+            raise ConfigError("init.yaw_deg: required with init.mode 'given'")
         nav = NavState.from_lat_lon(t_start, lat, lon, cfg.height_m, v_EB_N=cfg.v_EB_N_mps,
                                     roll=deg(cfg.roll_deg), pitch=deg(cfg.pitch_deg),
                                     yaw=deg(cfg.yaw_deg),
@@ -147,17 +151,26 @@ def init_from_config(cfg: InitConfig, imu_stream: Any, imu_model: ImuErrorModel,
     # alignment
     sel = (t - dt >= t_start - 1e-9) & (t <= t_start + cfg.alignment_s + 1e-9)
     if sel.sum() < 2:
-        raise ValueError(f"init.alignment_s: fewer than 2 IMU samples in the window "
-                         f"[{t_start}, {t_start + cfg.alignment_s}] s")
-    al = coarse_alignment(dt[sel], dth[sel], dv[sel], lat, cfg.height_m,
-                          gyro_bias_sigma=imu_model.gyro_bias_sigma,
-                          accel_bias_sigma=imu_model.accel_bias_sigma, gyro_arw=imu_model.gyro_arw,
-                          accel_vrw=imu_model.accel_vrw, gyro_bias_q=imu_model.gyro_bias_q,
-                          accel_bias_q=imu_model.accel_bias_q,
-                          accel_scale_sigma=imu_model.accel_scale_sigma,
-                          accel_mis_sigma=imu_model.accel_mis_sigma,
-                          yaw=None if cfg.yaw_deg is None else deg(cfg.yaw_deg),
-                          sigma_yaw=None if cfg.sigma_yaw_deg is None else deg(cfg.sigma_yaw_deg))
+        raise ConfigError(f"init.alignment_s: fewer than 2 IMU samples in the window "
+                          f"[{t_start}, {t_start + cfg.alignment_s}] s")
+    if (cfg.yaw_deg is None) != (cfg.sigma_yaw_deg is None):
+        raise ConfigError("init.yaw_deg, init.sigma_yaw_deg: give both or neither with "
+                          "init.mode 'alignment'")
+    try:
+        al = coarse_alignment(dt[sel], dth[sel], dv[sel], lat, cfg.height_m,
+                              gyro_bias_sigma=imu_model.gyro_bias_sigma,
+                              accel_bias_sigma=imu_model.accel_bias_sigma,
+                              gyro_arw=imu_model.gyro_arw, accel_vrw=imu_model.accel_vrw,
+                              gyro_bias_q=imu_model.gyro_bias_q,
+                              accel_bias_q=imu_model.accel_bias_q,
+                              accel_scale_sigma=imu_model.accel_scale_sigma,
+                              accel_mis_sigma=imu_model.accel_mis_sigma,
+                              yaw=None if cfg.yaw_deg is None else deg(cfg.yaw_deg),
+                              sigma_yaw=None if cfg.sigma_yaw_deg is None
+                              else deg(cfg.sigma_yaw_deg))
+    except ValueError as exc:  # the window's data do not allow an alignment
+        raise ConfigError(f"init.mode 'alignment' (init.alignment_s = {cfg.alignment_s:g} s "
+                          f"from t = {t_start:g} s): {exc}") from None
     t_al = float(t[sel][-1])
     nav = al.nav_state(t_al, lat, lon, cfg.height_m, deg(cfg.wander_azimuth_deg))
     # the filter starts after the window: the alignment's joint posterior (attitude, biases
@@ -178,15 +191,15 @@ def _init_stream(streams: Mapping[str, Any] | None, name: str | None, kind: str 
     want = " or ".join(repr(k) for k in kinds)
     if name is not None:
         if name not in streams:
-            raise KeyError(f"init.{key}: no stream {name!r} among {sorted(streams)}")
+            raise ConfigError(f"init.{key}: no stream {name!r} among {sorted(streams)}")
         if getattr(streams[name], "kind", None) not in kinds:
-            raise ValueError(f"init.{key}: stream {name!r} is of kind "
-                             f"{getattr(streams[name], 'kind', None)!r}, expected {want}")
+            raise ConfigError(f"init.{key}: stream {name!r} is of kind "
+                              f"{getattr(streams[name], 'kind', None)!r}, expected {want}")
         return streams[name]
     found = [s for s in streams.values() if getattr(s, "kind", None) in kinds]
     if len(found) > 1:
-        raise ValueError(f"init.{key}: several streams of kind {want} "
-                         f"({sorted(s.name for s in found)}); name one")
+        raise ConfigError(f"init.{key}: several streams of kind {want} "
+                          f"({sorted(s.name for s in found)}); name one")
     return found[0] if found else None
 
 
@@ -214,7 +227,7 @@ def _valid_rows(stream: Any, field_name: str) -> tuple[Array, Array, Array]:
         what = "negative sigma"
     if neg.any():
         i = int(np.argmax(neg))
-        raise ValueError(f"stream {stream.name!r}: sample {i}: {what}")
+        raise DatasetError(what, stream=stream.name, row=i)
     return t[ok], z[ok], R[ok]
 
 
@@ -241,13 +254,13 @@ def _auto_init(cfg: InitConfig, t: Array, dt: Array, dth: Array, dv: Array,
     if given_pos:
         lat, lon, h = deg(cfg.lat_deg), deg(cfg.lon_deg), cfg.height_m
     elif gpos is None:
-        raise ValueError("init.mode 'auto': no init.lat_deg/lon_deg and no gnss_position stream "
-                         "to take the initial position from")
+        raise ConfigError("init.mode 'auto': no init.lat_deg/lon_deg and no gnss_position stream "
+                          "to take the initial position from")
     else:
         tp, pE, CpE = _valid_rows(gpos, "p_ES_E")
         if not np.any(tp >= t_s - 1.0):
-            raise ValueError(f"init.mode 'auto': stream {gpos.name!r} has no valid position "
-                             f"after t = {t_s:.3f} s; give init.lat_deg/lon_deg/height_m")
+            raise ConfigError(f"init.mode 'auto': stream {gpos.name!r} has no valid position "
+                              f"after t = {t_s:.3f} s; give init.lat_deg/lon_deg/height_m")
         n_A, z_A = nv.p_EB_E2n_EB_E(pE[np.argmax(tp >= t_s - 1.0)])
         lat, lon = (float(a) for a in nv.n_E2lat_lon(n_A))
         h = float(-z_A)
@@ -273,15 +286,15 @@ def _auto_init(cfg: InitConfig, t: Array, dt: Array, dth: Array, dv: Array,
     sel = (t - dt >= t_s - 1e-9) & (t <= t_e + 1e-9)
     T_w = float(dt[sel].sum())
     if T_w < cfg.static_min_s:
-        raise ValueError(f"init.mode 'auto': no static start: static for {T_w:.2f} s from "
-                         f"t = {t_s:.3f} s ({why}); init.static_min_s = {cfg.static_min_s} s")
+        raise ConfigError(f"init.mode 'auto': no static start: static for {T_w:.2f} s from "
+                          f"t = {t_s:.3f} s ({why}); init.static_min_s = {cfg.static_min_s} s")
     t_e = float(t[sel][-1])
     if not given_pos:
         near = np.flatnonzero((tp >= t_s - 1.0) & (tp <= t_e + tol))
         if near.size == 0:
-            raise ValueError(f"init.mode 'auto': stream {gpos.name!r} has no valid position in "
-                             f"the static window [{t_s - 1.0:.3f}, {t_e:.3f}] s; give "
-                             "init.lat_deg/lon_deg/height_m")
+            raise ConfigError(f"init.mode 'auto': stream {gpos.name!r} has no valid position in "
+                              f"the static window [{t_s - 1.0:.3f}, {t_e:.3f}] s; give "
+                              "init.lat_deg/lon_deg/height_m")
         j = int(near[np.argmin(np.abs(tp[near] - t_s))])
         n_A, z_A = nv.p_EB_E2n_EB_E(pE[j])
         lat, lon = (float(a) for a in nv.n_E2lat_lon(n_A))
@@ -301,7 +314,7 @@ def _auto_init(cfg: InitConfig, t: Array, dt: Array, dth: Array, dv: Array,
             src = "gyrocompass"
         except ValueError as exc:
             if src == "gyrocompass" or "max_sigma_yaw" not in str(exc):
-                raise ValueError(f"init (mode 'auto'): {exc}") from None
+                raise ConfigError(f"init (mode 'auto'): {exc}") from None
             info["gyrocompass"] = str(exc)
     if al is None and src in ("auto", "gnss_course") and gvel is not None and tv.size:
         al0 = coarse_alignment(*W, yaw=0.0, sigma_yaw=np.pi, **common)
@@ -325,10 +338,10 @@ def _auto_init(cfg: InitConfig, t: Array, dt: Array, dth: Array, dv: Array,
                 break
         if k_c is None:
             if src == "gnss_course":
-                raise ValueError(f"init.heading 'gnss_course': stream {gvel.name!r} never "
-                                 f"reaches init.course_min_speed_mps = "
-                                 f"{cfg.course_min_speed_mps} m/s with a steady course after "
-                                 f"the static start (ends {t_e:.3f} s)")
+                raise ConfigError(f"init.heading 'gnss_course': stream {gvel.name!r} never "
+                                  f"reaches init.course_min_speed_mps = "
+                                  f"{cfg.course_min_speed_mps} m/s with a steady course after "
+                                  f"the static start (ends {t_e:.3f} s)")
             info["gnss_course"] = "never moving fast and steadily enough"
         else:
             t_c = float(tv[k_c])
@@ -361,8 +374,8 @@ def _auto_init(cfg: InitConfig, t: Array, dt: Array, dth: Array, dv: Array,
                if g is not None]
         if not got:
             if src == "heading_stream":
-                raise ValueError(f"init.heading 'heading_stream': stream {hstr.name!r} has no "
-                                 f"valid heading in the static window [{t_s:.3f}, {t_e:.3f}] s")
+                raise ConfigError(f"init.heading 'heading_stream': stream {hstr.name!r} has no "
+                                  f"valid heading in the static window [{t_s:.3f}, {t_e:.3f}] s")
             info["heading_stream"] = f"no valid {hstr.name!r} sample in the static window"
         else:
             # circular mean; σ of one sample (heading errors are correlated in time: no √n)
@@ -384,17 +397,17 @@ def _auto_init(cfg: InitConfig, t: Array, dt: Array, dth: Array, dv: Array,
     if al is None and cfg.yaw_deg is not None and src in ("auto", "given"):
         reobserved = False
         if cfg.sigma_yaw_deg is None:
-            raise ValueError("init.sigma_yaw_deg: required with init.yaw_deg in mode 'auto'")
+            raise ConfigError("init.sigma_yaw_deg: required with init.yaw_deg in mode 'auto'")
         al = coarse_alignment(*W, yaw=deg(cfg.yaw_deg), sigma_yaw=deg(cfg.sigma_yaw_deg),
                               **common)
         src = "given"
     if al is None:
-        raise ValueError(
-            "init.mode 'auto': no heading — the gyros cannot find north "
-            f"({info.get('gyrocompass', 'not tried')}), the GNSS course is unavailable "
-            f"({info.get('gnss_course', 'no gnss_velocity stream')}), no heading stream "
-            f"({info.get('heading_stream', 'none')}), and init.yaw_deg/sigma_yaw_deg are not "
-            "given")
+        raise ConfigError(
+             "init.mode 'auto': no heading — the gyros cannot find north "
+             f"({info.get('gyrocompass', 'not tried')}), the GNSS course is unavailable "
+             f"({info.get('gnss_course', 'no gnss_velocity stream')}), no heading stream "
+             f"({info.get('heading_stream', 'none')}), and init.yaw_deg/sigma_yaw_deg are not "
+             "given")
     info["heading_source"] = src
     R_NB = al.R_NB
     if not given_pos:  # body origin = antenna − R_EN R_NB p_BA_B
@@ -456,8 +469,8 @@ def imu_arrays(imu: Any) -> tuple[Array, Array, Array, Array]:
         try:
             dt, dth, dv = fields["dt"], fields["dtheta"], fields["dv"]
         except KeyError as e:
-            raise ValueError(f"IMU stream {getattr(imu, 'name', '?')!r}: missing field "
-                             f"{e.args[0]!r}") from None
+            raise DatasetError(f"IMU stream {getattr(imu, 'name', '?')!r}: missing field "
+                               f"{e.args[0]!r}") from None
     else:
         dt, dth, dv = imu.dt, imu.dtheta, imu.dv
     t = np.asarray(imu.t, dtype=float)
@@ -469,27 +482,27 @@ def imu_arrays(imu: Any) -> tuple[Array, Array, Array, Array]:
         R_BS = np.asarray(R_BS, dtype=float)
         dth, dv = dth @ R_BS.T, dv @ R_BS.T
     if t.ndim != 1 or t.size < 1:
-        raise ValueError("IMU stream: t must be (N,) with N >= 1")
+        raise DatasetError("IMU stream: t must be (N,) with N >= 1")
     for name, a in (("dtheta", dth), ("dv", dv)):
         if a.shape != (t.size, 3):
-            raise ValueError(f"IMU stream field {name!r}: expected shape ({t.size}, 3), got "
-                             f"{a.shape}")
+            raise DatasetError(f"IMU stream field {name!r}: expected shape ({t.size}, 3), got "
+                               f"{a.shape}")
         bad = ~np.isfinite(a).all(axis=1)
         if bad.any():
-            raise ValueError(f"IMU stream field {name!r}: non-finite value in row "
-                             f"{int(np.argmax(bad))}")
+            raise DatasetError(f"IMU stream field {name!r}: non-finite value in row "
+                               f"{int(np.argmax(bad))}")
     if np.any(~(dt > 0)):
         i = int(np.argmax(~(dt > 0)))
-        raise ValueError(f"IMU stream field 'dt': must be positive, row {i} has {dt[i]}")
+        raise DatasetError(f"IMU stream field 'dt': must be positive, row {i} has {dt[i]}")
     if t.size > 1 and np.any(np.diff(t) <= 0):
-        raise ValueError(f"IMU stream t: not increasing at row "
-                         f"{int(np.argmax(np.diff(t) <= 0)) + 1}")
+        raise DatasetError(f"IMU stream t: not increasing at row "
+                           f"{int(np.argmax(np.diff(t) <= 0)) + 1}")
     if t.size > 1:  # the intervals (t − dt, t] must tile the time axis: no gaps, no overlaps
         gap = (t[1:] - dt[1:]) - t[:-1]
         bad = np.abs(gap) > 1e-6 * dt[1:] + 1e-9 * np.maximum(1.0, np.abs(t[1:]))
         if bad.any():
             i = int(np.argmax(bad)) + 1
-            raise ValueError(f"IMU stream t/dt: row {i} covers ({t[i] - dt[i]:.9g}, {t[i]:.9g}] "
-                             f"but the previous sample ended at {t[i - 1]:.9g} (gap/overlap of "
-                             f"{gap[i - 1]:.3g} s); the navigation cannot cross IMU gaps")
+            raise DatasetError(f"IMU stream t/dt: row {i} covers ({t[i] - dt[i]:.9g}, {t[i]:.9g}] "
+                               f"but the previous sample ended at {t[i - 1]:.9g} (gap/overlap of "
+                               f"{gap[i - 1]:.3g} s); the navigation cannot cross IMU gaps")
     return t, dt, np.ascontiguousarray(dth), np.ascontiguousarray(dv)

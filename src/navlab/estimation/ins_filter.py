@@ -34,7 +34,7 @@ from threadpoolctl import threadpool_limits
 
 from navlab import nvector as nv
 from navlab.estimation.blocks import ErrorState, StateBlock, random_constant
-from navlab.estimation.config import EstimatorConfig, FilterConfig
+from navlab.estimation.config import ConfigError, EstimatorConfig, FilterConfig
 from navlab.estimation.discretize import accumulate, discretize
 from navlab.estimation.gating import GateMonitor
 from navlab.estimation.initial import (
@@ -107,13 +107,13 @@ def build_layout(init: FilterInit, imu: ImuErrorModel, models: Sequence[Any]) ->
         for name, sig in (("gyro_scale", imu.gyro_scale_sigma),
                           ("accel_scale", imu.accel_scale_sigma)):
             if sig <= 0:
-                raise ValueError(f"imu.scale_factors: the spec's {name} σ is 0")
+                raise ConfigError(f"imu.scale_factors: the spec's {name} σ is 0")
             blocks.append(random_constant(name, ("x", "y", "z"), sig))
     if imu.misalignment:
         for name, sig in (("gyro_misalignment", imu.gyro_mis_sigma),
                           ("accel_misalignment", imu.accel_mis_sigma)):
             if sig <= 0:
-                raise ValueError(f"imu.misalignment: the spec's {name} σ is 0")
+                raise ConfigError(f"imu.misalignment: the spec's {name} σ is 0")
             blocks.append(random_constant(name, _MIS_COMPONENTS, sig))
     for m in models:
         for b in m.blocks():
@@ -860,25 +860,24 @@ def prepare_run(config: EstimatorConfig, dataset: Any) -> tuple[Any, dict, list,
     """What :func:`run_filter` needs from a configuration and a loaded dataset: the IMU stream,
     the enabled aiding streams by name, their models (from the registry), the initial state
     and the IMU error model. Errors name the configuration key."""
-    from navlab.estimation.models import build_model
+    from navlab.estimation.models import configured_model
 
     streams = dataset.streams
     if config.imu.stream not in streams:
-        raise KeyError(f"imu.stream: no stream {config.imu.stream!r} in the dataset; streams "
-                       f"are {sorted(streams)}")
+        raise ConfigError(f"imu.stream: no stream {config.imu.stream!r} in the dataset; "
+                          f"streams are {sorted(streams)}")
     imu_model = config.imu.error_model()
     imu = streams[config.imu.stream]
+    if imu.kind != "imu":
+        raise ConfigError(f"imu.stream: stream {imu.name!r} has kind {imu.kind!r}, not 'imu'")
     models, used = [], {}
     for name, sc in config.streams.items():
         if not sc.enabled:
             continue
         if name not in streams:
-            raise KeyError(f"streams.{name}: no such stream in the dataset; streams are "
-                           f"{sorted(streams)}")
-        try:
-            models.append(build_model(sc.model, streams[name], **sc.options))
-        except (TypeError, ValueError, KeyError) as e:
-            raise type(e)(f"streams.{name}: {e}") from None
+            raise ConfigError(f"streams.{name}: no such stream in the dataset; streams are "
+                              f"{sorted(streams)}")
+        models.append(configured_model(sc.model, streams[name], sc.options, f"streams.{name}"))
         used[name] = streams[name]
     init = init_from_config(config.init, imu, imu_model, dataset.truth,  # init: the streams
                             streams={n: streams[n] for n in config.streams if n in streams},
@@ -903,8 +902,15 @@ def run_estimator(config: EstimatorConfig, config_text: str = "", *, base_dir: A
     path = None if config.dataset is None else base / config.dataset
     if dataset is None:
         if path is None:
-            raise ValueError("dataset: no dataset path in the configuration")
+            raise ConfigError("dataset: no dataset path in the configuration")
         dataset = read_dataset(path)
+    if getattr(dataset, "kind", "dataset") != "dataset":
+        raise ConfigError(f"dataset: {path or 'the dataset'} is a {dataset.kind!r} file (an "
+                          "estimator result?), not a dataset; give the dataset it came from")
+    out = config.outputs
+    if out.csv and out.csv_point != "imu" and out.csv_point not in config.streams:
+        raise ConfigError(f"outputs.csv_point: {out.csv_point!r} is neither 'imu' nor one of "
+                          f"the streams ({', '.join(config.streams)})")
     imu, used, models, init, imu_model = prepare_run(config, dataset)
 
     def stage(name: str, frac: float) -> None:
@@ -921,7 +927,6 @@ def run_estimator(config: EstimatorConfig, config_text: str = "", *, base_dir: A
     stage("done", 1.0)
     h = dataset_hash(path) if path is not None and path.is_file() else ""
     res = make_result(run, sm, config_text=config_text, dataset_hash=h)
-    out = config.outputs
     if out.result:
         res.write(base / out.result)
     if out.csv:

@@ -30,7 +30,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from navlab import nvector as nv
-from navlab.data import Dataset, Provenance, Series, read_dataset
+from navlab.data import Dataset, FormatError, Provenance, Series, read_dataset
+from navlab.errors import InputError
 from navlab.estimation.gating import Readmission
 from navlab.rotations import R2zyx, zyx2R
 
@@ -197,9 +198,9 @@ class Result:
             return self.filter
         if which == "smoother":
             if self.smoother is None:
-                raise ValueError("this result has no smoother solution (filter.smoother: false)")
+                raise InputError("this result has no smoother solution (filter.smoother: false)")
             return self.smoother
-        raise ValueError(f"solution must be 'filter' or 'smoother', got {which!r}")
+        raise InputError(f"solution must be 'filter' or 'smoother', got {which!r}")
 
     # ------------------------------------------------------------------ HDF5
     def _series(self, sol: Solution, name: str) -> Series:
@@ -258,9 +259,10 @@ class Result:
         """Read a result file written by :meth:`write`."""
         ds = read_dataset(path)
         if ds.kind != "result":
-            raise ValueError(f"{path}: is a {ds.kind!r} file, not an estimator result")
+            raise FormatError(f"is a {ds.kind!r} file, not an estimator result (from navlab "
+                              "process or oneclick)", file=path)
         if "filter" not in ds.series:
-            raise ValueError(f"{path}: result file has no 'filter' series")
+            raise FormatError("result file has no 'filter' series", file=path)
         meta = ds.meta
 
         def sol(s: Series) -> Solution:
@@ -377,8 +379,8 @@ def export_csv(result: Result, path: str | Path, solution: str = "filter",
     lever = None
     if point != "imu":
         if point not in result.lever_arms:
-            raise KeyError(f"export_csv: point {point!r} is neither 'imu' nor a lever-arm name; "
-                           f"lever arms: {sorted(result.lever_arms)}")
+            raise InputError(f"point {point!r} is neither 'imu' nor a stream with a lever arm; "
+                             f"streams: {', '.join(sorted(result.lever_arms)) or 'none'}")
         lever = result.lever_arms[point]
     trk = point_track(sol, lever)
     d = np.rad2deg

@@ -7,6 +7,7 @@ from __future__ import annotations
 from typing import Any
 
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from navlab.report.errors import truth_errors
@@ -39,7 +40,7 @@ def print_summary(result: Any, truth: Any = None, console: Console | None = None
         st = innovation_stats(d)
         band = st.get("mean_nis_95") or (None, None)
         inn.add_row(
-            stream,
+            escape(stream),
             str(st["count"]),
             str(st["rejected"]),
             str(st["readmitted"]),
@@ -65,5 +66,5 @@ def print_summary(result: Any, truth: Any = None, console: Console | None = None
         for st in stats.values():
             a = st.get(ax) or {}
             cells += [_fmt(a.get("rms"), scale), _fmt(a.get("mean_sigma"), scale)]
-        err.add_row(f"{ax} [{unit}]", *cells)
+        err.add_row(escape(f"{ax} [{unit}]"), *cells)
     console.print(err)

@@ -13,7 +13,6 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-import yaml
 from pydantic import (
     BaseModel,
     ConfigDict,
@@ -24,11 +23,11 @@ from pydantic import (
     model_validator,
 )
 
+from navlab.errors import InputError
 from navlab.estimation.config import ConfigError, EstimatorConfig, parse_config
 from navlab.io import FORMATS, TextFormat
 from navlab.preproc import POLICIES
-from navlab.schema import format_validation_errors
-from navlab.yamlfile import load_yaml
+from navlab.schema import format_validation_errors, read_yaml_file
 
 __all__ = [
     "IMPORTERS",
@@ -51,7 +50,7 @@ __all__ = [
 IMPORTERS = ("rtklib_pos", "nmea", "dataset")
 
 
-class OneClickConfigError(ValueError):
+class OneClickConfigError(InputError):
     """An invalid one-click configuration; the message names every offending key path."""
 
 
@@ -326,6 +325,8 @@ def parse_oneclick(data: Any, source: str = "<oneclick>", base_dir: str | Path |
                    ) -> OneClickConfig:
     """Validate a configuration mapping; files are checked to exist under ``base_dir`` when
     it is given. Raises :class:`OneClickConfigError` naming every bad key."""
+    if data is None:
+        raise OneClickConfigError(f"{source}: the configuration is empty (docs/oneclick.md)")
     if not isinstance(data, dict):
         raise OneClickConfigError(f"{source}: a configuration is a mapping of keys, got "
                                   f"{type(data).__name__}")
@@ -340,13 +341,5 @@ def load_oneclick(path: str | Path) -> tuple[OneClickConfig, str]:
     """Read and validate a one-click YAML file (files relative to its folder); returns
     ``(config, text)``."""
     p = Path(path)
-    try:
-        text = p.read_text()
-    except OSError as exc:
-        raise OneClickConfigError(f"{path}: cannot read the configuration ({exc.strerror})"
-                                  ) from None
-    try:
-        data = load_yaml(text)
-    except yaml.YAMLError as exc:
-        raise OneClickConfigError(f"{path}: not valid YAML: {exc}") from None
+    data, text = read_yaml_file(p, "one-click configuration", OneClickConfigError)
     return parse_oneclick(data, str(path), base_dir=p.parent), text

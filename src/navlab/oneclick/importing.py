@@ -38,6 +38,9 @@ def _read(key: str, inp: InputConfig, base: Path, policy: Any, gap_factor: float
     opts = dict(inp.options)
     if inp.format == "dataset":
         ds = read_dataset(path, streams=inp.streams, truth=False)
+        if ds.kind != "dataset":
+            raise DatasetError(f"is a {ds.kind!r} file (an estimator result?), not a dataset",
+                               file=path)
         out, reps = {}, []
         for name, s in ds.streams.items():
             s2, rep = check_stream_time(s, policy=policy, gap_factor=gap_factor)

@@ -4,10 +4,12 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
+from navlab.errors import InputError
+
 __all__ = ["Note", "OneClickError"]
 
 
-class OneClickError(ValueError):
+class OneClickError(InputError):
     """A one-click step cannot go on; the message names the configuration key and the file."""
 
 

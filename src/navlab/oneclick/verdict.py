@@ -28,6 +28,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
+from rich.markup import escape
 from scipy.stats import chi2
 
 from navlab import nvector as nv
@@ -95,8 +96,8 @@ class Verdict:
             style = "green" if c.passed else ("bold red" if c.required else "yellow")
             kind = "" if c.required else " (advisory)"
             detail = f"; {c.detail}" if c.detail else ""
-            out.append(f"[{style}]{res:>4}[/] {c.name} = {_fmt(c.value)}  "
-                       f"[dim]threshold {c.threshold}{kind}{detail}[/]")
+            out.append(f"[{style}]{res:>4}[/] {escape(c.name)} = {_fmt(c.value)}  "
+                       f"[dim]{escape(f'threshold {c.threshold}{kind}{detail}')}[/]")
         return out
 
     def __rich__(self) -> Any:
@@ -110,7 +111,8 @@ class Verdict:
         for c in self.criteria:
             res = "pass" if c.passed else ("FAIL" if c.required else "warn")
             style = "green" if c.passed else ("bold red" if c.required else "yellow")
-            tab.add_row(c.name, _fmt(c.value), c.threshold, f"[{style}]{res}[/]", c.detail)
+            tab.add_row(escape(c.name), _fmt(c.value), escape(c.threshold), f"[{style}]{res}[/]",
+                        escape(c.detail))
         return tab
 
 

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from navlab.errors import InputError
 from navlab.outputs import atomic_write_text, check_outputs
 from navlab.plots import results as rp
 from navlab.plots.ins import free_inertial
@@ -42,7 +43,7 @@ def sensor_truth(block: str, dataset: Any) -> BlockTruth | None:
 def _load(result: Any, dataset: Any) -> tuple[Any, Any, bool | None]:
     """Read what was given as paths; the third value says whether the dataset file is the one
     the result was computed from (``None``: not known)."""
-    from navlab.data import read_dataset
+    from navlab.data import FormatError, read_dataset
     from navlab.estimation.result import Result, dataset_hash
 
     if isinstance(result, (str, Path)):
@@ -51,7 +52,10 @@ def _load(result: Any, dataset: Any) -> tuple[Any, Any, bool | None]:
     if isinstance(dataset, (str, Path)):
         if result.dataset_hash:
             match = dataset_hash(dataset) == result.dataset_hash
-        dataset = read_dataset(dataset)
+        path, dataset = dataset, read_dataset(dataset)
+        if dataset.kind != "dataset":
+            raise FormatError(f"is a {dataset.kind!r} file, not a dataset (the dataset goes "
+                              "with --dataset, the result first)", file=path)
     return result, dataset, match
 
 
@@ -93,9 +97,12 @@ def make_report(result: Any, out_dir: str | Path, dataset: Any = None,
 
     errors: dict[str, NavErrors] = {}
     if reference is not None:
+        if dataset is None:
+            raise InputError(f"reference {reference!r}: the reference stream is read from the "
+                             "dataset; give it (--dataset)")
         if reference not in streams:
-            raise KeyError(f"reference: no stream {reference!r} in the dataset; streams are "
-                           f"{sorted(streams)}")
+            raise InputError(f"reference: no stream {reference!r} in the dataset; streams are "
+                             f"{sorted(streams)}")
         for k, s in sols.items():
             errors[k] = reference_errors(s, streams[reference], name=reference)
     elif truth is not None:

@@ -12,16 +12,20 @@ from __future__ import annotations
 
 import datetime as _dt
 import os
-from collections.abc import Callable, Mapping
+import re
+from collections.abc import Callable, Iterator, Mapping
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from pydantic import ValidationError
 
 from navlab import __version__
 from navlab import sensors as registry
 from navlab.memory import check_simulation_memory
 from navlab.rotations import zyx2R
+from navlab.schema import validation_lines
 from navlab.sensors.base import SensorOutput, SensorParams
 from navlab.sensors.imu import (
     AccelSpec,
@@ -36,6 +40,7 @@ from navlab.sim.scenario import (
     ImuScenarioSpec,
     PatternStep,
     Scenario,
+    ScenarioError,
     SensorSpec,
     TimesSpec,
     TrajectorySpec,
@@ -76,33 +81,52 @@ TRUTH_FIELDS = (
 
 
 def build_trajectory(spec: TrajectorySpec) -> Trajectory:
-    """The :class:`Trajectory` of a scenario's trajectory section."""
+    """The :class:`Trajectory` of a scenario's trajectory section; a value the trajectory
+    cannot use is a :class:`ScenarioError` naming ``trajectory.pattern``,
+    ``trajectory.segments.<i>`` or ``trajectory``."""
     if spec.pattern is not None:
-        traj = getattr(patterns, spec.pattern.type)(**spec.pattern.params)
-        if spec.t0 != traj.t0 or spec.max_step != traj.max_step:
-            traj = Trajectory(traj.initial, traj.segments, t0=spec.t0, max_step=spec.max_step)
+        with _scenario_key("trajectory.pattern"):
+            traj = getattr(patterns, spec.pattern.type)(**spec.pattern.params)
+            if spec.t0 != traj.t0 or spec.max_step != traj.max_step:
+                traj = Trajectory(traj.initial, traj.segments, t0=spec.t0,
+                                  max_step=spec.max_step)
         return traj
     s = spec.start
-    initial = InitialState(
-        lat=s.lat,
-        lon=s.lon,
-        height=s.height,
-        roll=s.roll,
-        pitch=s.pitch,
-        yaw=s.yaw,
-        v_EB_B=s.v_EB_B,
-        wander_azimuth=s.wander_azimuth,
-    )
+    with _scenario_key("trajectory.start"):
+        initial = InitialState(
+            lat=s.lat,
+            lon=s.lon,
+            height=s.height,
+            roll=s.roll,
+            pitch=s.pitch,
+            yaw=s.yaw,
+            v_EB_B=s.v_EB_B,
+            wander_azimuth=s.wander_azimuth,
+        )
     segments: list[Segment] = []
-    for item in spec.segments:
-        if isinstance(item, PatternStep):
-            out = getattr(patterns, item.pattern)(**item.params)
-            segments.extend(out[0] if isinstance(out, tuple) else out)
-        else:
-            segments.append(
-                Segment(item.duration, item.omega_LB_B, item.dv_EB_B_dt, name=item.name)
-            )
-    return Trajectory(initial, segments, t0=spec.t0, max_step=spec.max_step)
+    for i, item in enumerate(spec.segments):
+        with _scenario_key(f"trajectory.segments.{i}"):
+            if isinstance(item, PatternStep):
+                out = getattr(patterns, item.pattern)(**item.params)
+                segments.extend(out[0] if isinstance(out, tuple) else out)
+            else:
+                segments.append(
+                    Segment(item.duration, item.omega_LB_B, item.dv_EB_B_dt, name=item.name)
+                )
+    with _scenario_key("trajectory"):
+        return Trajectory(initial, segments, t0=spec.t0, max_step=spec.max_step)
+
+
+@contextmanager
+def _scenario_key(key: str) -> Iterator[None]:
+    """A ``ValueError`` inside (a value the simulator refuses) as a :class:`ScenarioError`
+    naming the scenario ``key``."""
+    try:
+        yield
+    except ScenarioError:
+        raise
+    except ValueError as exc:
+        raise ScenarioError(f"{key}: {exc}") from None
 
 
 # --------------------------------------------------------------------------------------------
@@ -112,12 +136,17 @@ def build_trajectory(spec: TrajectorySpec) -> Trajectory:
 def build_imu_spec(spec: ImuScenarioSpec) -> ImuSpec:
     """The IMU error specification: the preset with the scenario's datasheet overrides."""
     base = imu_preset(spec.preset)
-    try:
-        gyro = GyroSpec(**(base.gyro.model_dump() | spec.gyro))
-        accel = AccelSpec(**(base.accel.model_dump() | spec.accel))
-    except Exception as exc:  # pydantic ValidationError: re-raise naming the section
-        raise ValueError(f"imu: {exc}") from None
-    return ImuSpec(name=base.name, gyro=gyro, accel=accel)
+    lines = []
+    triads = {}
+    for key, cls, given, preset in (("gyro", GyroSpec, spec.gyro, base.gyro),
+                                    ("accel", AccelSpec, spec.accel, base.accel)):
+        try:
+            triads[key] = cls(**(preset.model_dump() | given))
+        except ValidationError as exc:  # name the scenario keys: imu.gyro.<field>
+            lines += validation_lines(exc, "docs/scenarios.md", prefix=f"imu.{key}.")
+    if lines:
+        raise ScenarioError("\n".join([f"{len(lines)} problem(s) in the IMU errors:", *lines]))
+    return ImuSpec(name=base.name, gyro=triads["gyro"], accel=triads["accel"])
 
 
 # --------------------------------------------------------------------------------------------
@@ -138,20 +167,41 @@ def build_times(spec: TimesSpec) -> MeasurementTimes:
 def build_sensor(name: str, spec: SensorSpec) -> tuple[SensorParams, MeasurementTimes]:
     """``(params, times)`` of one scenario sensor: the parameter class of its kind
     (:mod:`navlab.sensors`), values with units converted by each field's dimension; errors name
-    ``sensors.<name>...``."""
+    ``sensors.<name>.errors.<key>`` (or ``lever_arm``, ``mounting_rpy``, ``outages``) in a
+    :class:`ScenarioError`."""
     cls = registry.get(spec.kind).params
-    kwargs = cls.scenario_kwargs(spec.errors, f"sensors.{name}.errors")
-    R_BS = zyx2R(spec.mounting_rpy[2], spec.mounting_rpy[1], spec.mounting_rpy[0])
+    known = sorted(k for k in cls.error_keys() if k != "invalid")
+    unknown = [k for k in spec.errors if k not in cls.error_keys()]
+    if unknown:
+        raise ScenarioError("\n".join(
+            f"sensors.{name}.errors.{k}: unknown error parameter of a {spec.kind} sensor"
+            for k in unknown) + f"\n  known for {spec.kind}: {', '.join(known)}")
     try:
+        kwargs = cls.scenario_kwargs(spec.errors, f"sensors.{name}.errors")
+        R_BS = zyx2R(spec.mounting_rpy[2], spec.mounting_rpy[1], spec.mounting_rpy[0])
         params = cls(
             name=name, p_BS_B=spec.lever_arm, R_BS=R_BS, outages=tuple(spec.outages), **kwargs
         )
-    except TypeError as exc:
-        known = ", ".join(sorted(cls.error_keys()))
-        raise ValueError(f"sensors.{name}.errors: {exc} (known for {spec.kind}: {known})") from None
-    except ValueError as exc:
-        raise ValueError(f"sensors.{name}.errors: {exc}") from None
-    return params, build_times(spec.times)
+    except (ValueError, TypeError) as exc:
+        msg = _sensor_key_message(str(exc), cls, name)
+        if not msg.startswith(f"sensors.{name}"):
+            msg = f"sensors.{name}.errors: {msg}"
+        raise ScenarioError(msg) from None
+    with _scenario_key(f"sensors.{name}.times"):
+        return params, build_times(spec.times)
+
+
+_SPEC_KEYS = {"p_BS_B": "lever_arm", "R_BS": "mounting_rpy", "outages": "outages"}
+
+
+def _sensor_key_message(msg: str, cls: type, name: str) -> str:
+    """A parameter class's message with ``<Class>.<field>`` as the scenario key."""
+    def key(m: re.Match) -> str:
+        f = m.group(1)
+        return f"sensors.{name}.{_SPEC_KEYS[f]}" if f in _SPEC_KEYS else \
+            f"sensors.{name}.errors.{f}"
+
+    return re.sub(rf"\b{re.escape(cls.__name__)}\.(\w+)", key, msg)
 
 
 def simulate_sensors(
@@ -169,9 +219,10 @@ def simulate_sensors(
     ``progress(name)`` is called after each sensor. This is navlab's one sensor dispatcher.
     """
     t0, t1 = trajectory.t0, trajectory.t_end
-    times = {
-        name: mt.times(t0, t1, sensor_rng(seed, name, "times")) for name, (_, mt) in sensors.items()
-    }
+    times = {}
+    for name, (_, mt) in sensors.items():
+        with _scenario_key(f"sensors.{name}.times"):
+            times[name] = mt.times(t0, t1, sensor_rng(seed, name, "times"))
     outputs: dict[str, SensorOutput] = {}
     if not times:
         return outputs
@@ -184,7 +235,8 @@ def simulate_sensors(
         idx = inverse[start : start + st.t_true.size]
         start += st.t_true.size
         simulate_kind = registry.for_params(params).simulate
-        outputs[name] = simulate_kind(_TruthRows(truth_all, idx), params, seed, st.t_stamp)
+        with _scenario_key(f"sensors.{name}"):
+            outputs[name] = simulate_kind(_TruthRows(truth_all, idx), params, seed, st.t_stamp)
         if progress is not None:
             progress(name)
     return outputs

@@ -17,7 +17,6 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
-import yaml
 from pydantic import (
     BaseModel,
     BeforeValidator,
@@ -28,9 +27,9 @@ from pydantic import (
     model_validator,
 )
 
-from navlab.schema import format_validation_errors
+from navlab.errors import InputError
+from navlab.schema import format_validation_errors, read_yaml_file
 from navlab.units import parse_quantity
-from navlab.yamlfile import load_yaml
 
 __all__ = [
     "Scenario",
@@ -42,7 +41,7 @@ __all__ = [
 ]
 
 
-class ScenarioError(ValueError):
+class ScenarioError(InputError):
     """A scenario file that cannot be used; the message names the file and every bad key."""
 
 
@@ -385,6 +384,8 @@ class Scenario(_Model):
 
 def parse_scenario(data: Any, source: str = "<scenario>") -> Scenario:
     """Validate a scenario given as a mapping (e.g. parsed YAML); raise :class:`ScenarioError`."""
+    if data is None:
+        raise ScenarioError(f"{source}: the scenario is empty (docs/scenarios.md)")
     if not isinstance(data, dict):
         raise ScenarioError(f"{source}: a scenario is a mapping of keys, got {type(data).__name__}")
     try:
@@ -402,14 +403,10 @@ def load_scenario(path: str | Path) -> tuple[Scenario, str]:
     p = Path(path)
     if not p.exists() and str(path) in shipped_scenarios():
         p = shipped_scenarios()[str(path)]
-    try:
-        text = p.read_text()
-    except OSError as exc:
-        raise ScenarioError(f"{path}: cannot read the scenario file ({exc.strerror})") from None
-    try:
-        data = load_yaml(text)
-    except yaml.YAMLError as exc:
-        raise ScenarioError(f"{path}: not valid YAML: {exc}") from None
+    elif not p.exists() and p.suffix == "":
+        raise ScenarioError(f"{path}: no such scenario file or shipped scenario (shipped: "
+                            f"{', '.join(shipped_scenarios())})")
+    data, text = read_yaml_file(p, "scenario", ScenarioError)
     return parse_scenario(data, str(path)), text
 
 

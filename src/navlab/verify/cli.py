@@ -55,8 +55,8 @@ def plot_nees(res: MonteCarloResult, path: str | Path) -> Path:
 def montecarlo_command(
     scenario: str = typer.Argument(..., help="Scenario YAML file, or the name of a shipped one."),
     config: Path = typer.Argument(..., help="Estimator configuration (YAML) for every run."),
-    runs: int = typer.Option(50, "--runs", "-n", help="Number of seeded runs."),
-    workers: int | None = typer.Option(None, "--workers", "-j",
+    runs: int = typer.Option(50, "--runs", "-n", min=2, help="Number of seeded runs."),
+    workers: int | None = typer.Option(None, "--workers", "-j", min=1,
                                        help="Worker processes (default: the machine's cores)."),
     first_seed: int = typer.Option(0, "--first-seed", help="Seed of the first run."),
     t_skip: float = typer.Option(0.0, "--t-skip", help="Leave samples before this time (in "
@@ -76,40 +76,36 @@ def montecarlo_command(
                           inputs={"the scenario": _scenario_file(scenario),
                                   "the configuration": config})
     from rich.console import Console
+    from rich.markup import escape
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from navlab.estimation.config import ConfigError, load_config
+    from navlab.errors import about
+    from navlab.estimation.config import load_config
     from navlab.outputs import atomic_write_text
-    from navlab.sim.scenario import ScenarioError, load_scenario
+    from navlab.sim.scenario import load_scenario
     from navlab.verify.montecarlo import monte_carlo
 
-    console = Console(stderr=True)
-    try:
-        scn, _ = load_scenario(scenario)
-        cfg, _ = load_config(config)
-    except (ScenarioError, ConfigError) as exc:
-        console.print(f"[red]error:[/red] {exc}", highlight=False)
-        raise typer.Exit(2) from None
-    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                  TimeElapsedColumn(), console=console, transient=True) as bar:
+    console = Console(stderr=True, highlight=False)
+    scn, _ = load_scenario(scenario)
+    cfg, _ = load_config(config)
+    with Progress(TextColumn("{task.description}", markup=False), BarColumn(),
+                  MofNCompleteColumn(), TimeElapsedColumn(), console=console,
+                  transient=True) as bar:
         task = bar.add_task(f"Monte Carlo {scn.name}", total=runs)
 
         def progress(done: int, total: int) -> None:
             bar.update(task, completed=done, total=total)
 
-        try:
+        with about(config):
             res = monte_carlo(scn, cfg, runs, workers, first_seed=first_seed, t_skip=t_skip,
                               progress=progress)
-        except (ValueError, KeyError, OSError) as exc:
-            console.print(f"[red]error:[/red] {exc}", highlight=False)
-            raise typer.Exit(2) from None
     res.config = str(config)
-    Console(soft_wrap=True).print(res.table(), highlight=False)
+    Console(soft_wrap=True, highlight=False).print(escape(res.table()))
     if not no_plot:
-        console.print(f"wrote {plot_nees(res, plot)}")
+        console.print(escape(f"wrote {plot_nees(res, plot)}"))
     if summary is not None:
         atomic_write_text(summary, json.dumps(res.summary(), indent=1))
-        console.print(f"wrote {summary}")
+        console.print(escape(f"wrote {summary}"))
     if strict:
         result = res.outcome().result
         if result != "pass":
