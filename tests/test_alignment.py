@@ -5,7 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from navlab.data import DatasetError
 from navlab.earth import OMEGA_IE, normal_gravity
+from navlab.estimation.config import ConfigError
 from navlab.ins.alignment import coarse_alignment
 from navlab.rotations import R2rotvec, zyx2R
 
@@ -301,7 +303,7 @@ def test_auto_init_needs_a_static_start_and_motion():
     ini = init_from_config(cfg.init, parked.streams["imu"], cfg.imu.error_model(), None,
                            streams=parked.streams)
     assert ini.info["heading_source"] == "given"
-    with pytest.raises(KeyError, match=r"init\.gnss_velocity_stream"):
+    with pytest.raises(ConfigError, match=r"init\.gnss_velocity_stream"):
         init_from_config(_auto_cfg(gnss_velocity_stream="gps").init, parked.streams["imu"],
                          cfg.imu.error_model(), None, streams=parked.streams)
     with pytest.raises(ValueError, match="kind 'gnss_position', expected 'gnss_velocity'"):
@@ -419,5 +421,5 @@ def test_valid_rows_follow_the_models_sample_rules(form):
     else:
         bad[9, 2, 2] = -1.0
     s2 = stream(**{form: bad})
-    with pytest.raises(ValueError, match="sample 9"):
+    with pytest.raises(DatasetError, match="stream 'gnss', row 9: negative"):
         _valid_rows(s2, "p_ES_E")

@@ -757,10 +757,10 @@ def test_cli_info(tmp_path):
     bad = tmp_path / "bad.h5"
     bad.write_text("not hdf5")
     res = runner.invoke(app, ["info", str(bad)])
-    assert res.exit_code == 1
+    assert res.exit_code == 2
     assert "bad.h5" in res.output and "not an HDF5 file" in res.output
     res = runner.invoke(app, ["info", str(tmp_path / "none.h5")])
-    assert res.exit_code == 1 and "no such file" in res.output
+    assert res.exit_code == 2 and "no such file" in res.output
 
 
 def test_write_refuses_missing_folder_and_bad_compression(tmp_path):

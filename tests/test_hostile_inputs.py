@@ -688,3 +688,28 @@ def test_markup_in_user_text_is_printed_literally(files: Files, tmp_path: Path) 
                          str(tmp_path / "r.h5")])
     assert code == 0, out
     assert "north [m]" in out and "yaw [°]" in out, out
+
+
+@pytest.mark.parametrize("exc, code, text", [
+    (MemoryError("Unable to allocate 23.8 GiB for an array"), 2, "not enough memory"),
+    (PermissionError(13, "Permission denied", "locked.h5"), 2, "locked.h5: permission denied"),
+    (OSError(28, "No space left on device", "out.h5"), 2, "out.h5: no space left"),
+    (UnicodeDecodeError("utf-8", b"\xff", 0, 1, "invalid start byte"), 2, "not UTF-8"),
+    (KeyboardInterrupt(), 130, "interrupted"),
+    (TypeError("unsupported operand"), 1, "internal error"),
+    (KeyError("R_EL"), 1, "internal error"),
+])
+def test_exit_code_by_kind_of_error(exc: BaseException, code: int, text: str, files: Files,
+                                    monkeypatch: pytest.MonkeyPatch) -> None:
+    """Resource and file-system errors are the user's (exit 2, no traceback), Ctrl-C is 130,
+    anything unexpected a bug (exit 1, traceback)."""
+    import navlab.data
+
+    def raise_it(path: Any) -> str:
+        raise exc
+
+    monkeypatch.setattr(navlab.data, "info_text", raise_it)
+    res = CliRunner().invoke(app, ["info", str(files.dataset)])
+    assert res.exit_code == code, res.output
+    assert text in res.output, res.output
+    assert ("Traceback" in res.output) == (code == 1), res.output

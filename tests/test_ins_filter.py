@@ -749,7 +749,7 @@ outputs: {result: out.h5, csv: out.csv}
     idx = np.searchsorted(truth.t, back.smoother.t - 1e-9)
     err = np.linalg.norm(back.smoother.p_EB_E - truth.p_EB_E[idx], axis=1)
     assert np.median(err) < 2.0
-    with pytest.raises(KeyError, match=r"streams\.dvl"):
+    with pytest.raises(ConfigError, match=r"streams\.dvl"):
         run_estimator(parse_config({"dataset": "car.h5",
                                     "streams": {"dvl": {"model": "dvl_bottom_track"}},
                                     "init": {"mode": "truth"}}), base_dir=tmp_path)

@@ -18,7 +18,7 @@ import yaml
 from scipy.stats import chi2
 
 import navlab
-from navlab.estimation.config import load_config, parse_config
+from navlab.estimation.config import ConfigError, load_config, parse_config
 from navlab.sim.scenario import load_scenario, parse_scenario
 from navlab.verify import (
     effective_epochs,
@@ -273,22 +273,17 @@ def test_monte_carlo_runs_are_reproducible_and_errors_named():
     with pytest.raises(ValueError, match="seeds must be distinct"):
         monte_carlo(scn, cfg, seeds=[1, 1])
     bad = parse_config({"streams": {"usbl": {"model": "usbl"}}, "init": {"mode": "truth"}})
-    with pytest.raises(KeyError, match=r"streams\.usbl"):
+    with pytest.raises(ConfigError, match=r"streams\.usbl"):
         run_once(scn, bad, 0)
-    with pytest.raises(KeyError, match=r"run with seed \d: .*streams\.usbl"):
+    with pytest.raises(ConfigError, match=r"run with seed \d: .*streams\.usbl"):
         monte_carlo(scn, bad, runs=2, workers=2)
 
 
 def test_montecarlo_command_writes_plot_and_json(tmp_path):
-    """The CLI function as ``navlab/cli.py`` registers it: table, PNG and JSON."""
-    import typer
+    """The command through the real CLI: table, PNG and JSON; a missing file is exit code 2."""
     from typer.testing import CliRunner
 
-    from navlab.verify.cli import montecarlo_command
-
-    app = typer.Typer()
-    app.command("montecarlo")(montecarlo_command)
-    app.command("other")(lambda: None)  # keep the sub-command form of the real CLI
+    from navlab.cli import app
     (tmp_path / "car.yaml").write_text(SHORT_CAR.replace("REPORT", "1.0"))
     cfg = str(CONFIGS / "mc_car_gnss.yaml")
     out = CliRunner().invoke(app, ["montecarlo", str(tmp_path / "car.yaml"), cfg, "--runs", "2",

@@ -16,6 +16,7 @@ from scipy.stats import chi2
 
 from navlab import nvector as nv
 from navlab.data import Dataset, Series, Stream, Truth
+from navlab.errors import InputError
 from navlab.estimation.result import Result
 from navlab.report import innovation_stats, make_report, reference_errors, truth_errors
 from navlab.rotations import R2zyx
@@ -221,7 +222,7 @@ def test_report_without_truth_or_smoother(run, tmp_path):
 
 def test_report_bad_reference_names_streams(run, tmp_path):
     res, ds = run
-    with pytest.raises(KeyError, match=r"reference: no stream 'usbl'.*gnss"):
+    with pytest.raises(InputError, match=r"reference: no stream 'usbl'.*gnss"):
         make_report(res, tmp_path, dataset=ds, reference="usbl")
 
 

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from navlab import nvector as nv
+from navlab.errors import InputError
 from navlab.estimation.config import FilterConfig
 from navlab.estimation.ins_filter import pos_jacobian_NED, run_filter, smooth
 from navlab.estimation.result import (
@@ -175,7 +176,7 @@ def test_csv_header_values_and_lever_arm(tmp_path):
         f.omega_IB_B - np.einsum("kji,j->ki", R_EB, [0, 0, 7.292115e-5]), [0.5, -0.3, -1.2]))
     np.testing.assert_allclose(da[:, 4:7], v_point, atol=2e-5)
     assert np.abs(da[:, 4:7] - di[:, 4:7]).max() > 0.2
-    with pytest.raises(KeyError, match="dvl"):
+    with pytest.raises(InputError, match="dvl"):
         export_csv(res, tmp_path / "x.csv", point="dvl")
     with pytest.raises(ValueError, match="solution"):
         export_csv(res, tmp_path / "x.csv", solution="both")

@@ -135,7 +135,7 @@ def test_bad_scenarios_name_the_key(path, value, expected):
             {"sigma": "5 deg"},
             r"sensors\.dvl\.errors\.sigma: unit 'deg' is for angle, but this is velocity",
         ),
-        ({"sigmaa": "5 mm/s"}, r"sensors\.dvl\.errors: .*sigmaa"),
+        ({"sigmaa": "5 mm/s"}, r"sensors\.dvl\.errors\.sigmaa: unknown"),
     ],
 )
 def test_bad_sensor_errors_name_the_key(errors, expected):
@@ -149,7 +149,7 @@ def test_bad_files(tmp_path):
     p.write_text("name: [unclosed\n")
     with pytest.raises(ScenarioError, match=r"broken\.yaml: not valid YAML"):
         load_scenario(p)
-    with pytest.raises(ScenarioError, match="cannot read"):
+    with pytest.raises(ScenarioError, match=r"missing\.yaml: no such scenario file"):
         load_scenario(tmp_path / "missing.yaml")
     p.write_text("- a\n- list\n")
     with pytest.raises(ScenarioError, match="a scenario is a mapping"):
