@@ -170,14 +170,16 @@ def build_sensor(name: str, spec: SensorSpec) -> tuple[SensorParams, Measurement
     ``sensors.<name>.errors.<key>`` (or ``lever_arm``, ``mounting_rpy``, ``outages``) in a
     :class:`ScenarioError`."""
     cls = registry.get(spec.kind).params
-    known = sorted(k for k in cls.error_keys() if k != "invalid")
-    unknown = [k for k in spec.errors if k not in cls.error_keys()]
+    try:
+        kwargs = cls.scenario_kwargs(spec.errors, f"sensors.{name}.errors")
+    except ValueError as exc:
+        raise ScenarioError(str(exc)) from None
+    unknown = [k for k in kwargs if k not in cls.error_keys()]
     if unknown:
         raise ScenarioError("\n".join(
             f"sensors.{name}.errors.{k}: unknown error parameter of a {spec.kind} sensor"
-            for k in unknown) + f"\n  known for {spec.kind}: {', '.join(known)}")
+            for k in unknown) + f"\n  known for {spec.kind}: {', '.join(sorted(cls.error_keys()))}")
     try:
-        kwargs = cls.scenario_kwargs(spec.errors, f"sensors.{name}.errors")
         R_BS = zyx2R(spec.mounting_rpy[2], spec.mounting_rpy[1], spec.mounting_rpy[0])
         params = cls(
             name=name, p_BS_B=spec.lever_arm, R_BS=R_BS, outages=tuple(spec.outages), **kwargs
