@@ -50,7 +50,7 @@ SCENARIO: dict[str, Any] = {
     "sensors": {
         "gnss": {"kind": "gnss_position", "times": {"rate": "1 Hz"},
                  "errors": {"sigma_N": "1 m"}},
-        "dvl": {"kind": "dvl", "times": {"rate": "1 Hz"}, "lever_arm": [0.5, 0, 0.2]},
+        "dvl": {"kind": "dvl_bottom_track", "times": {"rate": "1 Hz"}, "lever_arm": [0.5, 0, 0.2]},
         "depth": {"kind": "depth", "times": {"rate": "1 Hz"}, "errors": {"sigma": "0.05 m"}},
     },
 }
@@ -59,7 +59,7 @@ ESTIMATOR: dict[str, Any] = {
     "imu": {"stream": "imu", "spec": "tactical"},
     "streams": {
         "gnss": {"model": "gnss_position"},
-        "dvl": {"model": "dvl", "options": {"scale_sigma": 0.003}},
+        "dvl": {"model": "dvl_bottom_track", "options": {"scale_sigma": 0.003}},
         "depth": {"model": "depth"},
     },
     "init": {"mode": "given", "lat_deg": 59.5, "lon_deg": 10.5, "height_m": -10.0,
@@ -277,7 +277,7 @@ case("est-model-unknown", process({"streams": {"gnss": {"model": "nosuch"}}}),
      "streams.gnss.model", "nosuch")
 case("est-stream-unknown", process({"streams": {"nosuch": {"model": "gnss_position"}}}),
      "streams.nosuch")
-case("est-model-wrong-kind", process({"streams": {"gnss": {"model": "dvl"}}}),
+case("est-model-wrong-kind", process({"streams": {"gnss": {"model": "dvl_bottom_track"}}}),
      "streams.gnss", "dvl")
 case("est-stream-enabled-text", process({"streams": {"gnss": {"enabled": "maybe"}}}),
      "streams.gnss.enabled")
