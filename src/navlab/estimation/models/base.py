@@ -36,6 +36,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from navlab.data.errors import DatasetError
+
 from ._geometry import check_gyro_blocks, check_kind, check_uncertainty, read_mounting
 
 Array = NDArray[np.float64]
@@ -92,7 +94,7 @@ def stream_samples(stream: Any, field: str, m: int, sigma: Array | None = None,
         neg = ok & valid & (np.diagonal(R, axis1=1, axis2=2) < 0).any(axis=1)
         if neg.any():
             i = int(np.argmax(neg))
-            raise ValueError(f"stream {stream.name!r}: sample {i}: negative variance in cov")
+            raise DatasetError("negative variance in cov", stream=stream.name, row=i)
         valid &= ok
     elif getattr(stream, "sigma", None) is not None:
         s = np.asarray(stream.sigma, dtype=float).reshape(n, m)
@@ -100,14 +102,14 @@ def stream_samples(stream: Any, field: str, m: int, sigma: Array | None = None,
         neg = ok & valid & (s < 0).any(axis=1)
         if neg.any():
             i = int(np.argmax(neg))
-            raise ValueError(f"stream {stream.name!r}: sample {i}: negative sigma {s[i]}")
+            raise DatasetError(f"negative sigma {s[i]}", stream=stream.name, row=i)
         valid &= ok
         R = np.zeros((n, m, m))
         idx = np.arange(m)
         R[:, idx, idx] = np.where(ok[:, None], s * s, 0.0)
     else:
-        raise ValueError(f"stream {stream.name!r} has neither sigma nor cov: give the model a "
-                         "'sigma' option (or the importer a constant sigma)")
+        raise DatasetError("neither sigma nor cov: give the model a 'sigma' option (or the "
+                           "importer a constant sigma)", stream=stream.name)
     z = np.where(valid[:, None], z, 0.0)
     R = 0.5 * (R + np.swapaxes(R, 1, 2))  # as the filter's update symmetrises R
     return Samples(np.ascontiguousarray(z), np.ascontiguousarray(R), valid, np.zeros((n, 0)))
