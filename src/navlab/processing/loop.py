@@ -32,7 +32,7 @@ from numpy.typing import NDArray
 
 from navlab.estimation import _kernels as _ek
 from navlab.estimation.blocks import ErrorState, StateBlock, random_constant
-from navlab.estimation.config import EstimatorConfig, FilterConfig
+from navlab.estimation.config import ConfigError, EstimatorConfig, FilterConfig
 from navlab.estimation.gating import GateMonitor
 from navlab.estimation.initial import FilterInit, alignment_summary, imu_arrays
 from navlab.estimation.kalman import KalmanFilter
@@ -75,13 +75,13 @@ def build_layout(init: FilterInit, imu: ImuErrorModel, models: Sequence[Any]) ->
         for name, sig in (("gyro_scale", imu.gyro_scale_sigma),
                           ("accel_scale", imu.accel_scale_sigma)):
             if sig <= 0:
-                raise ValueError(f"imu.scale_factors: the spec's {name} σ is 0")
+                raise ConfigError(f"imu.scale_factors: the spec's {name} σ is 0")
             blocks.append(random_constant(name, ("x", "y", "z"), sig))
     if imu.misalignment:
         for name, sig in (("gyro_misalignment", imu.gyro_mis_sigma),
                           ("accel_misalignment", imu.accel_mis_sigma)):
             if sig <= 0:
-                raise ValueError(f"imu.misalignment: the spec's {name} σ is 0")
+                raise ConfigError(f"imu.misalignment: the spec's {name} σ is 0")
             blocks.append(random_constant(name, _MIS_COMPONENTS, sig))
     for m in models:
         for b in m.blocks():
