@@ -74,6 +74,29 @@ def predict(x, P, Phi, Qd):
 
 
 @numba.njit(cache=True)
+def cholesky(S, L):
+    """Lower Cholesky factor of symmetric ``S`` (m, m) into ``L``; False when S is not
+    positive definite (no exception: the caller names the measurement)."""
+    m = S.shape[0]
+    for i in range(m):
+        for j in range(m):
+            L[i, j] = 0.0
+    for j in range(m):
+        d = S[j, j]
+        for k in range(j):
+            d -= L[j, k] * L[j, k]
+        if not d > 0.0:
+            return False
+        L[j, j] = np.sqrt(d)
+        for i in range(j + 1, m):
+            v = S[i, j]
+            for k in range(j):
+                v -= L[i, k] * L[j, k]
+            L[i, j] = v / L[j, j]
+    return True
+
+
+@numba.njit(cache=True)
 def innovation(x, P, H, z, R, nu, S):
     """Innovation ``ν = z − H δx`` and its covariance ``S = sym(H P Hᵀ + R)`` (written to
     ``nu``, ``S``); returns ``NIS = νᵀ S⁻¹ ν``, or −1 when S is not positive definite."""
@@ -81,21 +104,10 @@ def innovation(x, P, H, z, R, nu, S):
     A = H @ P @ H.T + R
     S[:, :] = 0.5 * (A + A.T)
     m = S.shape[0]
-    # Cholesky (positive definiteness) without raising
-    L = np.zeros((m, m))
-    for j in range(m):
-        d = S[j, j]
-        for k in range(j):
-            d -= L[j, k] * L[j, k]
-        if not d > 0.0:
-            return -1.0
-        L[j, j] = np.sqrt(d)
-        for i in range(j + 1, m):
-            v = S[i, j]
-            for k in range(j):
-                v -= L[i, k] * L[j, k]
-            L[i, j] = v / L[j, j]
-    return float(nu @ np.linalg.solve(S, nu))
+    L = np.empty((m, m))
+    if not cholesky(S, L):  # the positive-definiteness check
+        return -1.0
+    return float(nu @ np.linalg.solve(S, nu))  # LU, as the reference implementation
 
 
 @numba.njit(cache=True)

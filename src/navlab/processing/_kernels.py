@@ -95,6 +95,24 @@ def R2rotvec(R, out):
 
 
 @numba.njit(cache=True)
+def _inv3(A, out, o):
+    """``A⁻¹`` (3×3, by cofactors) written row-major to ``out[o:o + 9]``."""
+    c00 = A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1]
+    c01 = A[1, 2] * A[2, 0] - A[1, 0] * A[2, 2]
+    c02 = A[1, 0] * A[2, 1] - A[1, 1] * A[2, 0]
+    det = A[0, 0] * c00 + A[0, 1] * c01 + A[0, 2] * c02
+    out[o + 0] = c00 / det
+    out[o + 3] = c01 / det
+    out[o + 6] = c02 / det
+    out[o + 1] = (A[0, 2] * A[2, 1] - A[0, 1] * A[2, 2]) / det
+    out[o + 4] = (A[0, 0] * A[2, 2] - A[0, 2] * A[2, 0]) / det
+    out[o + 7] = (A[0, 1] * A[2, 0] - A[0, 0] * A[2, 1]) / det
+    out[o + 2] = (A[0, 1] * A[1, 2] - A[0, 2] * A[1, 1]) / det
+    out[o + 5] = (A[0, 2] * A[1, 0] - A[0, 0] * A[1, 2]) / det
+    out[o + 8] = (A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0]) / det
+
+
+@numba.njit(cache=True)
 def comp_array(nom, out):
     """Kernel compensation (30,) ``b_g, b_a, s_g, s_a, A_g⁻¹, A_a⁻¹`` from the nominal's IMU
     part (as :meth:`navlab.ins.Compensation.as_array`)."""
@@ -118,10 +136,7 @@ def comp_array(nom, out):
                 A[i, i] += nom[so + i]
             for m in range(6):
                 A[_MI[m, 0], _MI[m, 1]] += nom[mo + m]
-            Ai = np.linalg.inv(A)
-            for i in range(3):
-                for j in range(3):
-                    out[oo + 3 * i + j] = Ai[i, j]
+            _inv3(A, out, oo)
 
 
 @numba.njit(cache=True)
