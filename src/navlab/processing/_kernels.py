@@ -384,6 +384,13 @@ def decay(nom, T, dec_idx, dec_rate, rot_off, rot_rate):
                 nom[o + 3 * i + j] = R[i, j]
 
 
+@numba.njit(cache=True)
+def decay_rows(noms, T, dec_idx, dec_rate, rot_off, rot_rate):
+    """:func:`decay` of every row of ``noms`` (m, K) over its own ``T[r]`` [s]."""
+    for r in range(noms.shape[0]):
+        decay(noms[r], T[r], dec_idx, dec_rate, rot_off, rot_rate)
+
+
 # --------------------------------------------------------------------------- IMU cursor
 
 
@@ -613,9 +620,15 @@ def propagate_interval(
                 row_Qd[r0:r0 + nout] = Qr
             cov_rows(Pr, Qr, P, nav_off, row_var[r0:r0 + nout], row_pos[r0:r0 + nout],
                      row_vel[r0:r0 + nout], row_att[r0:r0 + nout])
-            estimates(nom, est_tab, est)
+            decays = dec_idx.shape[0] + rot_off.shape[0] > 0
+            if not decays:
+                estimates(nom, est_tab, est)
             for q in range(nout):
                 r = r0 + q
+                if decays:  # the row's own nominal: Gauss–Markov means decayed to its time
+                    nom_r = nom.copy()
+                    decay(nom_r, rt[q] - seg_t0[j_seg], dec_idx, dec_rate, rot_off, rot_rate)
+                    estimates(nom_r, est_tab, est)
                 row_t[r] = rt[q]
                 row_k[r] = epoch
                 row_c[r] = j_seg

@@ -176,7 +176,7 @@ def _smoothed_rows(run: Any, res: SmootherResult, lo: int, hi: int, full: bool =
 def smooth(run: Any, block: int = 2048) -> SmoothedRun:
     """RTS smoothing of ``run``: the smoothed nominal at the epochs (``nom_k ⊕ δx_s(k)``) and at
     every output row (``nom(t) ⊕ δx_s(t)``, the row's nominal being its filtered navigation and
-    its epoch's post-reset sensor nominals), in blocks of about ``block`` rows."""
+    its epoch's post-reset sensor nominals, Gauss–Markov means decayed to the row's time), in blocks of about ``block`` rows."""
     tic = time.perf_counter()
     lay, st, nl = run.layout, run.storage, run.nominal
     res = rts_smooth(st, lay, keep_cov=True, block=block)
@@ -193,6 +193,9 @@ def smooth(run: Any, block: int = 2048) -> SmoothedRun:
         kb = run.out_k[lo:hi]
         k0, k1 = int(kb.min()), int(kb.max()) + 1
         base = run.epoch_nom_post(k0, k1)[kb - k0]
+        if nl.dec_idx.size or nl.rot_off.size:  # the filter's row nominal: GM means decayed
+            K.decay_rows(base, run.out_t[lo:hi] - run.epoch_t[kb], nl.dec_idx, nl.dec_rate,
+                         nl.rot_off, nl.rot_rate)
         base[:, :K.NAV_SIZE] = run.out_navvec[lo:hi]
         sm = nl.oplus_rows(base, dxb)
         out_nav[lo:hi] = sm[:, :K.NAV_SIZE]
