@@ -240,7 +240,8 @@ def test_auto_init_from_the_first_imu_sample(car):
     heading from the first steady GNSS course ≥ 3 m/s carried back through the 45° turn,
     position = first fix − lever arm. Errors against the truth at the first IMU sample."""
     from navlab import nvector as nv
-    from navlab.estimation.ins_filter import init_from_config, run_estimator
+    from navlab.estimation.initial import init_from_config
+    from navlab.processing.pipeline import run_estimator
 
     cfg = _auto_cfg()
     imu = car.streams["imu"]
@@ -281,7 +282,7 @@ def test_auto_init_from_the_first_imu_sample(car):
 
 
 def test_auto_init_needs_a_static_start_and_motion():
-    from navlab.estimation.ins_filter import init_from_config
+    from navlab.estimation.initial import init_from_config
 
     moving = _car(static_s=0.0, v0=2.0)
     cfg = _auto_cfg()
@@ -321,7 +322,7 @@ def test_auto_init_config_is_validated():
 def test_auto_init_heading_from_a_compass_when_parked():
     """Parked (never moving: no course), consumer gyros: the heading comes from the compass
     samples in the static window, with the σ given for its correlated errors."""
-    from navlab.estimation.ins_filter import init_from_config
+    from navlab.estimation.initial import init_from_config
 
     ds = _car(end_static=True, compass=True, seed=9)
     cfg = _auto_cfg(heading_stream_sigma_deg=1.2)
@@ -345,7 +346,7 @@ def test_auto_init_heading_from_a_compass_when_parked():
 def test_auto_init_gyrocompasses_a_navigation_grade_imu():
     """A navigation-grade IMU parked for 40 s at 52°: gyrocompassing (σ ≈ 0.12°) is chosen; the
     filter re-observes it through the window's data, so its initial heading σ is 3× that."""
-    from navlab.estimation.ins_filter import init_from_config
+    from navlab.estimation.initial import init_from_config
 
     ds = _car(end_static=True, imu="navigation", seed=2)
     cfg = _auto_cfg("navigation")

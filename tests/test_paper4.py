@@ -114,29 +114,61 @@ def test_gauss_markov_blocks_have_the_gm_dynamics():
         np.testing.assert_allclose(b.P0, np.eye(3) * sigma**2)
 
 
-def test_gauss_markov_nominal_decays_with_the_process_mean(monkeypatch):
-    """After feedback at t0 the prediction at t0 + Δt uses ŝ e^{−Δt/τ}, b̂ e^{−Δt/τ} and
-    exp(θ̂ e^{−Δt/τ}): compared with a model built with those values as fixed estimates."""
+def _bound_dvl(**options):
+    """A DVL model bound to a full filter layout (INS blocks + its own) and the nominal vector
+    at a moving, rotated navigation state (velocity over ground ≈ 2 m/s in B)."""
+    from navlab.estimation.initial import FilterInit
+    from navlab.ins import Compensation, NavState
+    from navlab.processing.loop import build_layout
+    from navlab.processing.nominal import NominalLayout
+    from navlab.sensors.imu import ImuErrorModel
+
+    m = DvlBottomTrack(_dvl_stream(), **options)
+    nav = NavState.from_lat_lon(0.0, 0.8, 0.2, -50.0, v_EB_N=[1.5, 1.2, 0.1], roll=0.05,
+                                pitch=-0.03, yaw=0.7)
+    init = FilterInit(nav, np.ones(3), np.full(3, 0.1), np.full(3, 0.01))
+    lay = build_layout(init, ImuErrorModel(gyro_arw=1e-5, acc_vrw=1e-3, gyro_bias_sigma=0.0,
+                                                acc_bias_sigma=0.0), [m])
+    nl = NominalLayout.build(lay, extra=m.nominals())
+    m.bind(nl)
+    nom = nl.initial(nav, Compensation())
+    for q in m.nominals():  # fixed (not estimated) nominals, as the filter loop sets them
+        if q.name not in lay:
+            o = nl.offset[q.name]
+            v = np.asarray(q.value0, dtype=float).ravel()
+            nom[o:o + v.size] = v
+    return m, nl, nom
+
+
+def test_gauss_markov_nominal_decays_with_the_process_mean():
+    """After feedback at t0 the nominal at t0 + Δt (the compiled decay every propagation
+    applies) holds ŝ e^{−Δt/τ}, b̂ e^{−Δt/τ} and exp(θ̂ e^{−Δt/τ}): the prediction there equals
+    that of a model built with those values as fixed (not estimated) nominals."""
+    from navlab.processing import _kernels as K
+
     tau_s, tau_b, tau_m, dt = 1800.0, 600.0, 3600.0, 250.0
-    stream = _dvl_stream()
-    m = DvlBottomTrack(stream, scale_sigma=0.002, bias_sigma=0.001, misalignment_sigma=0.002,
-                       scale_tau=tau_s, bias_tau=tau_b, misalignment_tau=tau_m)
-    u = np.array([2.0, 0.1, -0.05])
-    monkeypatch.setattr(DvlBottomTrack, "_u_B", lambda self, ctx, jac: (u, {}))
-    ctx0 = SimpleNamespace(t=10.0)
-    m.linearize(ctx0, stream, 0)  # sets the nominal's time
+    m, nl, nom = _bound_dvl(scale_sigma=0.002, bias_sigma=0.001, misalignment_sigma=0.002,
+                            scale_tau=tau_s, bias_tau=tau_b, misalignment_tau=tau_m)
+    assert {"dvl.scale", "dvl.bias", "dvl.misalignment"} <= set(nl.layout.names)
     ds, db, dm = np.array([1e-3, -2e-3, 5e-4]), np.array([3e-3, 1e-3, -1e-3]), np.array(
         [1e-3, -2e-3, 3e-3])
-    m.apply_feedback({"dvl.scale": ds, "dvl.bias": db, "dvl.misalignment": dm})
-    ref = DvlBottomTrack(stream, scale0=ds * math.exp(-dt / tau_s),
-                         bias0=db * math.exp(-dt / tau_b),
-                         misalignment0=dm * math.exp(-dt / tau_m))
-    ctx1 = SimpleNamespace(t=10.0 + dt)
-    np.testing.assert_allclose(m.predict(ctx1), ref.predict(ctx1), atol=1e-15)
-    # linearize moves the nominal to its time (same prediction afterwards)
-    m.linearize(ctx1, stream, 1)
-    np.testing.assert_allclose(m.scale, ds * math.exp(-dt / tau_s), rtol=1e-14)
-    np.testing.assert_allclose(m.predict(ctx1), ref.predict(ctx1), atol=1e-15)
+    nom = nl.oplus(nom, {"dvl.scale": ds, "dvl.bias": db, "dvl.misalignment": dm})
+    rates = np.array([0.01, -0.02, 0.03, 0.1, 0.0, -9.8])
+    h0, _ = m.evaluate(nom, rates)
+    K.decay(nom, dt, nl.dec_idx, nl.dec_rate, nl.rot_off, nl.rot_rate)
+    np.testing.assert_allclose(nl.value(nom, "dvl.scale"), ds * math.exp(-dt / tau_s),
+                               rtol=1e-14)
+    np.testing.assert_allclose(nl.value(nom, "dvl.bias"), db * math.exp(-dt / tau_b),
+                               rtol=1e-14)
+    np.testing.assert_allclose(nl.value(nom, "dvl.misalignment"),
+                               rotvec2R(dm * math.exp(-dt / tau_m)), rtol=0, atol=1e-15)
+    ref, _, nom_ref = _bound_dvl(scale0=ds * math.exp(-dt / tau_s),
+                                 bias0=db * math.exp(-dt / tau_b),
+                                 misalignment0=dm * math.exp(-dt / tau_m))
+    assert not ref.blocks()
+    h1, _ = m.evaluate(nom, rates)
+    np.testing.assert_allclose(h1, ref.evaluate(nom_ref, rates)[0], rtol=0, atol=1e-15)
+    assert np.abs(h1 - h0).max() > 1e-4  # the decay changes the prediction visibly
 
 
 def test_bad_gauss_markov_options_are_refused():
@@ -207,21 +239,42 @@ def test_figure5_reproduced():
 def test_recorded_gauss_markov_dvl_estimates_decay_between_epochs():
     """A DVL every 5 s, depth every 1 s: the DVL Gauss–Markov bias estimate the filter records
     before an epoch's feedback is the previous epoch's (after feedback) decayed by
-    e^{−Δt/τ} — the model's own nominal, not a constant sum of corrections."""
-    from navlab.estimation.ins_filter import prepare_run, run_filter
+    e^{−Δt/τ} — the block's nominal in the one nominal vector, not a constant sum of
+    corrections — and so is every output row's estimate after its epoch."""
+    from navlab.processing.loop import run_filter
+    from navlab.processing.pipeline import prepare_run
 
     data = fig5.shortened(fig5.scenario_data(), 60.0, 60.0, 20.0)
     data["imu"]["rate"] = "20 Hz"
     data["sensors"]["dvl"]["times"] = {"rate": "0.2 Hz"}
     scn, ds, _ = fig5.run_case(data)
     cfg = fig5.estimator_config(scn)
+    # output rows between the 1 Hz epochs (the case's 0.1 Hz rows all sit at epochs)
+    cfg = cfg.model_copy(update={"filter": cfg.filter.model_copy(
+        update={"output_rate_hz": 3.0})})
     tau = float(cfg.streams["dvl"].options["bias_tau"])
     imu, used, models, init, _ = prepare_run(cfg, ds)
-    run = run_filter(imu, used, models, init, cfg)
+    # the aiding ends 3 s before the IMU: rows after the last epoch too
+    t_end = float(imu.t[-1]) - 3.0
+    run = run_filter(imu, {nm: s.slice(None, t_end) for nm, s in used.items()}, models, init,
+                     cfg)
     t, pre, post = run.epoch_t, run.epoch_est_pre["dvl.bias"], run.epoch_est_post["dvl.bias"]
     assert t.size > 100 and np.abs(post).max() > 1e-5
     np.testing.assert_allclose(pre[1:], post[:-1] * np.exp(-np.diff(t) / tau)[:, None],
                                rtol=1e-12, atol=1e-16)
-    # and the model's nominal at the end is the last recorded estimate
-    dvl = next(m for m in models if m.name == "dvl")
-    np.testing.assert_allclose(dvl.estimates(t[-1])["dvl.bias"], post[-1], rtol=1e-12)
+    # every output row (between epochs, and after the last one) records its epoch's
+    # post-reset estimate decayed to the row's time
+    k = run.out_k
+    dt_row = run.out_t - t[k]
+    assert (dt_row > 0).any() and (dt_row[k == t.size - 1] > 2.0).any()
+    np.testing.assert_allclose(run.out_est["dvl.bias"],
+                               post[k] * np.exp(-dt_row / tau)[:, None], rtol=1e-12,
+                               atol=1e-16)
+    # the smoother refers its rows to the same decayed nominal: after the last epoch (nothing
+    # left to smooth) its rows are the filter's
+    from navlab.processing.smoothing import smooth
+
+    sm = smooth(run)
+    after = k == t.size - 1
+    np.testing.assert_allclose(sm.out_est["dvl.bias"][after], run.out_est["dvl.bias"][after],
+                               rtol=1e-9, atol=1e-16)
