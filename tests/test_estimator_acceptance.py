@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from navlab.estimation.config import parse_config
-from navlab.estimation.ins_filter import run_estimator
+from navlab.processing.pipeline import run_estimator
 from navlab.sim.run import simulate
 from navlab.sim.scenario import parse_scenario
 

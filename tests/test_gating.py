@@ -26,7 +26,7 @@ from navlab.estimation.gating import (
     matching_inflation,
     trend_test,
 )
-from navlab.estimation.ins_filter import run_estimator
+from navlab.processing.pipeline import run_estimator
 
 RNG = np.random.default_rng
 

@@ -1,9 +1,11 @@
-"""The INS/Kalman filter loop and the smoothing of navigation (navlab.estimation.ins_filter).
+"""The INS/Kalman filter loop and the smoothing of navigation (navlab.processing.loop,
+navlab.processing.smoothing).
 
 References are independent of the code under test: the simulator's truth (its own integrator),
 measurement models written here with finite-difference Jacobians through
-``navlab.ins.apply_correction`` (not engineer I's models), χ² bounds derived from the number of
-runs, and the exact error ``navlab.ins.nav_error``.
+``navlab.ins.apply_correction`` (not the registry's compiled models; only the plumbing of
+:class:`~navlab.estimation.models.base.Model` — binding, reading the samples — is reused),
+χ² bounds derived from the number of runs, and the exact error ``navlab.ins.nav_error``.
 """
 
 from __future__ import annotations
@@ -24,17 +26,12 @@ from navlab.estimation.config import (
     InitConfig,
     parse_config,
 )
-from navlab.estimation.ins_filter import (
-    FilterInit,
-    build_layout,
-    correct_arrays,
-    init_from_config,
-    nav_state_at,
-    run_filter,
-    smooth,
-)
-from navlab.estimation.models.base import Linearization
+from navlab.estimation.initial import FilterInit, init_from_config
+from navlab.estimation.models.base import Model, Nominal
 from navlab.ins import Compensation, NavState, apply_correction, nav_error
+from navlab.processing.loop import build_layout, run_filter
+from navlab.processing.nominal import NominalLayout
+from navlab.processing.smoothing import smooth
 from navlab.sensors.depth import DepthParams, simulate_depth
 from navlab.sensors.dvl_bottom_track import DvlParams, simulate_dvl_bottom_track
 from navlab.sensors.gnss_position import GnssPositionParams, simulate_gnss_position
@@ -56,90 +53,86 @@ STEPS = {"pos": np.array([1e-8, 1e-8, 1e-3]), "vel": np.full(3, 1e-4), "att": np
 # --------------------------------------------------------------------------- test doubles
 
 
-class _NumericModel:
-    """A measurement model with central-difference Jacobians through apply_correction."""
+class _NumericModel(Model):
+    """A stateless measurement model written in plain Python: ``h`` of the navigation (and of
+    its own scale block's nominal) read from the nominal vector, Jacobians by central
+    differences through :func:`navlab.ins.apply_correction`."""
 
-    field = ""
     depends = ("pos", "vel", "att")  # blocks h depends on (others have zero Jacobian)
+    mounted = False  # the lever arm is given explicitly
 
     def __init__(self, stream, lever=(0.0, 0.0, 0.0), scale_block: str | None = None,
                  scale_sigma: float = 0.0):
-        self.name = stream.name
+        self.size = int(np.atleast_2d(np.asarray(stream.fields[self.field]).T).shape[0])
         self.lever = np.asarray(lever, dtype=float)
         self.scale_block = scale_block
         self.scale_sigma = scale_sigma
-        self.scale = 0.0  # estimate of the own block (DVL scale factor)
-        self.feedbacks = 0
+        super().__init__(stream)
+
+    def columns(self):
+        return [(b, 3) for b in self.depends] + \
+            ([(self.scale_block, 1)] if self.scale_block else [])
+
+    def nominals(self):
+        return [Nominal(self.scale_block, np.zeros(1))] if self.scale_block else []
 
     def blocks(self):
         if self.scale_block is None:
             return []
         return [random_constant(self.scale_block, 1, self.scale_sigma)]
 
-    def h(self, nav, comp, ctx):  # pragma: no cover - overridden
+    def h(self, nav, comp, scale):  # pragma: no cover - overridden
         raise NotImplementedError
 
-    def predict(self, ctx):
-        return self.h(ctx.nav, ctx.comp, ctx)
-
-    def R(self, stream, i):
-        if stream.cov is not None:
-            return np.asarray(stream.cov[i])
-        return np.diag(np.asarray(stream.sigma[i]) ** 2)
-
-    def linearize(self, ctx, stream, i):
-        z = np.atleast_1d(np.asarray(stream.fields[self.field][i], dtype=float))
-        if not np.all(np.isfinite(z)):
-            return None
-        y0 = self.predict(ctx)
-        H = {}
-        for blk in self.depends:
+    def evaluate(self, nom, rates, z=None, aux=None):
+        nav = NominalLayout.nav_state(nom)
+        comp = NominalLayout.compensation(nom)
+        scale = float(nom[self.ic[0]]) if self.scale_block else 0.0
+        y0 = self.h(nav, comp, scale)
+        H = np.zeros((self.size, self.ncols))
+        for c, blk in enumerate(self.depends):
             steps = STEPS[blk]
-            J = np.zeros((z.size, 3))
             for j in range(3):
                 e = np.zeros(3)
                 e[j] = steps[j]
-                yp = self.h(*apply_correction(ctx.nav, ctx.comp, {blk: e}), ctx)
-                ym = self.h(*apply_correction(ctx.nav, ctx.comp, {blk: -e}), ctx)
-                J[:, j] = (yp - ym) / (2 * steps[j])
-            H[blk] = J
+                yp = self.h(*apply_correction(nav, comp, {blk: e}), scale)
+                ym = self.h(*apply_correction(nav, comp, {blk: -e}), scale)
+                H[:, 3 * c + j] = (yp - ym) / (2 * steps[j])
         if self.scale_block is not None:
-            H[self.scale_block] = self.d_scale(ctx)
-        return Linearization(z - y0, H, self.R(stream, i))
-
-    def apply_feedback(self, dx):
-        if self.scale_block is not None:
-            self.scale += float(dx[self.scale_block][0])
-            self.feedbacks += 1
+            H[:, -1] = self.d_scale(nav)
+        return y0, H
 
 
 class GnssDouble(_NumericModel):
+    kinds = ("gnss_position",)
     field = "p_ES_E"
     depends = ("pos", "att")
 
-    def h(self, nav, comp, ctx):
+    def h(self, nav, comp, scale):
         return nav.p_EB_E() + nav.R_EB @ self.lever
 
 
 class DepthDouble(_NumericModel):
+    kinds = ("depth",)
     field = "depth"
     depends = ("pos",)
 
-    def h(self, nav, comp, ctx):
+    def h(self, nav, comp, scale):
         return np.array([nav.z_EB])
 
 
 class DvlDouble(_NumericModel):
     """v_ES_S = (1 + s) R_EBᵀ v_EB_E (lever arm and mounting zero)."""
 
+    kinds = ("dvl_bottom_track",)
     field = "v_ES_S"
     depends = ("vel", "att")
 
-    def h(self, nav, comp, ctx):
-        return (1.0 + self.scale) * (nav.R_EB.T @ nav.v_EB_E)
+    def h(self, nav, comp, scale):
+        return (1.0 + scale) * (nav.R_EB.T @ nav.v_EB_E)
 
-    def d_scale(self, ctx):
-        return (ctx.nav.R_EB.T @ ctx.nav.v_EB_E)[:, None]
+    def d_scale(self, nav):
+        return nav.R_EB.T @ nav.v_EB_E
 
 
 # --------------------------------------------------------------------------- scenarios
@@ -192,13 +185,14 @@ def _gnss(truth, seed, every=100, sigma=(1.0, 1.0, 2.0), offset=0, name="gnss", 
     return simulate_gnss_position(_Sub(truth, idx), p, seed).to_stream()
 
 
-def _errors(truth, run_t, navs, P):
-    """True errors (M, 9) and NEES of pos, vel, att (M, 3) at the output samples."""
+def _errors(truth, run_t, navvec, P):
+    """True errors (M, 9) and NEES of pos, vel, att (M, 3) at the output samples (``navvec``
+    the rows' navigation vectors, ``FilterRun.out_navvec``/``SmoothedRun.out_navvec``)."""
     idx = np.searchsorted(truth.t, run_t - 1e-9)
     assert np.allclose(truth.t[idx], run_t, atol=1e-9)
     e = np.empty((run_t.size, 9))
     for j in range(run_t.size):
-        d = nav_error(NavState.from_truth(truth, idx[j]), nav_state_at(navs, j))
+        d = nav_error(NavState.from_truth(truth, idx[j]), NominalLayout.nav_state(navvec[j]))
         e[j] = np.concatenate([d["pos"], d["vel"], d["att"]])
     nees = np.empty((run_t.size, 3))
     for b in range(3):
@@ -221,12 +215,12 @@ def _car_case(seed: int, report: float = 1.0, smoother: bool = True, world: str 
     init = _init(truth, seed)
     run = run_filter(imu, {"gnss": g}, [GnssDouble(g)], init, FilterConfig(output_rate_hz=1.0),
                      imu_model=_imu_model())
-    _, nf = _errors(truth, run.out_t, run.out_nav, run.out_P)
+    _, nf = _errors(truth, run.out_t, run.out_navvec, run.out_P)
     out = {"filter": nf, "t": run.out_t}
     if smoother:
         sm = smooth(run)
-        es, ns = _errors(truth, run.out_t, sm.out_nav, sm.out_P)
-        ef, _ = _errors(truth, run.out_t, run.out_nav, run.out_P)
+        es, ns = _errors(truth, run.out_t, sm.out_navvec, sm.out_P)
+        ef, _ = _errors(truth, run.out_t, run.out_navvec, run.out_P)
         out.update(smoother=ns, rms_f=np.sqrt((ef**2).mean(0)), rms_s=np.sqrt((es**2).mean(0)))
     return out
 
@@ -248,12 +242,12 @@ def _auv_case(seed: int, smoother: bool = True):
     mdvl = DvlDouble(dvl, scale_block="dvl.scale", scale_sigma=0.003)
     run = run_filter(imu, {"dvl": dvl, "depth": dep}, [mdvl, DepthDouble(dep)], init,
                      FilterConfig(output_rate_hz=1.0), imu_model=_imu_model())
-    _, nf = _errors(truth, run.out_t, run.out_nav, run.out_P)
+    _, nf = _errors(truth, run.out_t, run.out_navvec, run.out_P)
     out = {"filter": nf, "s_true": s_true, "run": run}
     if smoother:
         sm = smooth(run)
-        es, ns = _errors(truth, run.out_t, sm.out_nav, sm.out_P)
-        ef, _ = _errors(truth, run.out_t, run.out_nav, run.out_P)
+        es, ns = _errors(truth, run.out_t, sm.out_navvec, sm.out_P)
+        ef, _ = _errors(truth, run.out_t, run.out_navvec, run.out_P)
         out.update(smoother=ns, sm=sm, rms_f=np.sqrt((ef**2).mean(0)),
                    rms_s=np.sqrt((es**2).mean(0)))
     return out
@@ -311,7 +305,7 @@ def test_error_free_exact_start_stays_on_truth_with_off_grid_measurements():
                      FilterConfig(output_rate_hz=10.0, gate_prob=None), imu_model=_tiny_model())
     assert len(run.epoch_t) == t_meas.size + 1
     np.testing.assert_allclose(run.epoch_t[1:], t_meas, atol=1e-12)
-    e, _ = _errors(truth, run.out_t, run.out_nav, run.out_P)
+    e, _ = _errors(truth, run.out_t, run.out_navvec, run.out_P)
     r = nv.n_EB_E2p_EB_E(np.array([1.0, 0, 0]), 0.0)[0]
     assert np.abs(e[:, :2]).max() * r < 0.01  # horizontal [m]
     assert np.abs(e[:, 2]).max() < 0.01
@@ -332,7 +326,7 @@ def test_error_free_converges_without_bias():
         init = _init(truth, seed)
         run = run_filter(_perfect_imu(), [g], [GnssDouble(g)], init,
                          FilterConfig(output_rate_hz=1.0), imu_model=_tiny_model())
-        e, _ = _errors(truth, run.out_t, run.out_nav, run.out_P)
+        e, _ = _errors(truth, run.out_t, run.out_navvec, run.out_P)
         sig = np.sqrt(np.diagonal(run.out_P, axis1=1, axis2=2))[:, :9]
         # converged: σ of position and velocity down by ≥ 5 × from the start
         P0 = init.block_P0()
@@ -378,7 +372,10 @@ def test_auv_dvl_ins_consistent_and_estimates_scale():
         assert np.all(frac >= need), (which, frac, need)
     for r in runs:
         run, sm = r["run"], r["sm"]
-        assert run.models[0].feedbacks > 0
+        # the scale estimate lives in the one nominal vector: feedback reaches it through ⊕
+        pre, post = run.epoch_est_pre["dvl.scale"], run.epoch_est_post["dvl.scale"]
+        assert (post != pre).sum() > 0.5 * pre.shape[0]
+        np.testing.assert_array_equal(pre[1:], post[:-1])  # a random constant: no decay
         s_est = sm.epoch_est["dvl.scale"][:, 0]
         s_sig = sm.result.block_sigma("dvl.scale")[:, 0]
         assert abs(s_est[-1] - r["s_true"]) < 3.5 * s_sig[-1]
@@ -410,7 +407,7 @@ def test_scale_factor_states_estimated():
         sig = sm.result.block_sigma(blk)[-1]
         assert np.all(np.abs(est - true) < 3.5 * sig), (blk, est, true, sig)
     assert sm.result.block_sigma("gyro_scale")[-1, 2] < 0.5 * 3e-3
-    _, nf = _errors(truth, run.out_t, run.out_nav, run.out_P)
+    _, nf = _errors(truth, run.out_t, run.out_navvec, run.out_P)
     # one run, ≈ 15 independent 10 s blocks: time-mean NEES below the 99.9 % χ²(3·15)/15 bound
     assert np.all(nf[5:].mean(axis=0) < chi2.ppf(0.999, 45) / 15)
 
@@ -437,7 +434,7 @@ def test_misalignment_states_estimated():
         model = ImuErrorModel.from_spec(spec, misalignment=on)
         run = run_filter(imu, [g], [GnssDouble(g)], _init(truth, 13),
                          FilterConfig(output_rate_hz=1.0), imu_model=model)
-        _, nees[on] = _errors(truth, run.out_t, run.out_nav, run.out_P)
+        _, nees[on] = _errors(truth, run.out_t, run.out_navvec, run.out_P)
         if not on:
             assert "gyro_misalignment" not in run.layout
             continue
@@ -580,27 +577,55 @@ def test_iekf_matches_ekf_for_gnss():
                     imu_model=_imu_model())
     r3 = run_filter(imu, [g], [GnssDouble(g)], _init(truth, 8),
                     FilterConfig(output_rate_hz=1.0, iekf_iterations=3), imu_model=_imu_model())
-    e1, _ = _errors(truth, r1.out_t, r1.out_nav, r1.out_P)
-    e3, _ = _errors(truth, r3.out_t, r3.out_nav, r3.out_P)
+    e1, _ = _errors(truth, r1.out_t, r1.out_navvec, r1.out_P)
+    e3, _ = _errors(truth, r3.out_t, r3.out_navvec, r3.out_P)
     sig = np.sqrt(np.diagonal(r1.out_P, axis1=1, axis2=2))[:, :9]
     assert np.max(np.abs(e1 - e3) / sig) < 0.1
     assert max(r.iterations for r in r3.kf.records) >= 2
 
 
-def test_correct_arrays_equals_apply_correction():
+def test_the_one_oplus_equals_apply_correction():
+    """``NominalLayout.oplus_rows`` (the filter's feedback, the smoother and the iterated
+    update all use it) against :func:`navlab.ins.apply_correction` per row: navigation and
+    every IMU block (biases, scale factors, misalignments)."""
+    from navlab.ins.strapdown import misalignment_angles, misalignment_from_angles
+
     _, truth, _ = _world("car")
     rng = np.random.default_rng(0)
     idx = np.arange(0, truth.t.size, 1000)
     navs = [NavState.from_truth(truth, i) for i in idx]
-    arr = {k: np.stack([getattr(s, k) for s in navs]) for k in ("R_EL", "z_EB", "v_EB_L", "R_LB")}
-    dx = {"pos": rng.normal(size=(idx.size, 3)) * [1e-5, 1e-5, 3],
-          "vel": rng.normal(size=(idx.size, 3)), "att": rng.normal(size=(idx.size, 3)) * 0.01}
-    out = correct_arrays(arr, dx)
+    spec = ImuSpec(name="all", gyro=dict(white=0.1, bias=1.0, scale_factor=300.0,
+                                         misalignment=100.0),
+                   accel=dict(white=0.03, bias=1000.0, scale_factor=300.0, misalignment=100.0))
+    imu = ImuErrorModel.from_spec(spec, scale_factors=True, misalignment=True)
+    lay = build_layout(_init(truth, 0), imu, [])
+    nl = NominalLayout.build(lay)
+    comp = Compensation(rng.normal(size=3) * 1e-5, rng.normal(size=3) * 1e-3,
+                        rng.normal(size=3) * 1e-4, rng.normal(size=3) * 1e-4,
+                        misalignment_from_angles(rng.normal(size=6) * 1e-4),
+                        misalignment_from_angles(rng.normal(size=6) * 1e-4))
+    noms = np.stack([nl.initial(s, comp) for s in navs])
+    scale = {"pos": [1e-5, 1e-5, 3], "vel": 1.0, "att": 0.01, "gyro_bias": 1e-6,
+             "accel_bias": 1e-4, "gyro_scale": 1e-4, "accel_scale": 1e-4,
+             "gyro_misalignment": 1e-4, "accel_misalignment": 1e-4}
+    dx = {nm: rng.normal(size=(idx.size, lay.block(nm).n)) * np.asarray(scale[nm])
+          for nm in lay.names}
+    out = nl.oplus_rows(noms, np.column_stack([dx[nm] for nm in lay.names]))
     for j, s in enumerate(navs):
-        ref, _ = apply_correction(s, Compensation(), {k: v[j] for k, v in dx.items()})
+        ref, rc = apply_correction(s, comp, {k: v[j] for k, v in dx.items()})
+        got = NominalLayout.nav_state(out[j])
         for k in ("R_EL", "v_EB_L", "R_LB"):
-            np.testing.assert_allclose(out[k][j], getattr(ref, k), atol=1e-12)
-        assert out["z_EB"][j] == pytest.approx(ref.z_EB, abs=1e-12)
+            np.testing.assert_allclose(getattr(got, k), getattr(ref, k), atol=1e-12)
+        assert got.z_EB == pytest.approx(ref.z_EB, abs=1e-12)
+        gc = NominalLayout.compensation(out[j])
+        for k in ("bias_g", "bias_a", "scale_g", "scale_a"):
+            np.testing.assert_allclose(getattr(gc, k), getattr(rc, k), rtol=1e-15, atol=0)
+        for k in ("mis_g", "mis_a"):
+            np.testing.assert_allclose(misalignment_angles(getattr(gc, k)),
+                                       misalignment_angles(getattr(rc, k)), rtol=1e-14,
+                                       atol=1e-20)
+        # one row at a time through oplus (blocks by name) is the same
+        assert np.array_equal(nl.oplus(noms[j], {k: v[j] for k, v in dx.items()}), out[j])
 
 
 def truth_yaw(truth):
@@ -718,8 +743,8 @@ def test_run_estimator_pipeline_with_registry_model(tmp_path):
     ``gnss_position`` model."""
     from navlab.data import Dataset, Truth
     from navlab.estimation.config import parse_config
-    from navlab.estimation.ins_filter import run_estimator
     from navlab.estimation.result import CSV_HEADER, Result
+    from navlab.processing.pipeline import run_estimator
 
     _, truth, _ = _world("car")
     sel = np.arange(0, truth.t.size, 10)
@@ -798,7 +823,7 @@ def test_car_tactical_outages_consistent_with_misalignment_states(tmp_path):
     99.9 % bound √(χ²(15)/15) for ≈ 15 independent samples and no |e/σ| ≥ 4."""
     import yaml
 
-    from navlab.estimation.ins_filter import run_estimator
+    from navlab.processing.pipeline import run_estimator
     from navlab.report.errors import truth_errors
     from navlab.sim.run import simulate
     from navlab.sim.scenario import parse_scenario

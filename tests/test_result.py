@@ -10,7 +10,7 @@ import pytest
 
 from navlab import nvector as nv
 from navlab.estimation.config import FilterConfig
-from navlab.estimation.ins_filter import pos_jacobian_NED, run_filter, smooth
+from navlab.estimation.initial import pos_jacobian_NED
 from navlab.estimation.result import (
     CSV_HEADER,
     Result,
@@ -20,6 +20,8 @@ from navlab.estimation.result import (
     make_result,
 )
 from navlab.ins import Compensation, NavState, apply_correction
+from navlab.processing.loop import run_filter
+from navlab.processing.smoothing import smooth
 from navlab.rotations import R2zyx, rotvec2R, zyx2R
 from test_ins_filter import GnssDouble, _gnss, _imu, _imu_model, _init, _world
 
