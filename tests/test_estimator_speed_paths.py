@@ -4,13 +4,18 @@
   closed forms;
 * compiled INS ``F``/``Q`` (``InsFQ``) vs the block dictionaries of ``F_ins``/``Q_state``
   (themselves verified against the nonlinear equations in ``test_ins_error_model.py``);
-* ``ErrorState.F_Q`` vs ``F``/``Q``; the compiled feedback vs ``rotations.rotvec2R`` formulas;
-* rebuilt partial transitions of output rows vs the exact exponential;
+* ``ErrorState.F_Q`` vs ``F``/``Q``; the feedback (``apply_correction`` and the compiled ⊕ of
+  ``NominalLayout``) and the reset Jacobians vs ``rotations.rotvec2R`` formulas;
+* the compiled series discretisation of row-holding sub-chunks vs ``van_loan_expm`` (SciPy),
+  the rows' transitions kept by the filter vs rebuilt from the segments (bit for bit), the
+  compact row covariance vs the full product;
 * a whole short run against values computed with the session-start code (before the fast
   paths; stored below), to 1e-9 relative.
 """
 
 from __future__ import annotations
+
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -18,9 +23,6 @@ from scipy.linalg import expm
 
 from navlab.estimation.blocks import ErrorState, gauss_markov, random_constant
 from navlab.estimation.discretize import accumulate, van_loan, van_loan_expm
-from navlab.estimation.ins_filter import _check_fast_FQ, _ins_fq, build_layout
-from navlab.estimation.models.base import NavContext
-from navlab.estimation.storage import TransitionSegments
 from navlab.ins import Compensation, NavState, apply_correction, nav_error, propagate
 from navlab.ins.error_model import (
     BLOCK_SIZES,
@@ -31,7 +33,10 @@ from navlab.ins.error_model import (
     assemble,
     reset_jacobian,
 )
-from navlab.ins.strapdown import misalignment_from_angles
+from navlab.ins.strapdown import misalignment_angles, misalignment_from_angles
+from navlab.processing import _kernels as K
+from navlab.processing.loop import FilterLoop, _check_fast_FQ, _ins_fq, build_layout
+from navlab.processing.nominal import NominalLayout
 from navlab.rotations import rotvec2R, skew
 
 
@@ -149,8 +154,8 @@ class _GMModel:
 
     def blocks(self):
         cb = random_constant("x.c", 2, 0.1)
-        dyn = type(cb)("x.d", ("a",), np.eye(1), lambda ctx: np.array([[-1.0 / (10 + ctx.dt)]]),
-                       lambda ctx: np.array([[1e-4 * (1 + ctx.dt)]]))
+        dyn = type(cb)("x.d", ("a",), np.eye(1), lambda ctx: np.array([[-1.0 / (10 + ctx.t)]]),
+                       lambda ctx: np.array([[1e-4 * (1 + ctx.t)]]))
         return [gauss_markov("x.gm", 3, 0.5, 100.0), cb, dyn]
 
 
@@ -159,23 +164,27 @@ class _GMModel:
                                   dict(bias_model="random_constant")])
 def test_layout_F_Q_with_the_compiled_terms_equals_F_and_Q(spec):
     from navlab.estimation.config import ImuModelConfig
-    from navlab.estimation.ins_filter import FilterInit
+    from navlab.estimation.initial import FilterInit
 
     imu = ImuModelConfig(spec="tactical", **spec).error_model()
     nav, comp, mean = _chunk(mis=spec.get("misalignment", False))
     init = FilterInit(nav, np.ones(3), np.ones(3) * 0.1, np.ones(3) * 0.01)
     lay = build_layout(init, imu, [_GMModel()])
-    ctx = NavContext(nav.t, nav, comp, mean.omega_IB_B, mean.f_IB_B, mean, 1.0)
-    F, Q = lay.F_Q(ctx, _ins_fq(lay, imu))
+    ctx = SimpleNamespace(t=nav.t, nav=nav, comp=comp, mean=mean)
+    fq = _ins_fq(lay, imu)
+
+    def dense(c, F_, Q_):
+        fq.add(c.nav, c.comp, c.mean, F_, Q_)
+
+    F, Q = lay.F_Q(ctx, dense)
     assert _rel(F, lay.F(ctx)) < 1e-14 and _rel(Q, lay.Q(ctx)) < 1e-14
-    _check_fast_FQ(lay, ctx, F, Q)  # no error
+    _check_fast_FQ(lay, fq, nav, comp)  # no error
     F2, Q2 = lay.F_Q(ctx)
     assert np.array_equal(F2, lay.F(ctx)) and np.array_equal(Q2, lay.Q(ctx))
     # a compiled writer that disagrees with the layout is caught, naming the state
     wrong = InsFQ({nm: lay.slice(nm).start for nm in ("pos", "vel", "att")})
-    Fw, Qw = lay.F_Q(ctx, wrong)
     with pytest.raises(RuntimeError, match=r"compiled INS [FQ] differs .* at "):
-        _check_fast_FQ(lay, ctx, Fw, Qw)
+        _check_fast_FQ(lay, wrong, nav, comp)
 
 
 def test_F_Q_names_non_finite_terms():
@@ -187,9 +196,24 @@ def test_F_Q_names_non_finite_terms():
 # --------------------------------------------------------------------------- feedback
 
 
+def _full_nominal_layout(nav, comp):
+    """A NominalLayout with every INS block (scale factors and misalignments included)."""
+    from navlab.estimation.config import ImuModelConfig
+    from navlab.estimation.initial import FilterInit
+
+    imu = ImuModelConfig(spec="tactical", scale_factors=True, misalignment=True).error_model()
+    lay = build_layout(FilterInit(nav, np.ones(3), np.ones(3), np.ones(3)), imu, [])
+    return NominalLayout.build(lay)
+
+
 def test_compiled_feedback_equals_rotation_formulas():
+    """``apply_correction`` and the one compiled ⊕ (``NominalLayout.oplus``, the filter's
+    feedback) against the rotation formulas; ``reset_jacobian`` and the compiled
+    ``reset_matrix`` against theirs."""
     rng = np.random.default_rng(3)
     nav, comp, _ = _chunk()
+    nl = _full_nominal_layout(nav, comp)
+    nom0 = nl.initial(nav, comp)
     for _ in range(20):
         dx = {"pos": rng.normal(size=3) * [1e-5, 1e-5, 3.0], "vel": rng.normal(size=3),
               "att": rng.normal(size=3) * 1e-2, "gyro_bias": rng.normal(size=3) * 1e-6,
@@ -218,6 +242,29 @@ def test_compiled_feedback_equals_rotation_formulas():
         np.testing.assert_allclose(J["att"], Rm @ (np.eye(3) + 0.5 * skew(dx["att"])), rtol=0,
                                    atol=1e-16)
         np.testing.assert_array_equal(J["pos"], np.eye(3))
+        # the compiled ⊕ on the nominal vector: the same navigation and compensation
+        got = nl.oplus(nom0, dx)
+        gn = NominalLayout.nav_state(got)
+        np.testing.assert_allclose(gn.R_EL, R_EL, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(gn.R_LB, R_EL.T @ R_EB, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(gn.v_EB_L, new.v_EB_L, rtol=1e-15, atol=1e-13)
+        assert gn.z_EB == nav.z_EB + p[2]
+        gc = NominalLayout.compensation(got)
+        np.testing.assert_array_equal(gc.bias_g, comp.bias_g + dx["gyro_bias"])
+        np.testing.assert_array_equal(gc.scale_a, comp.scale_a + dx["accel_scale"])
+        np.testing.assert_allclose(misalignment_angles(gc.mis_a), misalignment_angles(
+            comp.mis_a) + dx["accel_misalignment"], rtol=0, atol=1e-18)
+        np.testing.assert_array_equal(gc.mis_g, comp.mis_g)
+        G = nl.reset_matrix(nl.layout.join(dx))
+        lay = nl.layout
+        for nm in lay.names:
+            s_ = lay.slice(nm)
+            ref = J.get(nm, np.eye(s_.stop - s_.start))
+            np.testing.assert_allclose(G[s_, s_], ref, rtol=0, atol=1e-16, err_msg=nm)
+        off = np.ones_like(G, dtype=bool)
+        for nm in lay.names:
+            off[lay.slice(nm), lay.slice(nm)] = False
+        assert not G[off].any()
 
 
 def test_fast_feedback_still_refuses_bad_input():
@@ -251,47 +298,65 @@ def test_validated_propagate_equals_checked_propagate():
 # --------------------------------------------------------------------------- output rows
 
 
-def test_transition_segments_rebuild_bitwise_and_equal_the_exponential():
+@pytest.mark.parametrize("scale", [0.5, 5.0])  # 5: ‖F g‖₁ > THETA, scaling and squaring
+def test_row_transitions_equal_the_exponential_and_rebuild_bitwise(scale):
+    """The compiled series of a row-holding sub-chunk (steps between rows chained onto the
+    interval's transition so far) against SciPy's Van Loan ``expm`` at every row and at the
+    sub-chunk's end; the smoother's rebuild from the stored segment gives the same numbers bit
+    for bit, for any row range."""
     rng = np.random.default_rng(7)
     n = 6
     segs = []
     for _ in range(3):
-        F = rng.normal(size=(n, n)) * 0.5
+        F = rng.normal(size=(n, n)) * scale
         B = rng.normal(size=(n, n))
-        segs.append((F, B @ B.T, 0.3, 0.0))
-    ts = TransitionSegments(n)
-    ts.begin_interval()
-    segs = [(F, Q, T, 10.0 + 0.3 * i) for i, (F, Q, T, _) in enumerate(segs)]
-    j = ts.extend(segs)
-    assert j == 2 and len(ts) == 3 and ts.nbytes == 3 * 16 * n * n
+        segs.append((F, B @ B.T))
     Phi_acc, Qd_acc = np.eye(n), np.zeros((n, n))
-    for F, Q, T, _ in segs[:2]:
-        Phi_acc, Qd_acc = accumulate(Phi_acc, Qd_acc, *van_loan(F, Q, T))
-    t_rows = 10.6 + np.array([0.05, 0.1, 0.15, 0.27])
-    fwd = ts.rows(2, t_rows, Phi_acc, Qd_acc)
-    back = ts.rebuild(2, t_rows)
-    assert np.array_equal(fwd[0], back[0]) and np.array_equal(fwd[1], back[1])
-    F, Q = segs[2][0], segs[2][1]
-    for i, t in enumerate(t_rows):
-        P_t, Q_t = van_loan_expm(F, Q, t - 10.6)
-        assert _rel(back[0][i], P_t @ Phi_acc) < 1e-11
-        assert _rel(back[1][i], P_t @ Qd_acc @ P_t.T + Q_t) < 1e-11
-    ts.begin_interval()
-    assert ts.extend(segs[:1]) == 3
-    assert np.array_equal(ts.accumulated(3)[0], np.eye(n))
-    with pytest.raises(IndexError):
-        ts.rebuild(9, t_rows)
+    for F, Q in segs[:2]:  # two row-less sub-chunks of the interval before the segment
+        Phi_acc, Qd_acc = accumulate(Phi_acc, Qd_acc, *van_loan(F, Q, 0.3))
+    F, Q = segs[2]
+    t0, t_end = 10.6, 10.9
+    t_rows = t0 + np.array([0.05, 0.1, 0.15, 0.27])
+    m = t_rows.size
+    TM, TN = np.empty((K.P_MAX + 1, n, n)), np.empty((K.P_MAX + 1, n, n))
+    Pf, Qf = Phi_acc.copy(), Qd_acc.copy()
+    Pr, Qr = np.empty((m, n, n)), np.empty((m, n, n))
+    K.row_transitions(F, Q, t0, t_rows, t_end, Pf, Qf, Pr, Qr, TM, TN)
+    assert K._norm1(F) * 0.12 > K.THETA if scale > 1 else K._norm1(F) * 0.12 < K.THETA
+    for r, t in enumerate(list(t_rows) + [t_end]):
+        P_t, Q_t = van_loan_expm(F, Q, t - t0)
+        got_P, got_Q = (Pr[r], Qr[r]) if r < m else (Pf, Qf)
+        assert _rel(got_P, P_t @ Phi_acc) < 1e-11, r
+        assert _rel(got_Q, P_t @ Qd_acc @ P_t.T + Q_t) < 1e-11, r
+    # the segment as the filter stores it; rows 0:m belong to it, a row at an epoch (c = −1)
+    # after them is left alone
+    out_t = np.append(t_rows, t_end + 0.5)
+    out_c = np.array([0] * m + [-1], dtype=np.int64)
+    seg = dict(F=F[None], Q=Q[None], T=np.array([t_end - t0]), t0=np.array([t0]),
+               acc_F=Phi_acc[None], acc_Q=Qd_acc[None])
+    for lo, hi in ((0, m + 1), (1, 3), (3, m), (m, m + 1)):
+        Phi = np.broadcast_to(np.eye(n), (hi - lo, n, n)).copy()
+        Qd = np.zeros((hi - lo, n, n))
+        K.rebuild_rows(out_t, out_c, lo, hi, seg["F"], seg["Q"], seg["T"], seg["t0"],
+                       seg["acc_F"], seg["acc_Q"], Phi, Qd, TM, TN)
+        q = min(hi, m) - lo
+        assert np.array_equal(Phi[:q], Pr[lo:lo + q]) and np.array_equal(Qd[:q], Qr[lo:lo + q])
+        assert np.array_equal(Phi[q:], np.broadcast_to(np.eye(n), Phi[q:].shape))
+        assert not Qd[q:].any()
 
 
 # --------------------------------------------------------------------------- whole run
 
 
 def _short_run(out_rate, imu_extra, filt_extra, duration=40.0, latency="0.0037 s"):
+    """A short car run with 1 Hz GNSS through :class:`FilterLoop` (the compiled INS F/Q checked
+    against the generic assembly first) and the smoother."""
     from threadpoolctl import threadpool_limits
 
     from navlab.estimation.config import parse_config
-    from navlab.estimation.ins_filter import init_from_config, run_filter, smooth
+    from navlab.estimation.initial import init_from_config
     from navlab.estimation.models import build_model
+    from navlab.processing.smoothing import smooth
     from navlab.sim.run import simulate
     from navlab.sim.scenario import parse_scenario
 
@@ -315,9 +380,11 @@ def _short_run(out_rate, imu_extra, filt_extra, duration=40.0, latency="0.0037 s
     imu_model = cfg.imu.error_model()
     init = init_from_config(cfg.init, ds.streams["imu"], imu_model, ds.truth)
     with threadpool_limits(limits=1, user_api="blas"):
-        run = run_filter(ds.streams["imu"], {"gnss": ds.streams["gnss"]},
-                         [build_model("gnss_position", ds.streams["gnss"])], init, cfg,
-                         imu_model=imu_model)
+        loop = FilterLoop(ds.streams["imu"], {"gnss": ds.streams["gnss"]},
+                          [build_model("gnss_position", ds.streams["gnss"])], init, cfg.filter,
+                          imu_model)
+        loop.check_compiled_FQ()
+        run = loop.run()
         sm = smooth(run)
     return run, sm
 
@@ -462,11 +529,10 @@ def test_epoch_storage_spills_to_a_temporary_file_and_reads_back_identically(tmp
 def test_rows_at_epochs_use_the_exact_reduction_of_the_interpolation():
     """With 1 Hz output every row sits at an epoch: ``smooth`` takes ``G_k P_s(k) G_kᵀ`` and
     ``G_k(δx_s(k) − u_k)`` directly; the general interpolation gives the same."""
-    from navlab.estimation.ins_filter import correct_arrays
     from navlab.estimation.smoother import interpolate
 
     run, sm = _short_run(1.0, {}, {}, duration=35.0, latency="0 s")
-    assert run.out_t.size > 30 and np.all(run.out_c < 0) and len(run.segments) == 0
+    assert run.out_t.size > 30 and np.all(run.out_c < 0) and run.segments["T"].size == 0
     k = run.out_k
     Phi, Qd = run.out_transitions()
     N = len(run.storage)
@@ -474,8 +540,14 @@ def test_rows_at_epochs_use_the_exact_reduction_of_the_interpolation():
     dx, P = interpolate(sm.result, run.storage, k, Phi, Qd, Phi_k1t=Phi_k1t, cov=True)
     scale = np.sqrt(np.einsum("kii,kjj->kij", P, P))  # √(P_ii P_jj)
     assert (np.abs(sm.out_P - P) <= 1e-9 * scale + 1e-300).all()
-    nav = correct_arrays(run.out_nav, {nm: dx[:, run.layout.slice(nm)]
-                                       for nm in ("pos", "vel", "att")})
+    # the rows' navigation ⊕ the interpolated navigation error (the one ⊕, row-wise)
+    nl = run.nominal
+    dx_nav = np.zeros_like(dx)
+    for nm in ("pos", "vel", "att"):
+        dx_nav[:, run.layout.slice(nm)] = dx[:, run.layout.slice(nm)]
+    base = np.zeros((run.out_t.size, nl.size))
+    base[:, :K.NAV_SIZE] = run.out_navvec
+    nav = NominalLayout.nav_arrays(nl.oplus_rows(base, dx_nav))
     np.testing.assert_allclose(sm.out_nav["v_EB_L"], nav["v_EB_L"], rtol=0, atol=1e-12)
     np.testing.assert_allclose(sm.out_nav["z_EB"], nav["z_EB"], rtol=0, atol=1e-9)
 
@@ -505,20 +577,33 @@ def test_propagated_cov_blocks_equal_the_full_product():
     ref = cov_blocks(full, sl)
     got = propagated_cov_blocks(Phi, P0, Qd, sl)
     assert set(got) == set(ref) == {"var", "pos", "vel", "att"}
-    np.testing.assert_allclose(got["var"], np.einsum("kii->ki", full), rtol=1e-13)
-    for nm, s in sl.items():
-        np.testing.assert_allclose(got[nm], full[:, s, s], rtol=1e-12, atol=1e-13)
-        assert np.array_equal(got[nm], np.swapaxes(got[nm], -1, -2))
+    # the filter's compiled rows (pos, vel, att at any offsets; an absent block untouched)
+    comp = {"var": np.empty((m, n)), **{nm: np.full((m, 3, 3), -7.0) for nm in sl}}
+    K.cov_rows(Phi, Qd, P0, np.array([0, 3, -1], dtype=np.int64), comp["var"], comp["pos"],
+               comp["vel"], comp["att"])
+    assert (comp["att"] == -7.0).all()
+    comp["att"] = None
+    for res in (got, comp):
+        np.testing.assert_allclose(res["var"], np.einsum("kii->ki", full), rtol=1e-13)
+        for nm, s in sl.items():
+            if res[nm] is None:
+                continue
+            np.testing.assert_allclose(res[nm], full[:, s, s], rtol=1e-12, atol=1e-13)
+            assert np.array_equal(res[nm], np.swapaxes(res[nm], -1, -2))
 
 
-@pytest.mark.parametrize("out_rate", [10.0, None])  # None: every IMU sample
-def test_compact_row_covariances_equal_the_rebuilt_full_ones(out_rate):
+@pytest.mark.parametrize("out_rate, keep", [(10.0, True), (None, False)])  # None: every IMU
+def test_compact_row_covariances_equal_the_rebuilt_full_ones(out_rate, keep, monkeypatch):
     """The filter keeps per row only σ² and the pos/vel/att 3×3 blocks, computed from the live
     ``kf.P`` and the live partial transitions; ``out_P_rows`` rebuilds the full covariance from
-    the epoch store and the transition segments — two paths that must agree. The smoothed
-    compact rows are the blocks of the full rebuilt smoothed covariance."""
+    the epoch store and the rows' transitions (kept, or — ``KEEP_TRANSITIONS = 0`` — rebuilt
+    from the segments) — two paths that must agree. The smoothed compact rows are the blocks
+    of the full rebuilt smoothed covariance."""
+    if not keep:
+        monkeypatch.setattr(FilterLoop, "KEEP_TRANSITIONS", 0)
     run, sm = _short_run(out_rate, {"scale_factors": True}, {"max_interval_s": 0.4},
                          duration=32.0)
+    assert (run.out_Phi_kept is not None) == keep
     M, n = run.out_t.size, run.layout.n
     assert M == (3200 if out_rate is None else 320) and (run.out_c >= 0).sum() > M // 2
     Pf, Ps = run.out_P, sm.out_P
@@ -533,7 +618,8 @@ def test_compact_row_covariances_equal_the_rebuilt_full_ones(out_rate):
     for lo, hi in ((0, 1), (5, 17), (M - 9, M)):
         assert _scaled_err(run.out_P_rows(lo, hi), Pf[lo:hi]) == 0.0
         assert _scaled_err(sm.out_P_rows(lo, hi), Ps[lo:hi]) <= 1e-12
-    # no per-row n×n array is kept: the per-row record is O(n) (nav, est, σ², 3×3 blocks)
+    # without kept transitions no per-row n×n array is kept: the per-row record is O(n)
+    # (nav, est, σ², 3×3 blocks)
     per_row = 0
     for obj in (run.out_nav, run.out_cov, run.out_est, sm.out_nav, sm.out_cov, sm.out_est):
         for v in obj.values():
@@ -541,3 +627,27 @@ def test_compact_row_covariances_equal_the_rebuilt_full_ones(out_rate):
             per_row += v[0].nbytes
     per_row += sum(a[0].nbytes for a in (run.out_t, run.out_k, run.out_c, run.out_omega_IB_B))
     assert per_row <= 2 * 8 * (22 + 27 + 2 * n) + 8 * 6
+
+
+def test_kept_row_transitions_equal_the_ones_rebuilt_from_the_segments(monkeypatch):
+    """Output rows between epochs: the transitions the filter keeps (they fit in
+    ``KEEP_TRANSITIONS``) and the ones the smoother rebuilds from the stored segments when they
+    do not (``KEEP_TRANSITIONS = 0``) are the same bit for bit — and so are the rebuilt filter
+    covariances, the smoothed rows and their covariances."""
+    args = (10.0, {"scale_factors": True}, {"max_interval_s": 0.4})
+    kept, sm_k = _short_run(*args, duration=32.0)
+    monkeypatch.setattr(FilterLoop, "KEEP_TRANSITIONS", 0)
+    rebuilt, sm_r = _short_run(*args, duration=32.0)
+    assert kept.out_Phi_kept is not None and rebuilt.out_Phi_kept is None
+    c = kept.out_c
+    assert (c >= 0).sum() > c.size // 2 and np.unique(c[c >= 0]).size > 10
+    assert np.array_equal(c, rebuilt.out_c) and np.array_equal(kept.out_k, rebuilt.out_k)
+    for lo, hi in ((0, c.size), (5, 17), (c.size - 9, c.size)):
+        (Pk, Qk), (Pb, Qb) = kept.out_transitions(lo, hi), rebuilt.out_transitions(lo, hi)
+        assert np.array_equal(Pk, Pb) and np.array_equal(Qk, Qb), (lo, hi)
+        assert np.array_equal(kept.out_P_rows(lo, hi), rebuilt.out_P_rows(lo, hi))
+    for a, b in ((kept.out_navvec, rebuilt.out_navvec), (sm_k.out_navvec, sm_r.out_navvec),
+                 (sm_k.out_estvec, sm_r.out_estvec)):
+        assert np.array_equal(a, b)
+    for nm in sm_k.out_cov:
+        assert np.array_equal(sm_k.out_cov[nm], sm_r.out_cov[nm]), nm
