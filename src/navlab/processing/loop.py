@@ -587,9 +587,13 @@ class FilterLoop:
 
     def _iterated(self, m: Any, smp: Any, i: int, rates: Array) -> Any:
         """Iterated update: ``h(δx)`` is the model at ``nom ⊕ δx`` (every block, through the
-        one ⊕), the Jacobian re-evaluated there."""
+        one ⊕), and its Jacobian ``∂h(nom ⊕ δx)/∂δx`` there: the model's own ``H`` at
+        ``δx = 0`` (where ⊕ has the identity derivative), elsewhere central differences of
+        ``h`` over the model's columns — the model's ``H`` at ``nom ⊕ δx`` lacks the derivative
+        of ⊕ itself, and the Gauss–Newton fixed point with it is not the MAP."""
         n = self.layout.n
         keep = m.cols >= 0
+        cols = m.cols[keep]
 
         def at(x: Array) -> tuple[Array, Array]:
             nom = self.nominal.oplus(self.nom, x)
@@ -609,7 +613,19 @@ class FilterLoop:
                 y[angles] = z[angles] - (d - 2.0 * np.pi * np.round(d / (2.0 * np.pi)))
             return y
 
-        return self.kf.update(m.name, z, H, smp.R[i], h=h, jac=lambda x: at(x)[1],
+        step = 1e-4 * np.maximum(np.sqrt(np.maximum(np.diag(self.kf._P)[cols], 0.0)), 1e-12)
+
+        def jac(x: Array) -> Array:
+            if not x.any():
+                return H
+            J = np.zeros((m.size, n))
+            for j, c in enumerate(cols):
+                e = np.zeros(n)
+                e[c] = step[j]
+                J[:, c] = (h(x + e) - h(x - e)) / (2.0 * step[j])
+            return J
+
+        return self.kf.update(m.name, z, H, smp.R[i], h=h, jac=jac,
                               iterations=self.fcfg.iekf_iterations,
                               readmit=self.monitor.screen)
 
