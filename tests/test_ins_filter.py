@@ -584,6 +584,64 @@ def test_iekf_matches_ekf_for_gnss():
     assert max(r.iterations for r in r3.kf.records) >= 2
 
 
+def test_loop_iekf_reaches_the_map_through_the_one_oplus():
+    """One DVL sample with a 20° heading σ, 1 % scale and 1.7° misalignment (a rotation block)
+    σ: ``h(nom ⊕ δx)`` is strongly non-linear. The loop's iterated update (the registry's
+    compiled model re-evaluated at ``nom ⊕ δx`` for every block) converges to the MAP of prior ×
+    likelihood in the filter's chart — found independently by ``scipy.optimize.least_squares``
+    on the same h — to the accuracy of its difference Jacobian (step 1e-4 σ); the EKF is
+    far from it. (With the model's H at ``nom ⊕ δx`` as the Jacobian, the derivative of ⊕
+    itself missing, the fixed point was 0.16 σ off the MAP here.)"""
+    from scipy.linalg import solve_triangular
+    from scipy.optimize import least_squares
+
+    from navlab.estimation.models import build_model
+
+    _, truth, _ = _world("auv")
+    dvl = simulate_dvl(_Sub(truth, np.array([150])), DvlParams(
+        name="dvl", sigma=(0.005,) * 3, misalignment_sigma=0.03), 5).to_stream()
+    runs = {}
+    for its in (1, 30):
+        m = build_model("dvl", dvl, scale_sigma=[0.01] * 3, misalignment_sigma=[0.03] * 3)
+        init = _init(truth, 40, sp=(1.0, 1.0, 0.5), sv=(0.05,) * 3, sa_deg=(2.0, 2.0, 20.0))
+        runs[its] = run_filter(_imu("auv", 40), [dvl], [m], init,
+                               FilterConfig(iekf_iterations=its, gate_prob=None),
+                               imu_model=_imu_model())
+    run = runs[30]
+    st = run.storage
+    np.testing.assert_allclose(run.epoch_t, [0.0, 1.5])
+    assert run.kf.records[0].iterations > 3 and "dvl.misalignment" in run.layout
+    x_pri, P_pri = st.read("x_prior")[1], st.read("P_prior")[1]
+    assert np.array_equal(runs[1].storage.read("P_prior")[1], P_pri)
+    m = run.models[0]
+    smp = m.samples(dvl)
+    z, R = smp.z[0], smp.R[0]
+    nom = run.epoch_nom[1]  # the nominal the update linearises about (pre-reset)
+    Lp, Lr = np.linalg.cholesky(P_pri), np.linalg.cholesky(R)
+
+    def resid(x):  # whitened prior and measurement residuals: cost = |resid|²
+        h, _ = m.evaluate(run.nominal.oplus(nom, x), np.zeros(6), z)
+        return np.concatenate([solve_triangular(Lp, x - x_pri, lower=True),
+                               solve_triangular(Lr, z - h, lower=True)])
+
+    x_ekf = runs[1].storage.read("x_post")[1]
+    x_map = x_ekf
+    for _ in range(2):
+        x_map = least_squares(resid, x_map, x_scale=np.sqrt(np.diag(P_pri)), xtol=1e-15,
+                              ftol=1e-15, gtol=1e-15, max_nfev=100000).x
+    sig = np.sqrt(np.diag(st.read("P_post")[1]))
+    x_iekf = st.read("x_post")[1]
+    dev = np.abs(x_iekf - x_map) / sig
+    assert dev.max() < 1e-6, dev
+
+    def cost(x):
+        r = resid(x)
+        return float(r @ r)
+
+    assert cost(x_iekf) <= cost(x_map) * (1 + 1e-12)
+    assert np.max(np.abs(x_ekf - x_map) / sig) > 0.5 and cost(x_ekf) > 100 * cost(x_map)
+
+
 def test_the_one_oplus_equals_apply_correction():
     """``NominalLayout.oplus_rows`` (the filter's feedback, the smoother and the iterated
     update all use it) against :func:`navlab.ins.apply_correction` per row: navigation and
