@@ -453,6 +453,50 @@ def test_misalignment_states_estimated():
     assert np.any(nees[False][5:].mean(axis=0) > bound)
 
 
+def test_every_gauss_markov_block_decays_in_the_loop():
+    """IMU biases (``gauss_markov``), a depth bias and a DVL misalignment (a rotation block)
+    with τ, through the loop: each block's estimate before an epoch's reset is the previous
+    epoch's after its reset decayed by e^{−Δt/τ} (rotations: the rotation vector), and so is
+    every output row's; the random-constant DVL scale does not decay."""
+    from navlab.estimation.models import build_model
+
+    spec = ImuSpec(name="gm", gyro=dict(white=0.1, bias=1.0, bias_instability=3.0,
+                                        bias_tau=300),
+                   accel=dict(white=0.03, bias=1000.0, bias_instability=300.0, bias_tau=200))
+    imu_m = ImuErrorModel.from_spec(spec, "gauss_markov")
+    _, truth, inc = _world("auv")
+    imu_o = simulate_imu(spec, truth.t[1:], inc.dt, inc.dtheta_IB_B, inc.dv_IB_B,
+                         sensor_rng(14, "imu"))
+    imu = Stream("imu", "imu", imu_o.t, fields={"dt": imu_o.dt, "dtheta": imu_o.dtheta,
+                                                "dv": imu_o.dv})
+    idx = np.arange(0, truth.t.size, 100)
+    dvl = simulate_dvl(_Sub(truth, idx[::3]), DvlParams(name="dvl", sigma=(0.01,) * 3), 14)
+    dep = simulate_depth(_Sub(truth, idx), DepthParams(name="depth", sigma=0.05,
+                                                       bias=0.3), 14)
+    dvl, dep = dvl.to_stream(), dep.to_stream()
+    models = [build_model("dvl", dvl, scale_sigma=[0.003] * 3, misalignment_sigma=[0.01] * 3,
+                          misalignment_tau=400.0),
+              build_model("depth", dep, bias_sigma=0.5, bias_tau=150.0)]
+    init = _init(truth, 14, sp=(2.0, 2.0, 0.5), sv=(0.05,) * 3, sa_deg=(0.1, 0.1, 0.5))
+    run = run_filter(imu, [dvl, dep], models, init, FilterConfig(output_rate_hz=2.0),
+                     imu_model=imu_m)
+    taus = {"gyro_bias": 300.0, "accel_bias": 200.0, "dvl.misalignment": 400.0,
+            "depth.bias": 150.0, "dvl.scale": None}
+    assert set(taus) <= set(run.layout.names)
+    t, k = run.epoch_t, run.out_k
+    dt_row = run.out_t - t[k]
+    assert t.size > 100 and (dt_row > 0).sum() > run.out_t.size // 3
+    pre, post = run.epoch_est_pre, run.epoch_est_post
+    for nm, tau in taus.items():
+        f = np.ones(t.size - 1) if tau is None else np.exp(-np.diff(t) / tau)
+        fr = np.ones(k.size) if tau is None else np.exp(-dt_row / tau)
+        assert np.abs(post[nm]).max() > 0, nm
+        np.testing.assert_allclose(pre[nm][1:], post[nm][:-1] * f[:, None], rtol=1e-12,
+                                   atol=1e-18, err_msg=nm)
+        np.testing.assert_allclose(run.out_est[nm], post[nm][k] * fr[:, None], rtol=1e-12,
+                                   atol=1e-18, err_msg=nm)
+
+
 def test_smoothed_sigma_below_filtered_and_equal_at_end():
     r = _auv_case(0)
     run, sm = r["run"], r["sm"]
