@@ -176,7 +176,8 @@ def _smoothed_rows(run: Any, res: SmootherResult, lo: int, hi: int, full: bool =
 def smooth(run: Any, block: int = 2048) -> SmoothedRun:
     """RTS smoothing of ``run``: the smoothed nominal at the epochs (``nom_k ⊕ δx_s(k)``) and at
     every output row (``nom(t) ⊕ δx_s(t)``, the row's nominal being its filtered navigation and
-    its epoch's post-reset sensor nominals, Gauss–Markov means decayed to the row's time), in blocks of about ``block`` rows."""
+    its epoch's post-reset sensor nominals, Gauss–Markov means decayed to the row's time), in
+    blocks of about ``block`` rows."""
     tic = time.perf_counter()
     lay, st, nl = run.layout, run.storage, run.nominal
     res = rts_smooth(st, lay, keep_cov=True, block=block)
