@@ -42,15 +42,15 @@ def _no_work(*_a, **_k):
 def no_work(monkeypatch):
     """Every command's first real work fails the test if it is reached."""
     import navlab.demo
-    import navlab.estimation.ins_filter
     import navlab.estimation.result
     import navlab.oneclick
     import navlab.oneclick.pipeline
+    import navlab.processing.pipeline
     import navlab.report.build
     import navlab.sim.run
     import navlab.verify.montecarlo
 
-    for mod, name in ((navlab.sim.run, "simulate"), (navlab.estimation.ins_filter,
+    for mod, name in ((navlab.sim.run, "simulate"), (navlab.processing.pipeline,
                       "run_estimator"), (navlab.oneclick, "run_oneclick"),
                       (navlab.oneclick.pipeline, "import_inputs"), (navlab.report.build, "_load"),
                       (navlab.verify.montecarlo, "monte_carlo"), (navlab.demo, "run_demo")):
@@ -541,13 +541,13 @@ def test_process_refuses_output_rows_that_would_not_fit(tmp_path, monkeypatch):
     """The estimator's output rows against the limit (set low with NAVLAB_MEMORY_LIMIT so the
     test does not depend on the machine): refused before the estimator runs, saying what to
     change; at 1 Hz output the same run fits."""
-    import navlab.estimation.ins_filter
+    import navlab.processing.pipeline
 
     ds = full_dataset(n_imu=20000)
     nd.write_dataset(tmp_path / "data.h5", ds)
     (tmp_path / "cfg.yaml").write_text("dataset: data.h5\nstreams: {gnss: {model: "
                                        "gnss_position}}\n")
-    monkeypatch.setattr(navlab.estimation.ins_filter, "run_estimator", _no_work)
+    monkeypatch.setattr(navlab.processing.pipeline, "run_estimator", _no_work)
     monkeypatch.setenv(memory.ENV, "10 MB")
     res = _run(["process", tmp_path / "cfg.yaml", "-o", tmp_path / "r.h5"])
     _refused(res, "the estimator run", "20000 output rows", "needs about",
@@ -561,14 +561,14 @@ def test_process_refuses_output_rows_that_would_not_fit(tmp_path, monkeypatch):
 
 def test_oneclick_checks_the_estimator_size_before_running_it(raw_logs, monkeypatch):
     """The one-click pipeline refuses at its estimator step, before the estimator runs."""
-    import navlab.estimation.ins_filter
     import navlab.oneclick.pipeline as pl
+    import navlab.processing.pipeline
     from navlab.oneclick import OneClickError, load_oneclick
 
     ds = full_dataset(n_imu=20000)
     streams = {k: ds.streams[k] for k in ("imu", "gnss")}
     monkeypatch.setattr(pl, "import_inputs", lambda cfg, base: (streams, {}, []))
-    monkeypatch.setattr(navlab.estimation.ins_filter, "run_estimator", _no_work)
+    monkeypatch.setattr(navlab.processing.pipeline, "run_estimator", _no_work)
     monkeypatch.setenv(memory.ENV, "10 MB")
     oc, text = load_oneclick(_oneclick_cfg(raw_logs, {"dataset": None, "report": None}))
     with pytest.raises(OneClickError, match=r"estimator: the estimator run .* needs about"):
