@@ -445,6 +445,47 @@ def test_genuine_step_is_followed_after_confirmation(iekf):
         assert len(locked.rejected["t"]) > 30 and locked.readmissions == []
 
 
+def test_drift_readmission_adds_a_zero_length_epoch_in_the_loop():
+    """A GNSS ramp of 4 m/s over 15 s makes the filter drift away from a consistent sensor: the
+    gate re-admits by ``trend`` (R/λ). The loop then records the closed epoch and the
+    zero-length one (Φ = I) at the same time: one stored epoch, one ``epoch_t`` and one
+    ``epoch_nom`` more per drift, the closed epoch without feedback (same nominal, u = 0), no
+    output row referring to it, and the smoother runs through it."""
+    from navlab.processing.loop import run_filter
+    from navlab.processing.pipeline import prepare_run
+    from navlab.processing.smoothing import smooth
+
+    ds = _car_dataset()
+    g = ds.streams["gnss"]
+    k0 = int(np.searchsorted(g.t, T_EVENT))
+    for k in range(k0, g.t.size):
+        _shift(ds, k, np.array([4.0 * min(g.t[k] - T_EVENT, 15.0), 0.0, 0.0]))
+    cfg = parse_config({
+        "imu": {"stream": "imu", "spec": "tactical"},
+        "streams": {"gnss": {"model": "gnss_position"}},
+        "init": {"mode": "truth", "sigma_pos_m": [1, 1, 2], "sigma_vel_mps": 0.1,
+                 "sigma_att_deg": [0.1, 0.1, 0.5]},
+        "filter": {"output_rate_hz": 2.0, "gate_prob": 0.9999}})
+    imu, used, models, init, imu_model = prepare_run(cfg, ds)
+    run = run_filter(imu, used, models, init, cfg.filter, imu_model=imu_model)
+    drifts = [r for r in run.readmissions if r.R_factor < 1.0]
+    assert drifts and all(r.reason == "trend" for r in drifts)
+    st = run.storage
+    N = len(st)
+    base = np.unique(g.t).size + (0 if g.t[0] <= run.epoch_t[0] + 1e-9 else 1)
+    assert N == base + len(drifts) == run.epoch_t.size == run.epoch_nom.shape[0]
+    Phi, dx_fb = st.read("Phi"), st.read("dx_fb")
+    for r in drifts:
+        j = int(np.flatnonzero(np.isclose(run.epoch_t, r.t, rtol=0, atol=1e-9))[0])
+        assert run.epoch_t[j + 1] == run.epoch_t[j]
+        assert not dx_fb[j].any() and np.array_equal(run.epoch_nom[j], run.epoch_nom[j + 1])
+        assert np.array_equal(Phi[j + 1], np.eye(run.layout.n))
+        assert j not in run.out_k and (run.out_k == j + 1).any()
+    sm = smooth(run)
+    assert sm.epoch_nom.shape[0] == N and np.isfinite(sm.epoch_nom).all()
+    assert np.isfinite(sm.out_navvec).all() and np.isfinite(sm.out_cov["var"]).all()
+
+
 def test_gate_options_are_validated_with_their_key():
     from navlab.estimation.config import ConfigError
 
