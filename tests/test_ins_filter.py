@@ -470,12 +470,13 @@ def test_every_gauss_markov_block_decays_in_the_loop():
     imu = Stream("imu", "imu", imu_o.t, fields={"dt": imu_o.dt, "dtheta": imu_o.dtheta,
                                                 "dv": imu_o.dv})
     idx = np.arange(0, truth.t.size, 100)
-    dvl = simulate_dvl(_Sub(truth, idx[::3]), DvlParams(name="dvl", sigma=(0.01,) * 3), 14)
+    dvl = simulate_dvl_bottom_track(_Sub(truth, idx[::3]), DvlParams(name="dvl",
+                                     sigma=(0.01,) * 3), 14)
     dep = simulate_depth(_Sub(truth, idx), DepthParams(name="depth", sigma=0.05,
                                                        bias=0.3), 14)
     dvl, dep = dvl.to_stream(), dep.to_stream()
-    models = [build_model("dvl", dvl, scale_sigma=[0.003] * 3, misalignment_sigma=[0.01] * 3,
-                          misalignment_tau=400.0),
+    models = [build_model("dvl_bottom_track", dvl, scale_sigma=[0.003] * 3,
+                          misalignment_sigma=[0.01] * 3, misalignment_tau=400.0),
               build_model("depth", dep, bias_sigma=0.5, bias_tau=150.0)]
     init = _init(truth, 14, sp=(2.0, 2.0, 0.5), sv=(0.05,) * 3, sa_deg=(0.1, 0.1, 0.5))
     run = run_filter(imu, [dvl, dep], models, init, FilterConfig(output_rate_hz=2.0),
@@ -642,11 +643,12 @@ def test_loop_iekf_reaches_the_map_through_the_one_oplus():
     from navlab.estimation.models import build_model
 
     _, truth, _ = _world("auv")
-    dvl = simulate_dvl(_Sub(truth, np.array([150])), DvlParams(
+    dvl = simulate_dvl_bottom_track(_Sub(truth, np.array([150])), DvlParams(
         name="dvl", sigma=(0.005,) * 3, misalignment_sigma=0.03), 5).to_stream()
     runs = {}
     for its in (1, 30):
-        m = build_model("dvl", dvl, scale_sigma=[0.01] * 3, misalignment_sigma=[0.03] * 3)
+        m = build_model("dvl_bottom_track", dvl, scale_sigma=[0.01] * 3,
+                        misalignment_sigma=[0.03] * 3)
         init = _init(truth, 40, sp=(1.0, 1.0, 0.5), sv=(0.05,) * 3, sa_deg=(2.0, 2.0, 20.0))
         runs[its] = run_filter(_imu("auv", 40), [dvl], [m], init,
                                FilterConfig(iekf_iterations=its, gate_prob=None),

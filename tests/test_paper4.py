@@ -127,8 +127,8 @@ def _bound_dvl(**options):
     nav = NavState.from_lat_lon(0.0, 0.8, 0.2, -50.0, v_EB_N=[1.5, 1.2, 0.1], roll=0.05,
                                 pitch=-0.03, yaw=0.7)
     init = FilterInit(nav, np.ones(3), np.full(3, 0.1), np.full(3, 0.01))
-    lay = build_layout(init, ImuErrorModel(gyro_arw=1e-5, acc_vrw=1e-3, gyro_bias_sigma=0.0,
-                                                acc_bias_sigma=0.0), [m])
+    lay = build_layout(init, ImuErrorModel(gyro_arw=1e-5, accel_vrw=1e-3, gyro_bias_sigma=0.0,
+                                                accel_bias_sigma=0.0), [m])
     nl = NominalLayout.build(lay, extra=m.nominals())
     m.bind(nl)
     nom = nl.initial(nav, Compensation())
