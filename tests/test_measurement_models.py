@@ -605,7 +605,8 @@ def test_gnss_covariance_is_used_as_R():
 def test_bad_input_is_reported():
     s = stream("dvl_bottom_track", {"v_ES_S": [[1.0, 0, 0]]}, name="dvl",
                sigma=np.full((1, 3), 0.01))
-    with pytest.raises(ValueError, match=r"stream 'dvl' has kind 'dvl_bottom_track'.*gnss_position"):
+    with pytest.raises(ValueError,
+                       match=r"stream 'dvl' has kind 'dvl_bottom_track'.*gnss_position"):
         GnssPosition(s)
     s2 = stream("zupt", {"v_EB_E": [[0.0, 0, 0]]})
     with pytest.raises(ValueError, match="neither sigma nor cov"):
