@@ -23,7 +23,7 @@ CHILD = textwrap.dedent("""
     import navlab
     from navlab.data import write_dataset
     from navlab.estimation.config import load_config
-    from navlab.estimation.ins_filter import run_estimator
+    from navlab.processing.pipeline import run_estimator
     from navlab.report import make_report
     from navlab.sim.run import simulate
     from navlab.sim.scenario import load_scenario
