@@ -5,7 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from navlab.data import DatasetError
 from navlab.earth import OMEGA_IE, normal_gravity
+from navlab.estimation.config import ConfigError
 from navlab.ins.alignment import coarse_alignment
 from navlab.rotations import R2rotvec, zyx2R
 
@@ -240,7 +242,8 @@ def test_auto_init_from_the_first_imu_sample(car):
     heading from the first steady GNSS course ≥ 3 m/s carried back through the 45° turn,
     position = first fix − lever arm. Errors against the truth at the first IMU sample."""
     from navlab import nvector as nv
-    from navlab.estimation.ins_filter import init_from_config, run_estimator
+    from navlab.estimation.initial import init_from_config
+    from navlab.processing.pipeline import run_estimator
 
     cfg = _auto_cfg()
     imu = car.streams["imu"]
@@ -281,7 +284,7 @@ def test_auto_init_from_the_first_imu_sample(car):
 
 
 def test_auto_init_needs_a_static_start_and_motion():
-    from navlab.estimation.ins_filter import init_from_config
+    from navlab.estimation.initial import init_from_config
 
     moving = _car(static_s=0.0, v0=2.0)
     cfg = _auto_cfg()
@@ -301,7 +304,7 @@ def test_auto_init_needs_a_static_start_and_motion():
     ini = init_from_config(cfg.init, parked.streams["imu"], cfg.imu.error_model(), None,
                            streams=parked.streams)
     assert ini.info["heading_source"] == "given"
-    with pytest.raises(KeyError, match=r"init\.gnss_velocity_stream"):
+    with pytest.raises(ConfigError, match=r"init\.gnss_velocity_stream"):
         init_from_config(_auto_cfg(gnss_velocity_stream="gps").init, parked.streams["imu"],
                          cfg.imu.error_model(), None, streams=parked.streams)
     with pytest.raises(ValueError, match="kind 'gnss_position', expected 'gnss_velocity'"):
@@ -321,7 +324,7 @@ def test_auto_init_config_is_validated():
 def test_auto_init_heading_from_a_compass_when_parked():
     """Parked (never moving: no course), consumer gyros: the heading comes from the compass
     samples in the static window, with the σ given for its correlated errors."""
-    from navlab.estimation.ins_filter import init_from_config
+    from navlab.estimation.initial import init_from_config
 
     ds = _car(end_static=True, compass=True, seed=9)
     cfg = _auto_cfg(heading_stream_sigma_deg=1.2)
@@ -345,7 +348,7 @@ def test_auto_init_heading_from_a_compass_when_parked():
 def test_auto_init_gyrocompasses_a_navigation_grade_imu():
     """A navigation-grade IMU parked for 40 s at 52°: gyrocompassing (σ ≈ 0.12°) is chosen; the
     filter re-observes it through the window's data, so its initial heading σ is 3× that."""
-    from navlab.estimation.ins_filter import init_from_config
+    from navlab.estimation.initial import init_from_config
 
     ds = _car(end_static=True, imu="navigation", seed=2)
     cfg = _auto_cfg("navigation")
@@ -419,5 +422,5 @@ def test_valid_rows_follow_the_models_sample_rules(form):
     else:
         bad[9, 2, 2] = -1.0
     s2 = stream(**{form: bad})
-    with pytest.raises(ValueError, match="sample 9"):
+    with pytest.raises(DatasetError, match="stream 'gnss', row 9: negative"):
         _valid_rows(s2, "p_ES_E")

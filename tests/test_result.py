@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 from navlab import nvector as nv
+from navlab.errors import InputError
 from navlab.estimation.config import FilterConfig
-from navlab.estimation.ins_filter import pos_jacobian_NED, run_filter, smooth
+from navlab.estimation.initial import pos_jacobian_NED
 from navlab.estimation.result import (
     CSV_HEADER,
     Result,
@@ -20,6 +21,8 @@ from navlab.estimation.result import (
     make_result,
 )
 from navlab.ins import Compensation, NavState, apply_correction
+from navlab.processing.loop import run_filter
+from navlab.processing.smoothing import smooth
 from navlab.rotations import R2zyx, rotvec2R, zyx2R
 from test_ins_filter import GnssDouble, _gnss, _imu, _imu_model, _init, _world
 
@@ -175,7 +178,7 @@ def test_csv_header_values_and_lever_arm(tmp_path):
         f.omega_IB_B - np.einsum("kji,j->ki", R_EB, [0, 0, 7.292115e-5]), [0.5, -0.3, -1.2]))
     np.testing.assert_allclose(da[:, 4:7], v_point, atol=2e-5)
     assert np.abs(da[:, 4:7] - di[:, 4:7]).max() > 0.2
-    with pytest.raises(KeyError, match="dvl"):
+    with pytest.raises(InputError, match="dvl"):
         export_csv(res, tmp_path / "x.csv", point="dvl")
     with pytest.raises(ValueError, match="solution"):
         export_csv(res, tmp_path / "x.csv", solution="both")

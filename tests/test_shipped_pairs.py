@@ -261,8 +261,8 @@ def test_no_warning_for_the_shipped_configuration(car_files):
     """The shipped car configuration fits: no warning (the same checks, no truth needed for the
     first two)."""
     from navlab.data import read_dataset
-    from navlab.estimation import run_estimator
-    from navlab.estimation.summary import fit_warnings
+    from navlab.processing.pipeline import run_estimator
+    from navlab.report.text import fit_warnings
 
     cfg, text = load_config(car_files / "good.yaml")
     res = run_estimator(cfg, text, base_dir=car_files)

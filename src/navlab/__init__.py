@@ -12,13 +12,10 @@ before navlab keeps numba's own setting.
 
 import os
 import sys
-from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
-try:
-    __version__ = version("navlab")
-except PackageNotFoundError:  # pragma: no cover - running from a source tree
-    __version__ = "0.0.0+unknown"
+#: the package version (pyproject.toml reads it from here; no importlib.metadata at start-up)
+__version__ = "0.3.0"
 
 __all__ = ["__version__", "numba_cache_dir"]
 

@@ -16,7 +16,8 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.stats import chi2
+
+from navlab.estimation.chi2 import chi2_ppf
 
 __all__ = ["mean_nis_band", "nis_selection"]
 
@@ -31,7 +32,7 @@ def mean_nis_band(count: int, dof: int, prob: float = 0.95,
     if not tolerance >= 1.0:
         raise ValueError(f"mean_nis_band: tolerance must be >= 1, got {tolerance}")
     a = (1.0 - prob) / 2.0
-    lo, hi = chi2.ppf([a, 1.0 - a], count * dof) / count
+    lo, hi = chi2_ppf(np.array([a, 1.0 - a]), count * dof) / count
     return float(lo) / tolerance, float(hi) * tolerance
 
 

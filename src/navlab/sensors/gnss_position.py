@@ -144,6 +144,7 @@ KIND = SensorKind(
     import_required=(("lat", "lon", "height"), ("p_ES_E",)),
     import_stream=import_position,
     position_fix=True,
+    truth_keys={"bias": "gauss_markov_N"},  # the model's optional N-E-D error block
     renamed={"p_EB_E": "p_ES_E", "sigma_p_EB_N": "sigma_p_ES_N", "sigma_p_EB_E": "sigma_p_ES_E",
              **RENAMED_VELOCITY},
 )

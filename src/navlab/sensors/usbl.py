@@ -134,5 +134,6 @@ KIND = SensorKind(
     simulate=simulate_usbl,
     model="navlab.estimation.models.position_fix:PositionFix",
     position_fix=True,
+    truth_keys={"bias": "gauss_markov_N"},  # the model's optional N-E-D error block
     renamed={"p_EB_E": "p_ES_E"},
 )

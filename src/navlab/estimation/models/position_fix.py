@@ -1,45 +1,74 @@
 """Position fix of a body point S (USBL/LBL transponder, GNSS antenna).
 
-Measurement: ``p_ES_E = p_EB_E + R_EB p_BS_B + R_EN b_N`` [m], ECEF, with an optional
-time-correlated error ``b_N`` (north, east, down at B; block ``"<stream>.bias"``: random
+Measurement: ``p_ES_E = p_EB_E + R_EB p_BS_B + R_EN b̂_N`` [m], ECEF, with an optional
+slowly varying error ``b_N`` (north, east, down in N at B; block ``"<stream>.bias"``: random
 constant, random walk or first-order Gauss–Markov — a GNSS position error that wanders over
 minutes, the simulators' ``gm_sigma_N``/``gm_tau``). The residual is formed **in E**
 (``z − h``, the stream's covariance is in E too), so no frame conversion of R is needed.
-Geometry and Jacobians: :mod:`._geometry`; derivations: ``docs/measurement_models.md``.
+
+Jacobian of the bias term: the true N frame is ``R_EN exp(S(Φ [δθ_x, δθ_y]))``
+(:func:`._geo.n_frame`), so ``R_EN,true b̂ ≈ R_EN (b̂ − S(b̂) Φ δθ)``: ``∂/∂pos`` gains
+``−R_EN S(b̂) Φ`` and ``∂/∂bias = R_EN``. Geometry and Jacobians: :mod:`._geo`; derivations:
+``docs/measurement_models.md``.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from typing import Any
 
+import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from navlab.earth import WGS84, Ellipsoid
 from navlab.estimation.blocks import StateBlock
-from navlab.rotations import skew
 
-from ._geometry import (
-    make_block,
-    n_frame_jacobian,
-    nav_R_EN,
-    position_jacobian,
-    read_sample,
-    sensor_position,
-    take_feedback,
-)
-from .base import ModelBase, NavContext
+from . import _geo
+from ._geometry import column_offsets, make_block
+from .base import Model, Nominal
 
 Array = NDArray[np.float64]
 
-# read_sample: re-exported for navlab.estimation.initial (its old home)
-__all__ = ["PositionFix", "read_sample"]
+__all__ = ["PositionFix", "position_kernel"]
 
 _NED = ("north", "east", "down")
 
 
-class PositionFix(ModelBase):
+@numba.njit(cache=True)
+def position_kernel(nom, rates, c, ic, z, aux, h, H):
+    """``h = p_ES_E (+ R_EN b̂_N)`` (3,) and ``H = [∂/∂pos, ∂/∂att, (∂/∂bias)]`` (3, 6 or 9).
+    ``c``: ``R_BS`` (9), ``p_BS_B`` (3), ellipsoid ``a``, ``f``, the bias column (−1: no
+    bias); ``ic``: the bias nominal (with the bias only)."""
+    Hp = np.empty((3, 3))
+    Ha = np.empty((3, 3))
+    _geo.sensor_position(nom, c[9:12], c[12], c[13], h, Hp, Ha)
+    _geo.put(H, 0, 0, Hp)
+    _geo.put(H, 0, 3, Ha)
+    k = int(c[14])
+    if k < 0:
+        return
+    R_EN = np.empty((3, 3))
+    R_NL = np.empty((3, 3))
+    Phi = np.empty((3, 2))
+    _geo.n_frame(nom, R_EN, R_NL, Phi)
+    b = np.empty(3)
+    for i in range(3):
+        b[i] = nom[ic[0] + i]
+    Rb = np.empty(3)
+    _geo.mv(R_EN, b, Rb)
+    S = np.empty((3, 3))
+    _geo.skew(b, S)
+    T = np.empty((3, 3))
+    _geo.mm(R_EN, S, T)  # R_EN S(b̂)
+    for i in range(3):
+        h[i] += Rb[i]
+        for j in range(2):
+            H[i, j] -= T[i, 0] * Phi[0, j] + T[i, 1] * Phi[1, j] + T[i, 2] * Phi[2, j]
+        for j in range(3):
+            H[i, k + j] = R_EN[i, j]
+
+
+class PositionFix(Model):
     """Position fix of the body point S: ``p_ES_E = p_EB_E + R_EB p_BS_B`` (ECEF, kind ``usbl``).
 
     ``stream``: the fix stream (field ``p_ES_E``, ``cov`` (N,3,3) in E or ``sigma`` (N,3),
@@ -50,25 +79,24 @@ class PositionFix(ModelBase):
     ``bias_sigma`` (3,) [m]: the fix's slowly varying error north, east, down as the block
     ``"<stream>.bias"`` (``None``: none, the fixes' errors are white); a random constant, a
     random walk (``bias_psd`` [m/√s]) or a first-order Gauss–Markov process (``bias_tau`` [s],
-    ``bias_sigma`` its stationary σ; the nominal then decays as ``e^{−Δt/τ}``). It is resolved
-    in N at B (the simulators use N at S: the difference is the angle |p_BS_B|/R_E, below
-    1e-6 rad). Undefined at the exact poles, where N is.
+    ``bias_sigma`` its stationary σ; the block's τ lets the filter decay its nominal as
+    ``e^{−Δt/τ}``). It is resolved in N at B (the simulators use N at S: the difference is the
+    angle |p_BS_B|/R_E, below 1e-6 rad). With the bias the model is undefined at the exact
+    poles, where N is (an error).
     """
 
     kinds: tuple[str, ...] = ("usbl",)
     field = "p_ES_E"
     size = 3
+    kernel = position_kernel
 
     def __init__(self, stream: Any, *, sigma: ArrayLike | None = None, min_quality: int = 1,
                  ellipsoid: Ellipsoid = WGS84, bias_sigma: ArrayLike | None = None,
                  bias_psd: ArrayLike = 0.0, bias_tau: float | None = None) -> None:
-        super().__init__(stream, sigma=sigma, min_quality=min_quality, require_field=True)
-        who = type(self).__name__
         self.ellipsoid = ellipsoid
-        self.bias = np.zeros(3)
-        self._tau: float | None = None
-        self._t_nominal: float | None = None  # the time the Gauss–Markov nominal refers to
-        self._block: StateBlock | None = None
+        self._estimated = bias_sigma is not None
+        super().__init__(stream, sigma=sigma, min_quality=min_quality)
+        who = type(self).__name__
         if bias_tau is not None:
             tau = float(bias_tau)
             if not np.isfinite(tau) or tau <= 0:
@@ -78,62 +106,26 @@ class PositionFix(ModelBase):
                                  "walk), not both")
             if bias_sigma is None:
                 raise ValueError(f"{who}: bias_tau needs bias_sigma (the stationary σ)")
-            self._tau = tau
-        if bias_sigma is not None:
-            self._block = make_block(self.bias_block, _NED, bias_sigma, bias_psd, self._tau)
-        elif np.any(np.asarray(bias_psd, dtype=float) != 0):
+            bias_tau = tau
+        if bias_sigma is None and np.any(np.asarray(bias_psd, dtype=float) != 0):
             raise ValueError(f"{who}: bias_psd needs bias_sigma (the initial σ)")
+        self._block = None if bias_sigma is None else make_block(
+            self.bias_block, _NED, bias_sigma, bias_psd, bias_tau,
+            truth=f"{self.name}.gauss_markov_N")
 
     @property
     def bias_block(self) -> str:
         return f"{self.name}.bias"
 
+    def columns(self) -> list[tuple[str, int]]:
+        return [("pos", 3), ("att", 3)] + ([(self.bias_block, 3)] if self._estimated else [])
+
+    def nominals(self) -> list[Nominal]:
+        return [Nominal(self.bias_block, np.zeros(3))] if self._estimated else []
+
     def blocks(self) -> list[StateBlock]:
         return [] if self._block is None else [self._block]
 
-    def _nominal(self, t: float) -> Array:
-        """The bias estimate at ``t`` (a Gauss–Markov one decayed from its time)."""
-        if self._tau is None or self._t_nominal is None:
-            return self.bias
-        return self.bias * np.exp(-(float(t) - self._t_nominal) / self._tau)
-
-    def _evaluate(self, ctx: NavContext, jacobian: bool, stream: Any = None,
-                  i: int | None = None) -> tuple[Array, dict[str, Array]]:
-        """``p_ES_E`` (3,) [m] (plus the estimated bias) and ``∂p_ES_E/∂δx``."""
-        h = sensor_position(ctx.nav, self.p_BS_B, self.ellipsoid)
-        if self._block is None:
-            return h, position_jacobian(ctx.nav, self.p_BS_B, self.ellipsoid) if jacobian \
-                else {}
-        R_EN = nav_R_EN(ctx.nav)
-        b = self._nominal(ctx.t)
-        h = h + R_EN @ b
-        if not jacobian:
-            return h, {}
-        H = position_jacobian(ctx.nav, self.p_BS_B, self.ellipsoid)
-        # the true N frame is R_EN exp(S(Φ δθ)): R_EN,true b ≈ R_EN (b − S(b) Φ δθ)
-        H["pos"] = H["pos"].copy()
-        H["pos"][:, :2] -= R_EN @ skew(b) @ n_frame_jacobian(ctx.nav)
-        H[self.bias_block] = R_EN
-        return h, H
-
-    def _begin_sample(self, ctx: NavContext, stream: Any, i: int) -> None:
-        """Move a Gauss–Markov nominal to this sample's time."""
-        if self._tau is not None:
-            self.bias = self._nominal(ctx.t)
-            self._t_nominal = float(ctx.t)
-
-    def estimates(self, t: float) -> dict[str, Array]:
-        """The bias estimate [m] N-E-D at ``t`` (the filter's epoch; ``{}`` without the block).
-        Side effect: a Gauss–Markov nominal is moved (decayed) to ``t``, so that this epoch's
-        feedback is added at its own time; ``t`` must not go backwards."""
-        if self._block is None:
-            return {}
-        if self._tau is not None:
-            self.bias = self._nominal(t)
-            self._t_nominal = float(t)
-        return {self.bias_block: self.bias.copy()}
-
-    def apply_feedback(self, dx: Mapping[str, ArrayLike]) -> None:
-        """``b̂ ← b̂ + δb``."""
-        if self._block is not None and (d := take_feedback(dx, self.bias_block, 3)) is not None:
-            self.bias = self.bias + d
+    def constants(self) -> Array:
+        return np.concatenate([super().constants(), [self.ellipsoid.a, self.ellipsoid.f],
+                               column_offsets(self.columns(), [self.bias_block])])
