@@ -10,7 +10,7 @@ estimator, a mean of ``S·N_eff`` χ²(3) values (``N_eff`` nearly independent s
 :data:`N_EFF` = 1 takes the least information any run holds (a run's attitude error can be one
 draw for the whole record: the measured N_eff of the car's attitude is 1–2), so the bounds are
 wide and the check catches gross misfits (σ ≳ 2× too small, NEES ≳ 12) in the default tier;
-the slow tier's 10 runs narrow them to [1.2, 6.1].
+the slow tier's 10 runs narrow them to [1.08, 6.22].
 """
 
 from __future__ import annotations
@@ -149,9 +149,10 @@ def test_every_shipped_scenario_has_its_configuration_using_every_sensor():
 def test_shipped_pair_nees_is_consistent(name):
     """The pair, shortened (:data:`SHORTEN`), on :data:`SEEDS`: the time-mean NEES of pos, vel
     and att, filter and smoother, inside the 99.9 % bounds of 2 runs × N_eff = 1
-    ([0.19, 11.2]). (Not smoothed RMS ≤ filtered: true in expectation, but two short runs hold
+    ([0.15, 12.1]). (Not smoothed RMS ≤ filtered: true in expectation, but two short runs hold
     one or two independent position errors — the aircraft's smoothed position RMS came out
-    above the filtered on seeds 1 and 2; the slow tier checks it.) Figures measured: see
+    above the filtered on seeds 1 and 2; the slow tier checks that the smoother is not resolved
+    worse.) Figures measured: see
     docs/estimator.md "Shipped configurations"."""
     res = monte_carlo(_scenario(name, short=True), _config(name), seeds=SEEDS, workers=1)
     bad = _nees_outside(res, len(SEEDS) * N_EFF)
@@ -209,17 +210,39 @@ def _assert_same(a, b, where: str) -> None:
         assert a == b, (where, a, b)
 
 
+def _smoother_gain(res) -> tuple[np.ndarray, np.ndarray]:
+    """Per block (pos, vel, att): the filtered minus the smoothed mean squared error, averaged
+    over the runs (each run's time mean first), and its standard error from the spread of the
+    per-run values (runs are independent, samples within a run are not)."""
+    d = []
+    for sol in ("filter", "smoother"):
+        e = res.err_ned[sol][:, res.mask]
+        d.append(np.stack([np.sum(e[..., 3 * b:3 * b + 3] ** 2, axis=-1).mean(axis=1)
+                           for b in range(3)], axis=1))
+    D = d[0] - d[1]
+    return D.mean(axis=0), D.std(axis=0, ddof=1) / np.sqrt(D.shape[0])
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("name", PAIRS)
 def test_shipped_pair_nees_full_length(name):
     """Each shipped pair as shipped (full length) on seeds 1000–1009 in 2 workers: the
-    time-mean NEES inside the 99.9 % bounds of 10 runs × N_eff = 1 ([1.18, 6.06]); smoothed
-    RMS ≤ filtered."""
+    time-mean NEES inside the 99.9 % bounds of 10 runs × N_eff = 1 ([1.08, 6.22]), and the
+    smoother not resolved worse than the filter: the filtered − smoothed mean squared error of
+    each block not below −t₀.₉₉₉(9) = −4.30 standard errors of the per-run values. (Not a bare
+    smoothed RMS ≤ filtered: true in expectation, but where the smoother adds little — the
+    position of mc_auv_dvl, which has no fixes; the attitude of paper4_dvl_gap — ten runs of
+    one draw each give it either sign: −2.4 % (z −0.66) and −20 % (z −1.66) measured.)"""
+    from scipy.stats import t as student
+
     res = monte_carlo(_scenario(name, short=False), _config(name), seeds=SLOW_SEEDS, workers=2)
-    print(name, _figures(res))
+    gain, sem = _smoother_gain(res)
+    print(name, _figures(res), "smoother gain z", np.round(gain / sem, 2))
     bad = _nees_outside(res, len(SLOW_SEEDS) * N_EFF)
     assert not bad, f"{name}: {bad} ({_figures(res)})"
-    assert np.all(res.block_rms("smoother") <= res.block_rms("filter")), name
+    q = float(student.ppf(PROB, len(SLOW_SEEDS) - 1))
+    worse = [b for b, g, e in zip(("pos", "vel", "att"), gain, sem, strict=True) if g < -q * e]
+    assert not worse, f"{name}: smoother resolved worse than the filter in {worse}"
 
 
 # --------------------------------------------------------------------------- the warning

@@ -144,6 +144,23 @@ def make_block(name: str, components: int | Sequence[str], sigma: ArrayLike,
     return replace(b, nominal0=nominal0, oplus=oplus, truth=truth, shared=shared)
 
 
+def check_tau(tau: Any, sigma: Any, psd: ArrayLike, who: str, what: str) -> float | None:
+    """A Gauss–Markov option ``<what>_tau`` [s] checked against its ``<what>_sigma`` and
+    ``<what>_psd`` (``None``: not Gauss–Markov): a finite time > 0, not with a random-walk PSD,
+    and with the stationary σ given."""
+    if tau is None:
+        return None
+    t = float(tau)
+    if not np.isfinite(t) or t <= 0:
+        raise ValueError(f"{who}.{what}_tau must be a finite time > 0 s, got {tau}")
+    if np.any(np.asarray(psd, dtype=float) != 0):
+        raise ValueError(f"{who}: give {what}_tau (Gauss–Markov) or {what}_psd (random walk), "
+                         "not both")
+    if sigma is None:
+        raise ValueError(f"{who}: {what}_tau needs {what}_sigma (the stationary σ)")
+    return t
+
+
 def check_gyro_blocks(blocks: Sequence[str], who: str) -> tuple[str, ...]:
     """``blocks`` as a tuple after checking each is one of :data:`GYRO_BLOCKS`."""
     if isinstance(blocks, str):

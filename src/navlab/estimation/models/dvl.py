@@ -29,7 +29,7 @@ from navlab.estimation.blocks import StateBlock
 from navlab.rotations import rotvec2R
 
 from . import _geo
-from ._geometry import GYRO_BLOCKS, column_offsets, gyro_columns, make_block, vec3
+from ._geometry import GYRO_BLOCKS, check_tau, column_offsets, gyro_columns, make_block, vec3
 from .base import Model, Nominal
 
 Array = NDArray[np.float64]
@@ -197,15 +197,7 @@ class DvlBottomTrack(Model):
         self.R_mis0 = rotvec2R(vec3(misalignment0, f"{who}.misalignment0"))
         self._blocks: list[StateBlock] = []
         for what, (s0, q, tau) in opts.items():
-            if tau is not None:
-                tau = float(tau)
-                if not np.isfinite(tau) or tau <= 0:
-                    raise ValueError(f"{who}.{what}_tau must be a finite time > 0 s, got {tau}")
-                if np.any(np.asarray(q, dtype=float) != 0):
-                    raise ValueError(f"{who}: give {what}_tau (Gauss–Markov) or {what}_psd "
-                                     "(random walk), not both")
-                if s0 is None:
-                    raise ValueError(f"{who}: {what}_tau needs {what}_sigma (the stationary σ)")
+            tau = check_tau(tau, s0, q, who, what)
             if s0 is not None:
                 rot = what == "misalignment"
                 self._blocks.append(make_block(

@@ -24,7 +24,7 @@ from navlab.earth import WGS84, Ellipsoid
 from navlab.estimation.blocks import StateBlock
 
 from . import _geo
-from ._geometry import column_offsets, make_block
+from ._geometry import check_tau, column_offsets, make_block
 from .base import Model, Nominal
 
 Array = NDArray[np.float64]
@@ -97,16 +97,7 @@ class PositionFix(Model):
         self._estimated = bias_sigma is not None
         super().__init__(stream, sigma=sigma, min_quality=min_quality)
         who = type(self).__name__
-        if bias_tau is not None:
-            tau = float(bias_tau)
-            if not np.isfinite(tau) or tau <= 0:
-                raise ValueError(f"{who}.bias_tau must be a finite time > 0 s, got {bias_tau}")
-            if np.any(np.asarray(bias_psd, dtype=float) != 0):
-                raise ValueError(f"{who}: give bias_tau (Gauss–Markov) or bias_psd (random "
-                                 "walk), not both")
-            if bias_sigma is None:
-                raise ValueError(f"{who}: bias_tau needs bias_sigma (the stationary σ)")
-            bias_tau = tau
+        bias_tau = check_tau(bias_tau, bias_sigma, bias_psd, who, "bias")
         if bias_sigma is None and np.any(np.asarray(bias_psd, dtype=float) != 0):
             raise ValueError(f"{who}: bias_psd needs bias_sigma (the initial σ)")
         self._block = None if bias_sigma is None else make_block(
