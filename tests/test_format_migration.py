@@ -128,7 +128,7 @@ def test_old_kind_in_a_scenario_names_the_new_kind():
 
 
 def test_old_model_name_in_an_estimator_config_names_the_new_name(tmp_path):
-    from navlab.estimation.config import parse_config
+    from navlab.estimation.config import ConfigError, parse_config
     from navlab.estimation.ins_filter import run_estimator
     from navlab.estimation.models import get_model
 
@@ -137,7 +137,8 @@ def test_old_model_name_in_an_estimator_config_names_the_new_name(tmp_path):
         get_model("dvl")
     cfg = parse_config({"dataset": str(V1 / "dataset.h5"), "streams": {"dvl": {"model": "dvl"}},
                         "init": {"mode": "truth"}})
-    with pytest.raises(KeyError, match=r"streams\.dvl.*write model: dvl_bottom_track"):
+    # at the configuration boundary the old name is an input error (exit 2), naming the field
+    with pytest.raises(ConfigError, match=r"streams\.dvl.*write model: dvl_bottom_track"):
         run_estimator(cfg)
 
 
