@@ -128,7 +128,7 @@ def baseline_src(stack: ExitStack) -> tuple[Path, str]:
 #: run by each code version: the estimator's own timing of its last result file (wall [s])
 STAGES = textwrap.dedent("""
     import json, sys
-    from navlab.estimation.result import Result
+    from navlab.processing.result import Result
     meta = Result.read(sys.argv[1]).meta
     print(json.dumps({k: meta.get(k) for k in ("filter_s", "smoother_s")}))
 """)

@@ -41,7 +41,7 @@ SCENARIO = textwrap.dedent("""
 
 CHILD = SCENARIO + textwrap.dedent("""
     import json, resource, sys, time
-    from navlab.estimation.config import parse_config
+    from navlab.processing.config import parse_config
     from navlab.processing.pipeline import run_estimator
     from navlab.sim.run import simulate
 

@@ -39,7 +39,7 @@ SIMULATE = SCENARIO + textwrap.dedent("""
 
 PROCESS = textwrap.dedent("""
     import json, resource, sys, time
-    from navlab.estimation.config import parse_config
+    from navlab.processing.config import parse_config
     from navlab.processing.pipeline import run_estimator
 
     path, out, rate = sys.argv[1], sys.argv[2], sys.argv[3]

@@ -22,7 +22,7 @@ CHILD = textwrap.dedent("""
     from pathlib import Path
     import navlab
     from navlab.data import write_dataset
-    from navlab.estimation.config import load_config
+    from navlab.processing.config import load_config
     from navlab.processing.pipeline import run_estimator
     from navlab.report import make_report
     from navlab.sim.run import simulate

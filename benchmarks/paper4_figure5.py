@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from navlab.estimation.config import EstimatorConfig, parse_config
+from navlab.processing.config import EstimatorConfig, parse_config
 from navlab.processing.pipeline import run_estimator
 from navlab.report.errors import truth_errors
 from navlab.sim.run import build_sensor, simulate

@@ -7,8 +7,8 @@ import pytest
 
 from navlab.data import DatasetError
 from navlab.earth import OMEGA_IE, normal_gravity
-from navlab.estimation.config import ConfigError
 from navlab.ins.alignment import coarse_alignment
+from navlab.processing.config import ConfigError
 from navlab.rotations import R2rotvec, zyx2R
 
 
@@ -221,7 +221,7 @@ def _car(seed: int = 4, static_s: float = 20.0, v0: float = 0.0, end_static: boo
 
 
 def _auto_cfg(spec: str = "consumer", **init):
-    from navlab.estimation.config import parse_config
+    from navlab.processing.config import parse_config
 
     return parse_config({
         "imu": {"stream": "imu", "spec": spec},
@@ -242,7 +242,7 @@ def test_auto_init_from_the_first_imu_sample(car):
     heading from the first steady GNSS course ≥ 3 m/s carried back through the 45° turn,
     position = first fix − lever arm. Errors against the truth at the first IMU sample."""
     from navlab import nvector as nv
-    from navlab.estimation.initial import init_from_config
+    from navlab.processing.initial import init_from_config
     from navlab.processing.pipeline import run_estimator
 
     cfg = _auto_cfg()
@@ -284,7 +284,7 @@ def test_auto_init_from_the_first_imu_sample(car):
 
 
 def test_auto_init_needs_a_static_start_and_motion():
-    from navlab.estimation.initial import init_from_config
+    from navlab.processing.initial import init_from_config
 
     moving = _car(static_s=0.0, v0=2.0)
     cfg = _auto_cfg()
@@ -313,7 +313,7 @@ def test_auto_init_needs_a_static_start_and_motion():
 
 
 def test_auto_init_config_is_validated():
-    from navlab.estimation.config import ConfigError
+    from navlab.processing.config import ConfigError
 
     with pytest.raises(ConfigError, match=r"init\.heading"):
         _auto_cfg(heading="magnetic")
@@ -324,7 +324,7 @@ def test_auto_init_config_is_validated():
 def test_auto_init_heading_from_a_compass_when_parked():
     """Parked (never moving: no course), consumer gyros: the heading comes from the compass
     samples in the static window, with the σ given for its correlated errors."""
-    from navlab.estimation.initial import init_from_config
+    from navlab.processing.initial import init_from_config
 
     ds = _car(end_static=True, compass=True, seed=9)
     cfg = _auto_cfg(heading_stream_sigma_deg=1.2)
@@ -335,7 +335,7 @@ def test_auto_init_heading_from_a_compass_when_parked():
     e = R2rotvec(np.asarray(ds.truth.arrays["R_NB"][0]) @ ini.nav.R_NB.T)
     assert abs(e[2]) < 3.0 * ini.sigma_att_N[2]
     # what the result's meta['alignment'] and the report get: the same findings, as data
-    from navlab.estimation.initial import alignment_summary
+    from navlab.processing.initial import alignment_summary
     from navlab.units import from_si
 
     al = alignment_summary(ini)
@@ -348,7 +348,7 @@ def test_auto_init_heading_from_a_compass_when_parked():
 def test_auto_init_gyrocompasses_a_navigation_grade_imu():
     """A navigation-grade IMU parked for 40 s at 52°: gyrocompassing (σ ≈ 0.12°) is chosen; the
     filter re-observes it through the window's data, so its initial heading σ is 3× that."""
-    from navlab.estimation.initial import init_from_config
+    from navlab.processing.initial import init_from_config
 
     ds = _car(end_static=True, imu="navigation", seed=2)
     cfg = _auto_cfg("navigation")
@@ -391,8 +391,8 @@ def test_valid_rows_follow_the_models_sample_rules(form):
     sample (quality, NaN value, NaN σ/covariance), and a negative variance names its sample."""
     from types import SimpleNamespace
 
-    from navlab.estimation.initial import _valid_rows
     from navlab.estimation.models._geometry import read_sample
+    from navlab.processing.initial import _valid_rows
 
     rng = np.random.default_rng(3)
     n = 12

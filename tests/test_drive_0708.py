@@ -210,7 +210,7 @@ def score_aligned_all_gnss():
 
 @pytest.mark.slow
 def test_aligned_run_starts_at_the_first_imu_sample_without_a_typed_state(ds, run_aligned):
-    from navlab.estimation.initial import init_from_config
+    from navlab.processing.initial import init_from_config
 
     cfg, res, s = run_aligned
     ini = cfg.init

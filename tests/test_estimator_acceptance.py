@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from navlab.estimation.config import parse_config
+from navlab.processing.config import parse_config
 from navlab.processing.pipeline import run_estimator
 from navlab.sim.run import simulate
 from navlab.sim.scenario import parse_scenario

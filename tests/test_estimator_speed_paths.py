@@ -163,8 +163,8 @@ class _GMModel:
                                                                  bias_model="gauss_markov"),
                                   dict(bias_model="random_constant")])
 def test_layout_F_Q_with_the_compiled_terms_equals_F_and_Q(spec):
-    from navlab.estimation.config import ImuModelConfig
-    from navlab.estimation.initial import FilterInit
+    from navlab.processing.config import ImuModelConfig
+    from navlab.processing.initial import FilterInit
 
     imu = ImuModelConfig(spec="tactical", **spec).error_model()
     nav, comp, mean = _chunk(mis=spec.get("misalignment", False))
@@ -198,8 +198,8 @@ def test_F_Q_names_non_finite_terms():
 
 def _full_nominal_layout(nav, comp):
     """A NominalLayout with every INS block (scale factors and misalignments included)."""
-    from navlab.estimation.config import ImuModelConfig
-    from navlab.estimation.initial import FilterInit
+    from navlab.processing.config import ImuModelConfig
+    from navlab.processing.initial import FilterInit
 
     imu = ImuModelConfig(spec="tactical", scale_factors=True, misalignment=True).error_model()
     lay = build_layout(FilterInit(nav, np.ones(3), np.ones(3), np.ones(3)), imu, [])
@@ -353,9 +353,9 @@ def _short_run(out_rate, imu_extra, filt_extra, duration=40.0, latency="0.0037 s
     against the generic assembly first) and the smoother."""
     from threadpoolctl import threadpool_limits
 
-    from navlab.estimation.config import parse_config
-    from navlab.estimation.initial import init_from_config
     from navlab.estimation.models import build_model
+    from navlab.processing.config import parse_config
+    from navlab.processing.initial import init_from_config
     from navlab.processing.smoothing import smooth
     from navlab.sim.run import simulate
     from navlab.sim.scenario import parse_scenario

@@ -12,7 +12,6 @@ import pytest
 
 from navlab import nvector as nv
 from navlab.earth import OMEGA_IE
-from navlab.estimation.result import Result, Solution
 from navlab.export import (
     SBET_DTYPE,
     SBET_FIELDS,
@@ -28,6 +27,7 @@ from navlab.export import (
     write_sbet,
     write_smrmsg,
 )
+from navlab.processing.result import Result, Solution
 from navlab.rotations import R2zyx, rot_z, zyx2R
 
 LAT0, LON0, H0 = np.deg2rad(59.9), np.deg2rad(10.7), 120.0

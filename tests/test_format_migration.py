@@ -77,7 +77,7 @@ def test_writing_a_migrated_dataset_gives_a_version_2_file(tmp_path, caplog):
 
 
 def test_a_version_1_result_reads_with_accel_blocks(tmp_path):
-    from navlab.estimation.result import Result
+    from navlab.processing.result import Result
     from navlab.report import make_report
 
     res = Result.read(V1 / "result.h5")
@@ -128,8 +128,8 @@ def test_old_kind_in_a_scenario_names_the_new_kind():
 
 
 def test_old_model_name_in_an_estimator_config_names_the_new_name(tmp_path):
-    from navlab.estimation.config import ConfigError, parse_config
     from navlab.estimation.models import get_model
+    from navlab.processing.config import ConfigError, parse_config
     from navlab.processing.pipeline import run_estimator
 
     with pytest.raises(KeyError, match="'dvl' is now called 'dvl_bottom_track': write model: "

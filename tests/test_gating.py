@@ -17,7 +17,6 @@ import pytest
 from scipy.stats import chi2
 
 from navlab.estimation import ErrorState, KalmanFilter, random_walk, rts_smooth
-from navlab.estimation.config import parse_config
 from navlab.estimation.gating import (
     GateCheck,
     GateMonitor,
@@ -26,6 +25,7 @@ from navlab.estimation.gating import (
     matching_inflation,
     trend_test,
 )
+from navlab.processing.config import parse_config
 from navlab.processing.pipeline import run_estimator
 
 RNG = np.random.default_rng
@@ -487,7 +487,7 @@ def test_drift_readmission_adds_a_zero_length_epoch_in_the_loop():
 
 
 def test_gate_options_are_validated_with_their_key():
-    from navlab.estimation.config import ConfigError
+    from navlab.processing.config import ConfigError
 
     base = {"imu": {"stream": "imu", "spec": "tactical"},
             "streams": {"gnss": {"model": "gnss_position"}}, "init": {"mode": "truth"}}

@@ -106,7 +106,7 @@ class Files:
 def files(tmp_path_factory: pytest.TempPathFactory) -> Files:
     from navlab.data import write_dataset
     from navlab.data.container import FORMAT_NAME, FORMAT_VERSION
-    from navlab.estimation.config import parse_config
+    from navlab.processing.config import parse_config
     from navlab.processing.pipeline import run_estimator
     from navlab.sim.run import simulate
     from navlab.sim.scenario import parse_scenario

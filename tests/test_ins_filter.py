@@ -20,15 +20,15 @@ from scipy.stats import chi2
 from navlab import nvector as nv
 from navlab.data import Stream
 from navlab.estimation.blocks import random_constant
-from navlab.estimation.config import (
+from navlab.estimation.models.base import Model, Nominal
+from navlab.ins import Compensation, NavState, apply_correction, nav_error
+from navlab.processing.config import (
     ConfigError,
     FilterConfig,
     InitConfig,
     parse_config,
 )
-from navlab.estimation.initial import FilterInit, init_from_config
-from navlab.estimation.models.base import Model, Nominal
-from navlab.ins import Compensation, NavState, apply_correction, nav_error
+from navlab.processing.initial import FilterInit, init_from_config
 from navlab.processing.loop import build_layout, run_filter
 from navlab.processing.nominal import NominalLayout
 from navlab.processing.smoothing import smooth
@@ -846,9 +846,9 @@ def test_run_estimator_pipeline_with_registry_model(tmp_path):
     """Dataset file + YAML configuration → result file and CSV, with the registry's
     ``gnss_position`` model."""
     from navlab.data import Dataset, Truth
-    from navlab.estimation.config import parse_config
-    from navlab.estimation.result import CSV_HEADER, Result
+    from navlab.processing.config import parse_config
     from navlab.processing.pipeline import run_estimator
+    from navlab.processing.result import CSV_HEADER, Result
 
     _, truth, _ = _world("car")
     sel = np.arange(0, truth.t.size, 10)

@@ -18,7 +18,7 @@ import yaml
 from scipy.stats import chi2
 
 import navlab
-from navlab.estimation.config import ConfigError, load_config, parse_config
+from navlab.processing.config import ConfigError, load_config, parse_config
 from navlab.sim.scenario import load_scenario, parse_scenario
 from navlab.verify import (
     effective_epochs,

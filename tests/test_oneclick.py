@@ -25,7 +25,6 @@ from typer.testing import CliRunner
 
 from navlab import nvector as nv
 from navlab.cli import app
-from navlab.estimation.result import CSV_HEADER, Result, Solution
 from navlab.oneclick import (
     OneClickConfigError,
     OneClickError,
@@ -38,6 +37,7 @@ from navlab.oneclick import (
 )
 from navlab.oneclick.importing import import_inputs
 from navlab.oneclick.preprocess import in_windows, preprocess
+from navlab.processing.result import CSV_HEADER, Result, Solution
 from navlab.report.errors import truth_errors
 from navlab.sim.run import simulate
 from navlab.sim.scenario import load_scenario
@@ -290,7 +290,7 @@ def test_readmitted_samples_excluded_from_mean_nis_and_lockouts_from_records():
     construction): they are left out of the mean NIS and counted as outliers. Lock-outs are
     the records whose reason is a timeout — a stream merely named like one is not."""
     from navlab.estimation.gating import Readmission
-    from navlab.estimation.result import readmission_table
+    from navlab.processing.result import readmission_table
 
     rng = np.random.default_rng(4)
     K, m = 1000, 3

@@ -23,9 +23,9 @@ from typer.testing import CliRunner
 import navlab.data as nd
 from navlab import memory, outputs
 from navlab.cli import app
-from navlab.estimation.result import export_csv
 from navlab.export import write_geojson, write_kml, write_sbet
 from navlab.plots.results import plot_sigma
+from navlab.processing.result import export_csv
 from navlab.sim.scenario import load_scenario, shipped_scenarios
 from test_dataset import full_dataset
 from test_report import synthetic_run
@@ -42,10 +42,10 @@ def _no_work(*_a, **_k):
 def no_work(monkeypatch):
     """Every command's first real work fails the test if it is reached."""
     import navlab.demo
-    import navlab.estimation.result
     import navlab.oneclick
     import navlab.oneclick.pipeline
     import navlab.processing.pipeline
+    import navlab.processing.result
     import navlab.report.build
     import navlab.sim.run
     import navlab.verify.montecarlo
@@ -55,7 +55,7 @@ def no_work(monkeypatch):
                       (navlab.oneclick.pipeline, "import_inputs"), (navlab.report.build, "_load"),
                       (navlab.verify.montecarlo, "monte_carlo"), (navlab.demo, "run_demo")):
         monkeypatch.setattr(mod, name, _no_work)
-    monkeypatch.setattr(navlab.estimation.result.Result, "read", _no_work)
+    monkeypatch.setattr(navlab.processing.result.Result, "read", _no_work)
 
 
 def _run(args, cwd: Path | None = None, monkeypatch=None):
@@ -393,7 +393,7 @@ _WRITERS = {
 def test_every_writer_is_atomic(tmp_path, report_inputs, fmt, monkeypatch):
     """Every exporter, the HDF5 result and the plots: a failure just before the replace (after
     the temporary file is written) leaves the old file and no temporary file."""
-    from navlab.estimation.result import Result
+    from navlab.processing.result import Result
 
     res = Result.read(report_inputs[0])
     target = tmp_path / f"out.{fmt}"
@@ -419,7 +419,7 @@ def test_sigkill_during_an_export_leaves_the_old_file(tmp_path, report_inputs):
     target = tmp_path / "track.kml"
     target.write_bytes(b"the old file")
     body = f"""
-        from navlab.estimation.result import Result
+        from navlab.processing.result import Result
         from navlab.export import write_kml
         write_kml(Result.read({str(result)!r}).solution("smoother"), {str(target)!r})
     """
@@ -478,7 +478,7 @@ def test_write_through_a_symbolic_link_keeps_the_link(tmp_path):
 def test_created_files_honour_the_umask(tmp_path, report_inputs, umask):
     """Every kind of output file gets 0666 & ~umask (mkstemp's 0600 never shows); a replaced
     file keeps its own mode."""
-    from navlab.estimation.result import Result
+    from navlab.processing.result import Result
     from navlab.report import make_report
 
     result = report_inputs[0]
@@ -552,7 +552,7 @@ def test_process_refuses_output_rows_that_would_not_fit(tmp_path, monkeypatch):
     res = _run(["process", tmp_path / "cfg.yaml", "-o", tmp_path / "r.h5"])
     _refused(res, "the estimator run", "20000 output rows", "needs about",
              f"{memory.ENV}=10 MB", "filter.output_rate_hz")
-    from navlab.estimation.config import parse_config
+    from navlab.processing.config import parse_config
 
     cfg = parse_config({"streams": {"gnss": {"model": "gnss_position"}},
                         "filter": {"output_rate_hz": 1}})

@@ -117,8 +117,8 @@ def test_gauss_markov_blocks_have_the_gm_dynamics():
 def _bound_dvl(**options):
     """A DVL model bound to a full filter layout (INS blocks + its own) and the nominal vector
     at a moving, rotated navigation state (velocity over ground ≈ 2 m/s in B)."""
-    from navlab.estimation.initial import FilterInit
     from navlab.ins import Compensation, NavState
+    from navlab.processing.initial import FilterInit
     from navlab.processing.loop import build_layout
     from navlab.processing.nominal import NominalLayout
     from navlab.sensors.imu import ImuErrorModel

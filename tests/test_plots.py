@@ -18,7 +18,6 @@ import pytest
 
 from navlab import nvector as nv
 from navlab.data import Dataset, Stream, Truth
-from navlab.estimation.result import Result, Solution
 from navlab.plots import results as rp
 from navlab.plots.ins import free_inertial
 from navlab.plots.lines import (
@@ -32,6 +31,7 @@ from navlab.plots.lines import (
 )
 from navlab.plots.style import COLORS
 from navlab.plots.truth import block_truth
+from navlab.processing.result import Result, Solution
 from navlab.report.errors import wrap_angle
 from navlab.rotations import R2zyx, rotvec2R
 from test_export import circle_truth, solution_from_truth

@@ -107,7 +107,7 @@ def _shipped(name: str) -> tuple[dict, Path]:
 
 
 def _simulated(scenario: dict, config: Path, t_end: float | None = None):
-    from navlab.estimation.config import load_config
+    from navlab.processing.config import load_config
     from navlab.sim.run import simulate
     from navlab.sim.scenario import parse_scenario
 
@@ -122,7 +122,7 @@ def demo_auv_300s():
     the reference code did not let that Gauss–Markov bias's nominal decay (issue 9 names it a
     defect; the rebuilt core decays every block with a ``tau``), so with ``bias_tau`` the two
     differ by design (up to 2 cm in position)."""
-    from navlab.estimation.config import parse_config
+    from navlab.processing.config import parse_config
     from navlab.yamlfile import load_yaml
 
     scenario, config = _shipped("demo_auv")
@@ -255,8 +255,8 @@ def compute(ds: Any, cfg: Any) -> dict[str, np.ndarray]:
     """Filter + smoother on ``ds`` with ``cfg``; the compared values (see the module doc)."""
     from threadpoolctl import threadpool_limits
 
-    from navlab.estimation.initial import pos_jacobian_NED
-    from navlab.estimation.result import make_result
+    from navlab.processing.initial import pos_jacobian_NED
+    from navlab.processing.result import make_result
 
     try:
         from navlab.processing.loop import run_filter

@@ -17,7 +17,7 @@ from scipy.stats import chi2
 from navlab import nvector as nv
 from navlab.data import Dataset, Series, Stream, Truth
 from navlab.errors import InputError
-from navlab.estimation.result import Result
+from navlab.processing.result import Result
 from navlab.report import innovation_stats, make_report, reference_errors, truth_errors
 from navlab.rotations import R2zyx
 from test_export import RADIUS, SPEED, circle_truth, solution_from_truth
@@ -330,7 +330,7 @@ def test_end_to_end_filter_run_report(tmp_path):
     """A real filter + smoother run (test_result's car/GNSS case, with one outlier at 30 s):
     the report scores it against the simulated truth; a consistent filter has RMS/mean σ of
     order one, the smoother beats the filter, and the outlier is counted as rejected."""
-    from navlab.estimation.result import make_result
+    from navlab.processing.result import make_result
     from test_ins_filter import _world
     from test_result import _run
 

@@ -1,4 +1,4 @@
-"""The estimator result: σ mappings, HDF5 round trip, CSV export (navlab.estimation.result)."""
+"""The estimator result: σ mappings, HDF5 round trip, CSV export (navlab.processing.result)."""
 
 from __future__ import annotations
 
@@ -10,9 +10,11 @@ import pytest
 
 from navlab import nvector as nv
 from navlab.errors import InputError
-from navlab.estimation.config import FilterConfig
-from navlab.estimation.initial import pos_jacobian_NED
-from navlab.estimation.result import (
+from navlab.ins import Compensation, NavState, apply_correction
+from navlab.processing.config import FilterConfig
+from navlab.processing.initial import pos_jacobian_NED
+from navlab.processing.loop import run_filter
+from navlab.processing.result import (
     CSV_HEADER,
     Result,
     dataset_hash,
@@ -20,8 +22,6 @@ from navlab.estimation.result import (
     export_csv,
     make_result,
 )
-from navlab.ins import Compensation, NavState, apply_correction
-from navlab.processing.loop import run_filter
 from navlab.processing.smoothing import smooth
 from navlab.rotations import R2zyx, rotvec2R, zyx2R
 from test_ins_filter import GnssDouble, _gnss, _imu, _imu_model, _init, _world
@@ -204,7 +204,7 @@ def test_filter_solution_sigma_matches_truth_errors():
 def test_solution_from_compact_rows_equals_the_one_from_full_covariances():
     """``make_result`` uses the compact per-row covariance (σ² and 3×3 pos/vel/att blocks);
     the solution from the full rebuilt covariances must be the same."""
-    from navlab.estimation.result import solution_from_arrays
+    from navlab.processing.result import solution_from_arrays
 
     run, sm = _run()
     res = make_result(run, sm)

@@ -19,11 +19,11 @@ import pytest
 from navlab import sensors
 from navlab.data import FieldSpec, Stream, read_dataset
 from navlab.data.kinds import get_kind
-from navlab.estimation.config import parse_config
 from navlab.estimation.models import build_model, get_model, model_names
 from navlab.estimation.models._geometry import make_block
 from navlab.estimation.models.base import Model, Nominal
 from navlab.processing._kernels import NAV_Z
+from navlab.processing.config import parse_config
 from navlab.processing.pipeline import run_estimator
 from navlab.report import make_report
 from navlab.sensors.base import (

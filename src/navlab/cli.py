@@ -227,8 +227,8 @@ def process(
     """Estimate: strapdown INS + Kalman filter + optimal smoother on a dataset."""
     from rich.console import Console
 
-    from navlab.estimation.config import ConfigError, load_config
     from navlab.memory import check_estimator_memory
+    from navlab.processing.config import ConfigError, load_config
     from navlab.processing.pipeline import run_estimator
     from navlab.report.text import print_summary
 
@@ -270,8 +270,8 @@ def export(
     check_outputs_or_exit(files={"-o": output}, inputs={"the result": result})
     from rich.console import Console
 
-    from navlab.estimation.result import Result, export_csv
     from navlab.export import write_geojson, write_kml, write_sbet
+    from navlab.processing.result import Result, export_csv
 
     writers = {".kml": write_kml, ".geojson": write_geojson, ".json": write_geojson,
                ".sbet": write_sbet}

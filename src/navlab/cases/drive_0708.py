@@ -27,7 +27,7 @@ import navlab.io as nio
 import navlab.nvector as nv
 import navlab.preproc as npp
 from navlab.data import Dataset, Stream
-from navlab.estimation.config import EstimatorConfig, parse_config, read_config_data
+from navlab.processing.config import EstimatorConfig, parse_config, read_config_data
 from navlab.report.errors import reference_errors
 from navlab.rotations import zyx2R
 
@@ -197,7 +197,7 @@ def load_config(ds: Dataset, path: str | Path = CONFIG_PATH, **overrides: Any
 
 
 def estimate(ds: Dataset, cfg: EstimatorConfig, text: str = "") -> Any:
-    """Filter + smoother on the prepared dataset; the :class:`~navlab.estimation.result.Result`."""
+    """Filter + smoother on the prepared dataset; the :class:`~navlab.processing.result.Result`."""
     from navlab.processing.pipeline import run_estimator
 
     return run_estimator(cfg, text, dataset=ds)

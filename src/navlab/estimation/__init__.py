@@ -54,10 +54,10 @@ _PIPELINE = {
     "run_estimator": "navlab.processing.pipeline",
     "run_filter": "navlab.processing.loop",
     "smooth": "navlab.processing.smoothing",
-    "Result": "navlab.estimation.result",
-    "export_csv": "navlab.estimation.result",
-    "load_config": "navlab.estimation.config",
-    "parse_config": "navlab.estimation.config",
+    "Result": "navlab.processing.result",
+    "export_csv": "navlab.processing.result",
+    "load_config": "navlab.processing.config",
+    "parse_config": "navlab.processing.config",
 }
 
 

@@ -1,6 +1,6 @@
 """Export a navigation solution: KML and GeoJSON tracks, Applanix SBET (+ smrmsg σ) files.
 
-Every writer takes a :class:`~navlab.estimation.result.Solution` and optionally the lever arm
+Every writer takes a :class:`~navlab.processing.result.Solution` and optionally the lever arm
 ``p_BS_B`` [m] of the exported point; errors name the file. Details: ``docs/report_and_export.md``.
 """
 

@@ -24,9 +24,9 @@ from pydantic import (
 )
 
 from navlab.errors import InputError
-from navlab.estimation.config import ConfigError, EstimatorConfig, parse_config
 from navlab.io import FORMATS, TextFormat
 from navlab.preproc import POLICIES
+from navlab.processing.config import ConfigError, EstimatorConfig, parse_config
 from navlab.schema import format_validation_errors, read_yaml_file
 
 __all__ = [
@@ -293,7 +293,7 @@ class VerdictConfig(_Strict):
 
 class OneClickConfig(_Strict):
     """The whole one-click configuration. ``estimator``: an estimator configuration
-    (:class:`~navlab.estimation.config.EstimatorConfig`, inline) or the path of its YAML file;
+    (:class:`~navlab.processing.config.EstimatorConfig`, inline) or the path of its YAML file;
     its ``dataset`` and ``outputs`` are replaced by the one-click pipeline's."""
 
     name: str = "oneclick"

@@ -15,7 +15,6 @@ import yaml
 
 from navlab import nvector as nv
 from navlab.data import Dataset, Provenance, Stream
-from navlab.estimation.config import ConfigError, EstimatorConfig, load_config
 from navlab.memory import check_estimator_memory
 from navlab.oneclick.config import InitPositionConfig, OneClickConfig, load_oneclick
 from navlab.oneclick.importing import import_inputs
@@ -23,6 +22,7 @@ from navlab.oneclick.notes import OneClickError
 from navlab.oneclick.preprocess import preprocess
 from navlab.oneclick.verdict import Verdict, compute_verdict
 from navlab.outputs import OutputPathError, atomic_write_text, check_outputs
+from navlab.processing.config import ConfigError, EstimatorConfig, load_config
 from navlab.rotations import zyx2R
 
 __all__ = ["OneClickRun", "estimator_config", "initial_position", "oneclick_outputs",
@@ -124,8 +124,8 @@ def estimator_config(cfg: OneClickConfig, base_dir: str | Path, streams: dict[st
 
 
 def _export(res: Any, cfg: OneClickConfig, out: Path) -> dict[str, Path]:
-    from navlab.estimation.result import export_csv
     from navlab.export import write_geojson, write_kml, write_sbet
+    from navlab.processing.result import export_csv
 
     o = cfg.outputs
     which = o.solution if res.smoother is not None else "filter"

@@ -33,9 +33,9 @@ from scipy.stats import chi2
 
 from navlab import nvector as nv
 from navlab.estimation.consistency import mean_nis_band, nis_selection
-from navlab.estimation.result import readmission_records
 from navlab.oneclick.config import VerdictConfig
 from navlab.oneclick.notes import Note
+from navlab.processing.result import readmission_records
 from navlab.report.errors import wrap_angle
 
 __all__ = ["Criterion", "Verdict", "compute_verdict", "smoother_differences"]

@@ -2,7 +2,7 @@
 navigation equations alone (pure INS), green filter, red smoother; a withheld reference stream
 is drawn as open grey circles.
 
-Every function takes a :class:`~navlab.estimation.result.Result` (or errors computed by
+Every function takes a :class:`~navlab.processing.result.Result` (or errors computed by
 :mod:`navlab.report.errors`), draws one figure, saves it as PNG when ``path`` is given and
 returns the path (or, without ``path``, the open pyplot figure). Conventions on every figure:
 

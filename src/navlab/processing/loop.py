@@ -32,13 +32,13 @@ from numpy.typing import NDArray
 
 from navlab.estimation import _kernels as _ek
 from navlab.estimation.blocks import ErrorState, StateBlock, random_constant
-from navlab.estimation.config import ConfigError, EstimatorConfig, FilterConfig
 from navlab.estimation.gating import GateMonitor
-from navlab.estimation.initial import FilterInit, alignment_summary, imu_arrays
 from navlab.estimation.kalman import KalmanFilter
 from navlab.estimation.storage import cov_blocks
 from navlab.ins.error_model import F_ins, InsFQ, Q_state
 from navlab.ins.strapdown import MISALIGNMENT_INDEX, Accumulated
+from navlab.processing.config import ConfigError, EstimatorConfig, FilterConfig
+from navlab.processing.initial import FilterInit, alignment_summary, imu_arrays
 from navlab.sensors.imu import ImuErrorModel
 
 from . import _kernels as K
@@ -196,7 +196,7 @@ class FilterRun:
     ``gate_recovery_s``): :class:`~navlab.estimation.gating.Readmission` records (a drift
     re-admission adds a zero-length epoch, :mod:`~navlab.estimation.gating`)."""
     alignment: dict = field(default_factory=dict)
-    """What the initialisation found (:func:`~navlab.estimation.initial.alignment_summary`)."""
+    """What the initialisation found (:func:`~navlab.processing.initial.alignment_summary`)."""
 
     @property
     def storage(self):
@@ -366,8 +366,8 @@ class FilterLoop:
 
     ``imu_stream``: IMU increments (kind ``imu``); ``aiding_streams``: streams by name (or a
     list); ``models``: one bound-able :class:`~navlab.estimation.models.base.Model` per stream
-    (``model.name`` = stream name); ``init``: :class:`~navlab.estimation.initial.FilterInit`;
-    ``fcfg``: :class:`~navlab.estimation.config.FilterConfig`; ``imu_model``: the IMU error
+    (``model.name`` = stream name); ``init``: :class:`~navlab.processing.initial.FilterInit`;
+    ``fcfg``: :class:`~navlab.processing.config.FilterConfig`; ``imu_model``: the IMU error
     model."""
 
     #: memory [bytes] up to which the output rows' partial transitions are kept for the

@@ -1,6 +1,6 @@
 """The estimator pipeline behind ``navlab process``: configuration + dataset → models from the
 registry → initial state → :class:`~navlab.processing.loop.FilterLoop` → RTS smoothing →
-:class:`~navlab.estimation.result.Result` and the output files."""
+:class:`~navlab.processing.result.Result` and the output files."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ from typing import Any
 
 from threadpoolctl import threadpool_limits
 
-from navlab.estimation.config import ConfigError, EstimatorConfig
-from navlab.estimation.initial import FilterInit, init_from_config
+from navlab.processing.config import ConfigError, EstimatorConfig
+from navlab.processing.initial import FilterInit, init_from_config
 from navlab.sensors.imu import ImuErrorModel
 
 from .loop import run_filter
@@ -52,14 +52,14 @@ def run_estimator(config: EstimatorConfig, config_text: str = "", *, base_dir: A
                   dataset: Any = None, progress: Any = None) -> Any:
     """The whole pipeline from a configuration: read the dataset, build the models from the
     registry, initialise, filter, smooth, write the outputs; returns the
-    :class:`~navlab.estimation.result.Result`. Relative paths are relative to ``base_dir``.
+    :class:`~navlab.processing.result.Result`. Relative paths are relative to ``base_dir``.
     ``dataset``: an already loaded :class:`~navlab.data.Dataset` (then ``config.dataset`` only
     names it for the hash, if the file exists). ``progress(stage, fraction)`` is called
     as the work proceeds (``stage`` ∈ filter, smoother, done)."""
     from pathlib import Path
 
     from navlab.data import read_dataset
-    from navlab.estimation.result import dataset_hash, export_csv, make_result
+    from navlab.processing.result import dataset_hash, export_csv, make_result
 
     base = Path(base_dir) if base_dir is not None else Path(".")
     path = None if config.dataset is None else base / config.dataset

@@ -44,7 +44,7 @@ def _load(result: Any, dataset: Any) -> tuple[Any, Any, bool | None]:
     """Read what was given as paths; the third value says whether the dataset file is the one
     the result was computed from (``None``: not known)."""
     from navlab.data import FormatError, read_dataset
-    from navlab.estimation.result import Result, dataset_hash
+    from navlab.processing.result import Result, dataset_hash
 
     if isinstance(result, (str, Path)):
         result = Result.read(result)

@@ -80,8 +80,8 @@ def montecarlo_command(
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     from navlab.errors import about
-    from navlab.estimation.config import load_config
     from navlab.outputs import atomic_write_text
+    from navlab.processing.config import load_config
     from navlab.sim.scenario import load_scenario
     from navlab.verify.montecarlo import monte_carlo
 

@@ -112,8 +112,8 @@ def _errors(true: dict[str, Array], nav: dict[str, Array],
             cov: dict[str, Array]) -> tuple[Array, Array]:
     """NEES (M, 3) of pos/vel/att and N-E-D errors (M, 9) of the solution arrays ``nav``;
     ``cov``: the rows' 3×3 blocks by name (``FilterRun.out_cov``, ``SmoothedRun.out_cov``)."""
-    from navlab.estimation.initial import pos_jacobian_NED
-    from navlab.estimation.result import wander_R_NL
+    from navlab.processing.initial import pos_jacobian_NED
+    from navlab.processing.result import wander_R_NL
 
     e = nav_errors(true, nav)
     M = e.shape[0]
@@ -134,7 +134,7 @@ def _with_seed(scenario: Any, seed: int) -> Any:
 
 def run_once(scenario: Any, config: Any, seed: int, *, perturb_init: bool = True) -> RunErrors:
     """Simulate ``scenario`` with ``seed``, estimate with ``config`` (an
-    :class:`~navlab.estimation.config.EstimatorConfig`; its ``dataset`` and ``outputs`` are not
+    :class:`~navlab.processing.config.EstimatorConfig`; its ``dataset`` and ``outputs`` are not
     used), and return the errors of filter and smoother at the output samples."""
     import time
 
@@ -380,14 +380,14 @@ def monte_carlo(scenario: Any, config: Any, runs: int = 50, workers: int | None 
     """Run ``runs`` seeded simulations of ``scenario`` through the estimator ``config``.
 
     ``scenario``: a :class:`~navlab.sim.scenario.Scenario`, a scenario file or the name of a
-    shipped one; ``config``: an :class:`~navlab.estimation.config.EstimatorConfig` or a YAML
+    shipped one; ``config``: an :class:`~navlab.processing.config.EstimatorConfig` or a YAML
     file. Seeds ``first_seed … first_seed + runs − 1`` unless ``seeds`` are given. ``workers``
     processes (default: the machine's cores; 1 runs in this process). ``progress(done, total)``
     is called after each run. ``t_skip`` [s]: samples before it are left out of the statistics
     (still stored)."""
     import time
 
-    from navlab.estimation.config import EstimatorConfig, load_config
+    from navlab.processing.config import EstimatorConfig, load_config
     from navlab.sim.scenario import Scenario, load_scenario
 
     if not isinstance(scenario, Scenario):

@@ -5,8 +5,8 @@ from pathlib import Path
 
 os.environ["SOURCE_DATE_EPOCH"] = "1767225600"
 from navlab.data import FORMAT_VERSION, write_dataset
-from navlab.estimation.config import parse_config
 from navlab.estimation.ins_filter import run_estimator
+from navlab.processing.config import parse_config
 from navlab.sim.run import simulate
 from navlab.sim.scenario import parse_scenario
 

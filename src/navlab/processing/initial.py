@@ -18,8 +18,8 @@ from navlab import nvector as nv
 from navlab.data.errors import DatasetError
 from navlab.earth import WGS84
 from navlab.estimation.blocks import ErrorState
-from navlab.estimation.config import ConfigError, InitConfig
 from navlab.ins import Compensation, NavState, coarse_alignment
+from navlab.processing.config import ConfigError, InitConfig
 from navlab.sensors.imu import ImuErrorModel
 from navlab.units import from_si
 
@@ -217,7 +217,7 @@ def _valid_rows(stream: Any, field_name: str) -> tuple[Array, Array, Array]:
 def _auto_init(cfg: InitConfig, t: Array, dt: Array, dth: Array, dv: Array,
                imu: ImuErrorModel, streams: Mapping[str, Any] | None,
                filter_streams: Any = None) -> FilterInit:
-    """``init.mode: auto`` — see :class:`~navlab.estimation.config.InitConfig` and
+    """``init.mode: auto`` — see :class:`~navlab.processing.config.InitConfig` and
     docs/drive_0708.md ("Alignment from the first IMU sample"). ``filter_streams``: names of
     the streams the filter itself processes (``None``: all of ``streams``)."""
     from navlab.ins.alignment import course_heading, heading_back_to

@@ -127,8 +127,8 @@ def solution_from_arrays(t: Array, nav: dict[str, Array], P: Array | Mapping[str
     ``pos``, ``vel``, ``att`` blocks; ``FilterRun.out_cov``) —, the sensor-error estimates
     ``est`` (block → (M, nb)) and the compensated rates. Computed in blocks of ``rows`` rows
     (bounded temporaries)."""
-    from navlab.estimation.initial import pos_jacobian_NED
     from navlab.estimation.storage import cov_blocks
+    from navlab.processing.initial import pos_jacobian_NED
 
     R_EL = np.asarray(nav["R_EL"])
     z = np.asarray(nav["z_EB"])
