@@ -846,9 +846,10 @@ def test_run_estimator_pipeline_with_registry_model(tmp_path):
     """Dataset file + YAML configuration → result file and CSV, with the registry's
     ``gnss_position`` model."""
     from navlab.data import Dataset, Truth
+    from navlab.export import CSV_HEADER
     from navlab.processing.config import parse_config
     from navlab.processing.pipeline import run_estimator
-    from navlab.processing.result import CSV_HEADER, Result
+    from navlab.processing.result import Result
 
     _, truth, _ = _world("car")
     sel = np.arange(0, truth.t.size, 10)

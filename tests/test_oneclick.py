@@ -25,6 +25,7 @@ from typer.testing import CliRunner
 
 from navlab import nvector as nv
 from navlab.cli import app
+from navlab.export import CSV_HEADER
 from navlab.oneclick import (
     OneClickConfigError,
     OneClickError,
@@ -37,7 +38,7 @@ from navlab.oneclick import (
 )
 from navlab.oneclick.importing import import_inputs
 from navlab.oneclick.preprocess import in_windows, preprocess
-from navlab.processing.result import CSV_HEADER, Result, Solution
+from navlab.processing.result import Result, Solution
 from navlab.report.errors import truth_errors
 from navlab.sim.run import simulate
 from navlab.sim.scenario import load_scenario

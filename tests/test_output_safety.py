@@ -23,9 +23,8 @@ from typer.testing import CliRunner
 import navlab.data as nd
 from navlab import memory, outputs
 from navlab.cli import app
-from navlab.export import write_geojson, write_kml, write_sbet
+from navlab.export import export_csv, write_geojson, write_kml, write_sbet
 from navlab.plots.results import plot_sigma
-from navlab.processing.result import export_csv
 from navlab.sim.scenario import load_scenario, shipped_scenarios
 from test_dataset import full_dataset
 from test_report import synthetic_run

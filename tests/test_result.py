@@ -1,4 +1,5 @@
-"""The estimator result: σ mappings, HDF5 round trip, CSV export (navlab.processing.result)."""
+"""The estimator result: σ mappings, HDF5 round trip (navlab.processing.result), CSV export
+(navlab.export.csv)."""
 
 from __future__ import annotations
 
@@ -10,18 +11,12 @@ import pytest
 
 from navlab import nvector as nv
 from navlab.errors import InputError
+from navlab.export import CSV_HEADER, export_csv
 from navlab.ins import Compensation, NavState, apply_correction
 from navlab.processing.config import FilterConfig
 from navlab.processing.initial import pos_jacobian_NED
 from navlab.processing.loop import run_filter
-from navlab.processing.result import (
-    CSV_HEADER,
-    Result,
-    dataset_hash,
-    euler_jacobian,
-    export_csv,
-    make_result,
-)
+from navlab.processing.result import Result, dataset_hash, euler_jacobian, make_result
 from navlab.processing.smoothing import smooth
 from navlab.rotations import R2zyx, rotvec2R, zyx2R
 from test_ins_filter import GnssDouble, _gnss, _imu, _imu_model, _init, _world

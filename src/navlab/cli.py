@@ -270,8 +270,8 @@ def export(
     check_outputs_or_exit(files={"-o": output}, inputs={"the result": result})
     from rich.console import Console
 
-    from navlab.export import write_geojson, write_kml, write_sbet
-    from navlab.processing.result import Result, export_csv
+    from navlab.export import export_csv, write_geojson, write_kml, write_sbet
+    from navlab.processing.result import Result
 
     writers = {".kml": write_kml, ".geojson": write_geojson, ".json": write_geojson,
                ".sbet": write_sbet}

@@ -90,11 +90,10 @@ def run_demo(console: Console | None = None, outdir: str | Path = "navlab-demo")
     outages): simulate → process (filter + smoother) → export → report, then print the actual
     error against the predicted σ, all written into ``outdir``. Returns the report's path."""
     from navlab.data import write_dataset
-    from navlab.export import write_kml
+    from navlab.export import export_csv, write_kml
     from navlab.outputs import check_outputs
     from navlab.processing.config import load_config
     from navlab.processing.pipeline import run_estimator
-    from navlab.processing.result import export_csv
     from navlab.report import make_report
     from navlab.report.text import print_summary
     from navlab.sim.run import simulate

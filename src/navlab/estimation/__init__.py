@@ -55,7 +55,7 @@ _PIPELINE = {
     "run_filter": "navlab.processing.loop",
     "smooth": "navlab.processing.smoothing",
     "Result": "navlab.processing.result",
-    "export_csv": "navlab.processing.result",
+    "export_csv": "navlab.export.csv",
     "load_config": "navlab.processing.config",
     "parse_config": "navlab.processing.config",
 }

@@ -1,10 +1,13 @@
-"""Export a navigation solution: KML and GeoJSON tracks, Applanix SBET (+ smrmsg σ) files.
+"""Export a navigation solution: CSV, KML and GeoJSON tracks, Applanix SBET (+ smrmsg σ) files.
 
 Every writer takes a :class:`~navlab.processing.result.Solution` and optionally the lever arm
-``p_BS_B`` [m] of the exported point; errors name the file. Details: ``docs/report_and_export.md``.
+``p_BS_B`` [m] of the exported point (``export_csv``: the
+:class:`~navlab.processing.result.Result`, the solution's name and the stream whose sensor point
+is exported); errors name the file. Details: ``docs/report_and_export.md``.
 """
 
 from navlab.export._point import PointTrack, point_track
+from navlab.export.csv import CSV_HEADER, export_csv
 from navlab.export.geojson import geojson_dict, write_geojson
 from navlab.export.kml import kml_text, write_kml
 from navlab.export.sbet import (
@@ -22,11 +25,13 @@ from navlab.export.sbet import (
 )
 
 __all__ = [
+    "CSV_HEADER",
     "SBET_DTYPE",
     "SBET_FIELDS",
     "SMRMSG_DTYPE",
     "SMRMSG_FIELDS",
     "PointTrack",
+    "export_csv",
     "geojson_dict",
     "kml_text",
     "point_track",

@@ -124,8 +124,7 @@ def estimator_config(cfg: OneClickConfig, base_dir: str | Path, streams: dict[st
 
 
 def _export(res: Any, cfg: OneClickConfig, out: Path) -> dict[str, Path]:
-    from navlab.export import write_geojson, write_kml, write_sbet
-    from navlab.processing.result import export_csv
+    from navlab.export import export_csv, write_geojson, write_kml, write_sbet
 
     o = cfg.outputs
     which = o.solution if res.smoother is not None else "filter"

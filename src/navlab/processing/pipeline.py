@@ -59,7 +59,8 @@ def run_estimator(config: EstimatorConfig, config_text: str = "", *, base_dir: A
     from pathlib import Path
 
     from navlab.data import read_dataset
-    from navlab.processing.result import dataset_hash, export_csv, make_result
+    from navlab.export import export_csv
+    from navlab.processing.result import dataset_hash, make_result
 
     base = Path(base_dir) if base_dir is not None else Path(".")
     path = None if config.dataset is None else base / config.dataset

@@ -13,8 +13,8 @@ rejected measurements, the configuration text and the dataset's SHA-256 complete
 :attr:`Result.readmissions`), ``meta['alignment']`` what the initialisation found.
 
 :meth:`Result.write`/:meth:`Result.read` use the navlab HDF5 container (``kind="result"``,
-series ``filter``, ``smoother``, ``innovations/<stream>``, ``rejected``);
-:func:`export_csv` writes one solution as CSV with the fixed header :data:`CSV_HEADER`.
+series ``filter``, ``smoother``, ``innovations/<stream>``, ``rejected``); the CSV export of a
+solution is :func:`navlab.export.csv.export_csv`.
 """
 
 from __future__ import annotations
@@ -38,21 +38,16 @@ from navlab.rotations import R2zyx, rot_z, zyx2R
 Array = NDArray[np.float64]
 
 __all__ = [
-    "CSV_HEADER",
     "Result",
     "Solution",
     "dataset_hash",
     "euler_jacobian",
-    "export_csv",
     "make_result",
     "readmission_records",
     "readmission_table",
     "solution_from_arrays",
 ]
 
-CSV_HEADER = ("time_s,lat_deg,lon_deg,height_m,vel_n_mps,vel_e_mps,vel_d_mps,roll_deg,pitch_deg,"
-              "yaw_deg,sd_north_m,sd_east_m,sd_down_m,sd_vel_n_mps,sd_vel_e_mps,sd_vel_d_mps,"
-              "sd_roll_deg,sd_pitch_deg,sd_yaw_deg")
 
 _IMU_UNITS = {"gyro_bias": "rad/s", "accel_bias": "m/s^2", "gyro_scale": "1", "accel_scale": "1",
               "gyro_misalignment": "rad", "accel_misalignment": "rad"}
@@ -369,33 +364,3 @@ def make_result(run: Any, smoothed: Any = None, *, config_text: str = "",
         meta.update({k: float(v) for k, v in smoothed.timing.items()})
     return Result(filt, smo, inn, rejected, dict(run.lever_arms), blocks, config_text,
                   dataset_hash, meta)
-
-
-def export_csv(result: Result, path: str | Path, solution: str = "filter",
-               point: str = "imu") -> Path:
-    """Write one solution as CSV with exactly :data:`CSV_HEADER`.
-
-    ``point``: ``"imu"`` (the body origin, where the IMU is) or the name of a stream whose
-    lever arm ``p_BS_B`` gives the point (position ``p_EB_E + R_EB p_BS_B``, velocity
-    ``v_EB_N + R_NB (ω_EB_B × p_BS_B)``). The σ columns are those of the body origin."""
-    import io
-
-    from navlab.export import point_track
-    from navlab.outputs import atomic_write_text
-
-    sol = result.solution(solution)
-    lever = None
-    if point != "imu":
-        if point not in result.lever_arms:
-            raise InputError(f"point {point!r} is neither 'imu' nor a stream with a lever arm; "
-                             f"streams: {', '.join(sorted(result.lever_arms)) or 'none'}")
-        lever = result.lever_arms[point]
-    trk = point_track(sol, lever)
-    d = np.rad2deg
-    cols = np.column_stack([sol.t, d(trk.lat), d(trk.lon), trk.height, trk.v_ES_N,
-                            d(sol.roll), d(sol.pitch), d(sol.yaw), sol.sigma_p_EB_N,
-                            sol.sigma_v_EB_N, d(sol.sigma_rpy)])
-    fmt = ["%.6f", "%.10f", "%.10f", "%.4f"] + ["%.5f"] * 3 + ["%.6f"] * 3 + ["%.5g"] * 9
-    buf = io.StringIO()
-    np.savetxt(buf, cols, delimiter=",", header=CSV_HEADER, comments="", fmt=fmt)
-    return atomic_write_text(Path(path), buf.getvalue())
