@@ -61,7 +61,8 @@ PREPARE = textwrap.dedent("""
 
     root, out, variants = Path(sys.argv[1]), Path(sys.argv[2]), json.loads(sys.argv[3])
     ds = d.prepare(root)
-    ds.write(out / "drive_0708.h5")
+    from navlab.data import write_dataset
+    write_dataset(out / "drive_0708.h5", ds)
     _, text = d.load_config(ds)
     for i, filt in enumerate(variants):
         data = yaml.safe_load(text)

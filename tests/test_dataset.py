@@ -173,7 +173,7 @@ def test_empty_stream_and_no_truth_round_trip(tmp_path):
     assert r.streams["d"].n == 0 and r.truth is None
     assert r.streams["d"].sigma.shape == (0, 1)
     assert r.provenance.created_utc is not None  # filled with the write time
-    assert "0 samples, empty" in r.summary()
+    assert "0 samples, empty" in nd.summary(r)
 
 
 def test_identical_detects_single_bit_and_dtype_changes():
@@ -339,7 +339,7 @@ def test_result_file_with_series_groups(tmp_path):
     assert r.series["filter"].units["sigma_p_EB_E"] == "m"
     assert np.isnan(r.series["innovations"]["dvl"].arrays["nu"][3]).all()
     assert nd.identical(nd.read_dataset(path, t0=2, t1=6), res.slice(2, 6))
-    text = r.summary()
+    text = nd.summary(r)
     assert "innovations/" in text and "x_gyro_bias(3) rad/s [B]" in text
     with pytest.raises(nd.DatasetError, match="reserved"):
         nd.Dataset(kind="result", series={"streams": smo})
@@ -358,7 +358,7 @@ def test_raw_groups_in_results_and_unknown_entries_are_not_lost(tmp_path, caplog
     assert_bitwise(r.series["final"]["P_final"].data, np.eye(15) * 1e-4)
     assert r.series["final"]["blocks"].attrs == {"ins": 9, "imu_bias": 6}
     assert nd.identical(r, res) and nd.identical(r.slice(0, 1), res)
-    assert "final: raw group; arrays: P_final(15, 15); groups: blocks" in r.summary()
+    assert "final: raw group; arrays: P_final(15, 15); groups: blocks" in nd.summary(r)
     # entries another tool added to a stream are reported, not dropped silently
     path = nd.write_dataset(tmp_path / "x.h5", full_dataset())
     with h5py.File(path, "r+") as f:
@@ -727,7 +727,7 @@ def test_identical_content_gives_byte_identical_files(tmp_path):
 
 
 def test_summary_contents():
-    text = full_dataset().summary("x.h5")
+    text = nd.summary(full_dataset(), "x.h5")
     for needle in (
         "navlab dataset 'x.h5'",
         "imu [imu]: 200 samples, 0.010 – 2.000 s (0:00:01.990, 100 Hz)",
@@ -827,13 +827,6 @@ def test_written_file_has_normal_permissions(tmp_path):
         os.umask(mask)
 
 
-def test_dataset_write_read_methods(tmp_path):
-    ds = full_dataset()
-    p = ds.write(tmp_path / "m.h5")
-    assert nd.identical(nd.Dataset.read(p), ds)
-    assert nd.identical(nd.Dataset.read(p, t0=1.0), ds.slice(1.0))
-
-
 def test_styled_summary_and_long_config_text(tmp_path):
     from navlab.data.summary import styled
 
@@ -841,7 +834,7 @@ def test_styled_summary_and_long_config_text(tmp_path):
     ds.provenance.config_text = "waypoints:\n" + "  - [1.0, 2.0, 3.0]\n" * 20000  # 400 kB
     r = nd.read_dataset(nd.write_dataset(tmp_path / "cfg.h5", ds))
     assert r.provenance.config_text == ds.provenance.config_text
-    text = r.summary()
+    text = nd.summary(r)
     assert "config: 20001 line(s): 'waypoints:'" in text
     t = styled(text)
     assert t.plain == text

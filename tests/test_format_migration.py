@@ -61,7 +61,7 @@ def test_a_version_1_dataset_reads_with_the_new_names(caplog):
 
 def test_writing_a_migrated_dataset_gives_a_version_2_file(tmp_path, caplog):
     ds = nd.read_dataset(V1 / "dataset.h5")
-    ds.write(tmp_path / "v2.h5")
+    nd.write_dataset(tmp_path / "v2.h5", ds)
     caplog.clear()
     with caplog.at_level(logging.WARNING, logger="navlab.data"):
         back = nd.read_dataset(tmp_path / "v2.h5")

@@ -494,7 +494,7 @@ def test_nmea_bad_checksum_names_line(tmp_path):
 
 
 def test_imported_and_preprocessed_streams_round_trip_through_hdf5(tmp_path):
-    from navlab.data import Dataset, Provenance, identical, read_dataset
+    from navlab.data import Dataset, Provenance, identical, read_dataset, write_dataset
     from navlab.preproc import detect_wild_points
 
     r = read_pos(DATA / "sample_llh.pos")
@@ -503,6 +503,6 @@ def test_imported_and_preprocessed_streams_round_trip_through_hdf5(tmp_path):
     nm = read_nmea(DATA / "sample.nmea", name="nmea")
     ds = Dataset([g, r["gnss_velocity"], r["gnss_status"], imu, *nm.streams.values()],
                  provenance=Provenance(created_utc="2026-01-01T00:00:00Z"))
-    ds.write(tmp_path / "imported.h5")
+    write_dataset(tmp_path / "imported.h5", ds)
     back = read_dataset(tmp_path / "imported.h5")
     assert identical(ds, back)

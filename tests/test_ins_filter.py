@@ -18,7 +18,7 @@ import pytest
 from scipy.stats import chi2
 
 from navlab import nvector as nv
-from navlab.data import Stream
+from navlab.data import Stream, write_dataset
 from navlab.estimation.blocks import random_constant
 from navlab.estimation.models.base import Model, Nominal
 from navlab.ins import Compensation, NavState, apply_correction, nav_error
@@ -856,7 +856,7 @@ def test_run_estimator_pipeline_with_registry_model(tmp_path):
     tr = Truth(truth.t[sel], {"R_EL": truth.R_EL[sel], "z_EB": truth.z_EB[sel],
                               "v_EB_E": truth.v_EB_E[sel], "R_LB": truth.R_LB[sel]})
     ds = Dataset([_imu("car", 30), _gnss(truth, 30)], truth=tr)
-    ds.write(tmp_path / "car.h5")
+    write_dataset(tmp_path / "car.h5", ds)
     text = """
 dataset: car.h5
 imu: {stream: imu, spec: {gyro: {white: 0.1, bias: 1.0, bias_instability: 0.3, bias_tau: 600},
@@ -934,7 +934,7 @@ def test_car_tactical_outages_consistent_with_misalignment_states(tmp_path):
     from navlab.sim.scenario import parse_scenario
 
     sim = simulate(parse_scenario(yaml.safe_load(CAR_TACTICAL)))
-    sim.dataset.write(tmp_path / "car.h5")
+    write_dataset(tmp_path / "car.h5", sim.dataset)
     bound = math.sqrt(chi2.ppf(0.999, 15) / 15)
     stats = {}
     for mis in (False, True):

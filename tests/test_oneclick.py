@@ -408,10 +408,11 @@ def test_nmea_rtklib_and_dataset_inputs(car, tmp_path):
     names the streams), a navlab HDF5 dataset (a subset of its streams, time-checked); the
     streams equal what the importers give when called directly."""
     import navlab.io as nio
+    from navlab.data import write_dataset
 
     _, ds = car
     data = Path(__file__).parent / "data"
-    ds.write(tmp_path / "sim.h5")
+    write_dataset(tmp_path / "sim.h5", ds)
     cfg = {"inputs": {"nm": {"file": str(data / "sample.nmea"), "format": "nmea"},
                       "rtk": {"file": str(data / "sample_llh.pos"), "format": "rtklib_pos"},
                       "sim": {"file": "sim.h5", "format": "dataset",

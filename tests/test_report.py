@@ -15,7 +15,7 @@ import pytest
 from scipy.stats import chi2
 
 from navlab import nvector as nv
-from navlab.data import Dataset, Series, Stream, Truth
+from navlab.data import Dataset, Series, Stream, Truth, write_dataset
 from navlab.errors import InputError
 from navlab.processing.result import Result
 from navlab.report import innovation_stats, make_report, reference_errors, truth_errors
@@ -233,7 +233,7 @@ def test_cli_report_from_files(run, tmp_path):
 
     res, ds = run
     res.write(tmp_path / "result.h5")
-    ds.write(tmp_path / "data.h5")
+    write_dataset(tmp_path / "data.h5", ds)
     r = CliRunner().invoke(app, ["report", str(tmp_path / "result.h5"), "-o",
                                  str(tmp_path / "rep"), "--dataset", str(tmp_path / "data.h5"),
                                  "--reference", "gnss"])

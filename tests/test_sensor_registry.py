@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from navlab import sensors
-from navlab.data import FieldSpec, Stream, read_dataset
+from navlab.data import FieldSpec, Stream, read_dataset, write_dataset
 from navlab.data.kinds import get_kind
 from navlab.estimation.models import build_model, get_model, model_names
 from navlab.estimation.models._geometry import make_block
@@ -152,7 +152,7 @@ def test_a_toy_kind_from_a_test_module_goes_through_simulate_process_report(toy_
     b = float(ds.truth.sensor_errors["baro"].attrs["bias"])
     assert abs(b) > 0.01  # a 5 m σ bias was drawn
     # the dataset file holds the kind and reads back validated
-    ds.write(tmp_path / "toy.h5")
+    write_dataset(tmp_path / "toy.h5", ds)
     back = read_dataset(tmp_path / "toy.h5")
     np.testing.assert_array_equal(back.streams["baro"].fields["height"], baro.fields["height"])
     # process: the model is the kind's (its name in configs is the kind)

@@ -27,7 +27,6 @@ from navlab.errors import (
     about,
     input_message,
 )
-from navlab.verify.cli import montecarlo_command
 
 
 def _stderr() -> Any:
@@ -330,7 +329,66 @@ def oneclick(
         raise typer.Exit(1)
 
 
-app.command("montecarlo")(montecarlo_command)
+@app.command("montecarlo")
+def montecarlo_command(
+    scenario: str = typer.Argument(..., help="Scenario YAML file, or the name of a shipped one."),
+    config: Path = typer.Argument(..., help="Estimator configuration (YAML) for every run."),
+    runs: int = typer.Option(50, "--runs", "-n", min=2, help="Number of seeded runs."),
+    workers: int | None = typer.Option(None, "--workers", "-j", min=1,
+                                       help="Worker processes (default: the machine's cores)."),
+    first_seed: int = typer.Option(0, "--first-seed", help="Seed of the first run."),
+    t_skip: float = typer.Option(0.0, "--t-skip", help="Leave samples before this time (in "
+                                 "seconds) out of the statistics."),
+    plot: Path = typer.Option(Path("montecarlo.png"), "--plot",
+                              help="PNG of the mean NEES vs time."),
+    no_plot: bool = typer.Option(False, "--no-plot", help="Write no plot."),
+    summary: Path | None = typer.Option(None, "--json", help="Write the figures as JSON."),
+    strict: bool = typer.Option(False, "--strict",
+                                help="Exit with code 1 if the acceptance fails, 3 if the runs "
+                                     "are too few to decide."),
+) -> None:
+    """Monte Carlo consistency check: NEES of filter and smoother against the truth."""
+    check_outputs_or_exit(files={"--plot": None if no_plot else plot, "--json": summary},
+                          inputs={"the scenario": _scenario_file(scenario),
+                                  "the configuration": config})
+    from rich.console import Console
+    from rich.markup import escape
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from navlab.errors import about
+    from navlab.outputs import atomic_write_text
+    from navlab.processing.config import load_config
+    from navlab.sim.scenario import load_scenario
+    from navlab.verify.montecarlo import monte_carlo
+    from navlab.verify.plot import plot_nees
+
+    console = Console(stderr=True, highlight=False)
+    scn, _ = load_scenario(scenario)
+    cfg, _ = load_config(config)
+    with Progress(TextColumn("{task.description}", markup=False), BarColumn(),
+                  MofNCompleteColumn(), TimeElapsedColumn(), console=console,
+                  transient=True) as bar:
+        task = bar.add_task(f"Monte Carlo {scn.name}", total=runs)
+
+        def progress(done: int, total: int) -> None:
+            bar.update(task, completed=done, total=total)
+
+        with about(config):
+            res = monte_carlo(scn, cfg, runs, workers, first_seed=first_seed, t_skip=t_skip,
+                              progress=progress)
+    res.config = str(config)
+    Console(soft_wrap=True, highlight=False).print(escape(res.table()))
+    if not no_plot:
+        console.print(escape(f"wrote {plot_nees(res, plot)}"))
+    if summary is not None:
+        import json
+
+        atomic_write_text(summary, json.dumps(res.summary(), indent=1))
+        console.print(escape(f"wrote {summary}"))
+    if strict:
+        result = res.outcome().result
+        if result != "pass":
+            raise typer.Exit(1 if result == "fail" else 3)
 
 
 @app.command("import")

@@ -23,6 +23,7 @@ __all__ = [
     "EXIT_INPUT",
     "EXIT_INTERNAL",
     "EXIT_INTERRUPTED",
+    "ConfigError",
     "InputError",
     "about",
     "input_message",
@@ -39,6 +40,14 @@ EXIT_INTERRUPTED = 130
 class InputError(ValueError):
     """Unusable user input (configuration, scenario, data file, path); the message names the
     file and the key. The base of every navlab error class that is the user's to fix."""
+
+
+class ConfigError(InputError):
+    """An invalid estimator configuration; the message names every offending key path.
+
+    Raised by the schema (:mod:`navlab.processing.config`, which exports it too) and by the
+    measurement models' option checks (:func:`navlab.estimation.models.configured_model`);
+    defined here so that the generic estimation core does not import the process layer."""
 
 
 @contextmanager

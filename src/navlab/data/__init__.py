@@ -19,8 +19,9 @@ from navlab.data.container import (
 )
 from navlab.data.dataset import Dataset, Provenance
 from navlab.data.errors import DatasetError, FormatError, FormatVersionError
+from navlab.data.fields import FieldSpec, KindSpec, default_unit_frame
 from navlab.data.files import identical, open_dataset, read_dataset, write_dataset
-from navlab.data.kinds import FieldSpec, KindSpec, default_unit_frame, kinds, register_kind
+from navlab.data.kinds import kinds, register_kind
 from navlab.data.series import Series, Truth
 from navlab.data.stream import Stream, repair_time
 from navlab.data.summary import info_text, summary

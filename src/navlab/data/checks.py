@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from navlab.data.errors import DatasetError
-from navlab.data.kinds import default_unit_frame, same_unit
+from navlab.data.fields import default_unit_frame, same_unit
 
 __all__ = ["check_name", "check_params", "check_times", "first_row", "resolve_units_frames"]
 

@@ -75,6 +75,10 @@ class Dataset:
         ``{"filter": Series, "smoother": Series, "innovations": {"dvl": Series}}``); a raw
         :class:`~navlab.data.container.Node` is stored as is (not time-sliced).
     header: the file header when read (format, format_version, navlab_version); not written.
+
+    Files: :func:`navlab.data.write_dataset`, :func:`navlab.data.read_dataset`; the printed
+    summary: :func:`navlab.data.summary` (this module knows no file: the file layer builds on
+    it).
     """
 
     streams: dict[str, Stream] = field(default_factory=dict)
@@ -148,24 +152,6 @@ class Dataset:
                 lo, hi = min(lo, float(t[0])), max(hi, float(t[n - 1]))
         return None if lo > hi else (lo, hi)
 
-    def summary(self, path: str | Path | None = None) -> str:
-        """Human-readable summary (what ``navlab info FILE`` prints)."""
-        from navlab.data.summary import summary
-
-        return summary(self, path)
-
-    def write(self, path: str | Path, **kw: Any) -> Path:
-        """Write atomically to ``path``; see :func:`navlab.data.write_dataset`."""
-        from navlab.data.files import write_dataset
-
-        return write_dataset(path, self, **kw)
-
-    @classmethod
-    def read(cls, path: str | Path, **kw: Any) -> Dataset:
-        """Read ``path``; see :func:`navlab.data.read_dataset`."""
-        from navlab.data.files import read_dataset
-
-        return read_dataset(path, **kw)
 
 
 def _check_tree(tree: Any, where: str) -> None:

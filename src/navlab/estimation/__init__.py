@@ -4,6 +4,11 @@ filter with gating and feedback resets, per-epoch storage, and the RTS smoother.
 Nothing here knows about a particular vehicle or sensor: models contribute ``StateBlock``s
 (with ``F(nav)``, ``Q(nav)`` and named cross terms) and measurement Jacobians by block name.
 See docs/smoother.md for the smoother with feedback resets.
+
+This is the generic core. The process layer built on it — configuration, initial state, the
+filter loop, smoothing, the file pipeline and the result — is :mod:`navlab.processing`; nothing
+in ``navlab.estimation`` imports it, nor the simulator, reports, plots or the command line
+(``tests/test_architecture.py``).
 """
 
 from navlab.estimation.blocks import (
@@ -48,22 +53,3 @@ __all__ = [
     "unpack_sym",
     "van_loan",
 ]
-
-# The pipeline on top of the core (imported lazily: it depends on navlab.ins and the models).
-_PIPELINE = {
-    "run_estimator": "navlab.processing.pipeline",
-    "run_filter": "navlab.processing.loop",
-    "smooth": "navlab.processing.smoothing",
-    "Result": "navlab.processing.result",
-    "export_csv": "navlab.export.csv",
-    "load_config": "navlab.processing.config",
-    "parse_config": "navlab.processing.config",
-}
-
-
-def __getattr__(name: str):
-    if name in _PIPELINE:
-        import importlib
-
-        return getattr(importlib.import_module(_PIPELINE[name]), name)
-    raise AttributeError(f"module 'navlab.estimation' has no attribute {name!r}")

@@ -40,6 +40,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from navlab.estimation.chi2 import chi2_ppf
+
 Array = NDArray[np.float64]
 
 __all__ = ["GateCheck", "GateMonitor", "Readmission", "drift_posterior_noise", "jump_noise",
@@ -97,12 +99,6 @@ class Readmission:
         return self.reason.startswith("timeout")
 
 
-def _chi2_ppf(prob: float, dof: int) -> float:
-    from navlab.estimation.kalman import _chi2_ppf as ppf
-
-    return ppf(prob, dof)
-
-
 def trend_test(t: Array, nu: Array, R: Array, prob: float) -> tuple[float, float]:
     """``trend_fit`` without the rate: ``(χ², threshold)``."""
     c2, thr, _ = trend_fit(t, nu, R, prob)
@@ -143,7 +139,7 @@ def trend_fit(t: Array, nu: Array, R: Array, prob: float) -> tuple[float, float,
     if p == 2:  # Cov(θ̂) = N⁻¹: the rate's χ² is b̂ᵀ (N⁻¹)_bb⁻¹ b̂
         C = np.linalg.inv(N)[m:, m:]
         rate = float(theta[m:] @ np.linalg.solve(C, theta[m:]))
-    return chi2, _chi2_ppf(prob, m * (k - p)), rate
+    return chi2, chi2_ppf(prob, m * (k - p)), rate
 
 
 def matching_inflation(nu: Array, A: Array, R: Array, target: float) -> float:
@@ -252,14 +248,14 @@ class GateMonitor:
             if chi2 <= thr:
                 reason = "trend"
                 # no significant rate: the sensor stepped (a jump); else the filter drifted
-                jump = k >= 3 and rate <= _chi2_ppf(STEP_RATE_PROB, check.nu.size)
+                jump = k >= 3 and rate <= chi2_ppf(STEP_RATE_PROB, check.nu.size)
         if (reason is None and self.recovery_s is not None and len(ts) >= min_n
                 and check.t - ts[0] >= self.recovery_s - 1e-9):
             reason = "timeout"
             if len(ts) >= 3:  # step or drift, judged on the last three samples
                 _, _, rate = trend_fit(np.array(ts[-3:]), np.stack([*run.nu, check.nu][-3:]),
                                        np.stack([*run.R, check.R][-3:]), self.prob)
-                jump = rate <= _chi2_ppf(STEP_RATE_PROB, check.nu.size)
+                jump = rate <= chi2_ppf(STEP_RATE_PROB, check.nu.size)
         if reason is None or (jump and not check.can_inflate):
             run.t.append(check.t)
             run.nu.append(np.array(check.nu, dtype=float))

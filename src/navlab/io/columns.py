@@ -22,7 +22,7 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, field_validator, model_validator
 
-from navlab.data.kinds import default_unit_frame
+from navlab.data.fields import default_unit_frame
 from navlab.io.checks import find_problem, parse_limit
 from navlab.io.errors import ParseError
 from navlab.io.source import read_source_text

@@ -14,7 +14,7 @@ import numpy as np
 import yaml
 
 from navlab import nvector as nv
-from navlab.data import Dataset, Provenance, Stream
+from navlab.data import Dataset, Provenance, Stream, write_dataset
 from navlab.memory import check_estimator_memory
 from navlab.oneclick.config import InitPositionConfig, OneClickConfig, load_oneclick
 from navlab.oneclick.importing import import_inputs
@@ -231,7 +231,7 @@ def run_oneclick(cfg: OneClickConfig, config_text: str = "", *, base_dir: str | 
                  provenance=Provenance(config_text=config_text))
     files: dict[str, Path] = {}
     if cfg.outputs.dataset:
-        files["dataset"] = ds.write(out / cfg.outputs.dataset)
+        files["dataset"] = write_dataset(out / cfg.outputs.dataset, ds)
     lap("preproc")
     est = est.model_copy(update={
         "dataset": str(files["dataset"].resolve()) if "dataset" in files else None,

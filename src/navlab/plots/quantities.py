@@ -81,7 +81,8 @@ def _measurement(kind: str | None) -> tuple[str, str] | None:
     """(field, SI unit) of a registered kind's first measurement field (unit from its name)."""
     if not kind:
         return None
-    from navlab.data.kinds import default_unit_frame, get_kind
+    from navlab.data.fields import default_unit_frame
+    from navlab.data.kinds import get_kind
 
     try:
         spec = get_kind(kind)

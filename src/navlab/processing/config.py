@@ -27,7 +27,7 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-from navlab.errors import InputError
+from navlab.errors import ConfigError
 from navlab.schema import format_validation_errors, read_yaml_file
 from navlab.sensors.imu import ImuErrorModel, ImuSpec, imu_preset
 
@@ -42,10 +42,6 @@ __all__ = [
     "load_config",
     "parse_config",
 ]
-
-
-class ConfigError(InputError):
-    """An invalid estimator configuration; the message names every offending key path."""
 
 
 class _Strict(BaseModel):

@@ -30,7 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from navlab import nvector as nv
-from navlab.data import Dataset, FormatError, Provenance, Series, read_dataset
+from navlab.data import Dataset, FormatError, Provenance, Series, read_dataset, write_dataset
 from navlab.errors import InputError
 from navlab.estimation.gating import Readmission
 from navlab.rotations import R2zyx, rot_z, zyx2R
@@ -247,7 +247,7 @@ class Result:
 
     def write(self, path: str | Path, **kw: Any) -> Path:
         """Write atomically to ``path`` (navlab HDF5, ``kind="result"``)."""
-        return self.to_dataset().write(path, **kw)
+        return write_dataset(path, self.to_dataset(), **kw)
 
     @classmethod
     def read(cls, path: str | Path) -> Result:

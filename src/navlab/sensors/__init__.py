@@ -20,7 +20,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from navlab.data.kinds import FieldSpec, KindSpec
+from navlab.data.fields import FieldSpec, KindSpec
 from navlab.data.migrate import V1_KINDS
 
 __all__ = [
@@ -57,7 +57,7 @@ class SensorKind:
 
     ``kind``: the stream kind name; ``description``: one line (frames and units).
     ``required``/``optional``: the stream's value fields; ``measurement``: the fields the
-    per-sample σ/covariance refers to, concatenated in order (see :mod:`navlab.data.kinds`).
+    per-sample σ/covariance refers to, concatenated in order (see :mod:`navlab.data.fields`).
     ``params``: the simulator's parameter class (a :class:`navlab.sensors.base.SensorParams`
     subclass for an aiding sensor; its fields declare their dimension with
     :func:`navlab.sensors.base.quantity`); ``simulate``: ``simulate(truth, params, seed,

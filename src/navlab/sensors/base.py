@@ -65,7 +65,7 @@ class SensorOutput:
     """One simulated measurement stream (what a dataset stream holds, plus the truth behind it).
 
     ``t`` (N,) stamped times [s]; ``t_true`` (N,) when the world was sampled; ``fields`` the
-    value arrays named as in :mod:`navlab.data.kinds`; ``sigma`` (N, k) or ``cov`` (N, k, k)
+    value arrays named as in :mod:`navlab.data.fields`; ``sigma`` (N, k) or ``cov`` (N, k, k)
     of the kind's measurement fields (the white part, as a device reports it); ``quality`` (N,)
     int (1 = valid, 0 = invalid/NaN row, GNSS: the configured fix type); ``R_BS``, ``p_BS_B``
     the mounting and lever arm; ``params`` the sensor parameters (SI, JSON-friendly);

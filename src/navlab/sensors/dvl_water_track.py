@@ -13,7 +13,7 @@ from typing import Any
 
 from numpy.typing import ArrayLike
 
-from navlab.data.kinds import FieldSpec
+from navlab.data.fields import FieldSpec
 from navlab.sensors import SensorKind
 from navlab.sensors.base import RngFactory, SensorOutput, check_params, quantity
 from navlab.sensors.dvl_bottom_track import DVL_TRUTH_KEYS, Current, DvlParams, dvl_velocity

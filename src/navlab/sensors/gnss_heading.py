@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from navlab.data.kinds import FieldSpec
+from navlab.data.fields import FieldSpec
 from navlab.sensors import SensorKind
 from navlab.sensors.base import (
     R_NB,

@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from navlab import nvector as nv
-from navlab.data.kinds import FieldSpec
+from navlab.data.fields import FieldSpec
 from navlab.sensors import SensorKind
 from navlab.sensors.base import (
     RngFactory,

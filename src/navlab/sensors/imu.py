@@ -43,7 +43,7 @@ from numpy.typing import ArrayLike, NDArray
 from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator
 
 from navlab import units
-from navlab.data.kinds import FieldSpec
+from navlab.data.fields import FieldSpec
 from navlab.sensors import SensorKind
 from navlab.sim.errors import (
     GaussMarkov,

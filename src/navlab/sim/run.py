@@ -368,7 +368,8 @@ def _error_series(out):
     """True errors of one sensor as a Series: per-sample arrays (in the unit of the stream's
     measurement field) and constants (e.g. a drawn scale factor) as attributes."""
     from navlab.data import Series
-    from navlab.data.kinds import default_unit_frame, get_kind
+    from navlab.data.fields import default_unit_frame
+    from navlab.data.kinds import get_kind
 
     meas = get_kind(out.kind).measurement
     unit = (default_unit_frame(meas[0]) or ("1", ""))[0] if meas else "1"

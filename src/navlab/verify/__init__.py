@@ -2,8 +2,8 @@
 
 ``monte_carlo(scenario, config, runs, workers)`` → :class:`MonteCarloResult` (per-sample NEES
 of position, velocity and attitude for filter and smoother, χ² bounds, inside-fractions, RMS);
-``navlab montecarlo SCENARIO CONFIG --runs N`` is :func:`navlab.verify.cli.montecarlo_command`.
-Names are imported lazily, so ``navlab.verify.cli`` stays cheap to import for the command line.
+``navlab montecarlo SCENARIO CONFIG --runs N`` (:mod:`navlab.cli`) runs it and draws
+:func:`navlab.verify.plot.plot_nees`. Names are imported lazily.
 """
 
 _NAMES = {

@@ -196,13 +196,13 @@ def configured_model(name: str, stream: Any, options: Mapping[str, Any], key: st
     """Model ``name`` for ``stream`` built from a configuration's ``options``; ``key`` is the
     configuration key of the stream section (``streams.dvl``).
 
-    Raises :class:`~navlab.processing.config.ConfigError` naming the key: ``<key>.model`` for
+    Raises :class:`~navlab.errors.ConfigError` naming the key: ``<key>.model`` for
     an unknown model, ``<key>`` when the model does not fit the stream (its kind), and
     ``<key>.options.<option>`` for an unknown option (the known ones listed), a value of the
     wrong shape or type (the accepted shapes, learnt by trying them on the model) or a value
     the model refuses (its own message). An error the options do not cause is not caught."""
     from navlab.earth import ELLIPSOIDS
-    from navlab.processing.config import ConfigError
+    from navlab.errors import ConfigError
 
     try:
         factory = get_model(name)
