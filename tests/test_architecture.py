@@ -207,6 +207,15 @@ def test_checks_can_fail(tmp_path):
                                  ["navlab.estimation.kalman", "navlab.processing.loop"]]
 
 
+def test_layers_are_the_documented_ones():
+    """docs/ARCHITECTURE.md, section "Layers", names the same layers in this order."""
+    text = (SRC.parent / "docs" / "ARCHITECTURE.md").read_text(encoding="utf-8")
+    section = text.split("\n## Layers\n", 1)[1].split("\n## ", 1)[0]
+    first = {layer: section.find(f"**{layer}**") for layer in LAYERS}
+    assert all(i >= 0 for i in first.values()), first
+    assert sorted(LAYERS, key=first.get) == list(LAYERS)
+
+
 def test_graph_reads_the_tree(graph):
     """The graph is the tree's: the registry and loop edges it must find are there."""
     assert "navlab.sensors" in graph["navlab.data.kinds"]
