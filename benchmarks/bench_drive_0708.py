@@ -61,7 +61,8 @@ PREPARE = textwrap.dedent("""
 
     root, out, variants = Path(sys.argv[1]), Path(sys.argv[2]), json.loads(sys.argv[3])
     ds = d.prepare(root)
-    ds.write(out / "drive_0708.h5")
+    from navlab.data import write_dataset
+    write_dataset(out / "drive_0708.h5", ds)
     _, text = d.load_config(ds)
     for i, filt in enumerate(variants):
         data = yaml.safe_load(text)
@@ -128,7 +129,7 @@ def baseline_src(stack: ExitStack) -> tuple[Path, str]:
 #: run by each code version: the estimator's own timing of its last result file (wall [s])
 STAGES = textwrap.dedent("""
     import json, sys
-    from navlab.estimation.result import Result
+    from navlab.processing.result import Result
     meta = Result.read(sys.argv[1]).meta
     print(json.dumps({k: meta.get(k) for k in ("filter_s", "smoother_s")}))
 """)

@@ -61,7 +61,7 @@ def test_a_version_1_dataset_reads_with_the_new_names(caplog):
 
 def test_writing_a_migrated_dataset_gives_a_version_2_file(tmp_path, caplog):
     ds = nd.read_dataset(V1 / "dataset.h5")
-    ds.write(tmp_path / "v2.h5")
+    nd.write_dataset(tmp_path / "v2.h5", ds)
     caplog.clear()
     with caplog.at_level(logging.WARNING, logger="navlab.data"):
         back = nd.read_dataset(tmp_path / "v2.h5")
@@ -77,7 +77,7 @@ def test_writing_a_migrated_dataset_gives_a_version_2_file(tmp_path, caplog):
 
 
 def test_a_version_1_result_reads_with_accel_blocks(tmp_path):
-    from navlab.estimation.result import Result
+    from navlab.processing.result import Result
     from navlab.report import make_report
 
     res = Result.read(V1 / "result.h5")
@@ -128,8 +128,8 @@ def test_old_kind_in_a_scenario_names_the_new_kind():
 
 
 def test_old_model_name_in_an_estimator_config_names_the_new_name(tmp_path):
-    from navlab.estimation.config import parse_config
     from navlab.estimation.models import get_model
+    from navlab.processing.config import ConfigError, parse_config
     from navlab.processing.pipeline import run_estimator
 
     with pytest.raises(KeyError, match="'dvl' is now called 'dvl_bottom_track': write model: "
@@ -137,7 +137,8 @@ def test_old_model_name_in_an_estimator_config_names_the_new_name(tmp_path):
         get_model("dvl")
     cfg = parse_config({"dataset": str(V1 / "dataset.h5"), "streams": {"dvl": {"model": "dvl"}},
                         "init": {"mode": "truth"}})
-    with pytest.raises(KeyError, match=r"streams\.dvl.*write model: dvl_bottom_track"):
+    # at the configuration boundary the old name is an input error (exit 2), naming the field
+    with pytest.raises(ConfigError, match=r"streams\.dvl.*write model: dvl_bottom_track"):
         run_estimator(cfg)
 
 

@@ -693,7 +693,7 @@ def test_invalid_samples_are_not_valid():
     assert GnssPosition(out).samples(out).valid.tolist() == [True, True, False, False, True,
                                                              True]
     s.sigma[0, 0] = -1.0
-    with pytest.raises(ValueError, match=r"sample 0.*negative"):
+    with pytest.raises(ValueError, match=r"stream 'dvl', row 0.*negative"):
         DvlBottomTrack(s).samples(s)
     # a NaN heading and a NaN range
     h = stream("compass", {"heading": [0.1, np.nan]}, n=2, sigma=np.full((2, 1), 0.01))

@@ -25,7 +25,7 @@ from typer.testing import CliRunner
 
 from navlab import nvector as nv
 from navlab.cli import app
-from navlab.estimation.result import CSV_HEADER, Result, Solution
+from navlab.export import CSV_HEADER
 from navlab.oneclick import (
     OneClickConfigError,
     OneClickError,
@@ -38,6 +38,7 @@ from navlab.oneclick import (
 )
 from navlab.oneclick.importing import import_inputs
 from navlab.oneclick.preprocess import in_windows, preprocess
+from navlab.processing.result import Result, Solution
 from navlab.report.errors import truth_errors
 from navlab.sim.run import simulate
 from navlab.sim.scenario import load_scenario
@@ -290,7 +291,7 @@ def test_readmitted_samples_excluded_from_mean_nis_and_lockouts_from_records():
     construction): they are left out of the mean NIS and counted as outliers. Lock-outs are
     the records whose reason is a timeout — a stream merely named like one is not."""
     from navlab.estimation.gating import Readmission
-    from navlab.estimation.result import readmission_table
+    from navlab.processing.result import readmission_table
 
     rng = np.random.default_rng(4)
     K, m = 1000, 3
@@ -407,10 +408,11 @@ def test_nmea_rtklib_and_dataset_inputs(car, tmp_path):
     names the streams), a navlab HDF5 dataset (a subset of its streams, time-checked); the
     streams equal what the importers give when called directly."""
     import navlab.io as nio
+    from navlab.data import write_dataset
 
     _, ds = car
     data = Path(__file__).parent / "data"
-    ds.write(tmp_path / "sim.h5")
+    write_dataset(tmp_path / "sim.h5", ds)
     cfg = {"inputs": {"nm": {"file": str(data / "sample.nmea"), "format": "nmea"},
                       "rtk": {"file": str(data / "sample_llh.pos"), "format": "rtklib_pos"},
                       "sim": {"file": "sim.h5", "format": "dataset",

@@ -1,5 +1,5 @@
 """The documented Python API (docs/python_api.md) and the result tables
-(``Result.to_dataframe``, ``Result.to_xarray``, :mod:`navlab.estimation.tables`).
+(``Result.to_dataframe``, ``Result.to_xarray``, :mod:`navlab.processing.tables`).
 
 References: the doc's own code blocks, run as one script; hand-built solutions whose values
 are known; calendar GPS times from :func:`navlab.io.gpstime.datetime2week_sow` and RTKLIB's
@@ -18,9 +18,10 @@ import numpy as np
 import pytest
 
 from navlab.data import Dataset, Stream
-from navlab.estimation.result import CSV_HEADER, Result, Solution
-from navlab.estimation.tables import gps_datetime, gps_week
+from navlab.export import CSV_HEADER
 from navlab.io.gpstime import datetime2week_sow
+from navlab.processing.result import Result, Solution
+from navlab.processing.tables import gps_datetime, gps_week
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = Path(__file__).resolve().parent / "data"
@@ -164,7 +165,7 @@ def test_gps_week_survives_the_result_file(tmp_path):
 
 def test_pandas_and_xarray_are_not_imported_with_navlab():
     """Optional: importing navlab, the result and tables modules, the CLI loads neither."""
-    code = ("import sys, navlab, navlab.estimation.result, navlab.estimation.tables, navlab.cli;"
+    code = ("import sys, navlab, navlab.processing.result, navlab.processing.tables, navlab.cli;"
             "bad = [m for m in ('pandas', 'xarray') if m in sys.modules]; print(bad); "
             "sys.exit(1 if bad else 0)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,

@@ -15,9 +15,9 @@ import pytest
 from scipy.stats import chi2
 
 from navlab import nvector as nv
-from navlab.data import Dataset, Series, Stream, Truth
+from navlab.data import Dataset, Series, Stream, Truth, write_dataset
 from navlab.errors import InputError
-from navlab.estimation.result import Result
+from navlab.processing.result import Result
 from navlab.report import innovation_stats, make_report, reference_errors, truth_errors
 from navlab.rotations import R2zyx
 from test_export import RADIUS, SPEED, circle_truth, solution_from_truth
@@ -233,7 +233,7 @@ def test_cli_report_from_files(run, tmp_path):
 
     res, ds = run
     res.write(tmp_path / "result.h5")
-    ds.write(tmp_path / "data.h5")
+    write_dataset(tmp_path / "data.h5", ds)
     r = CliRunner().invoke(app, ["report", str(tmp_path / "result.h5"), "-o",
                                  str(tmp_path / "rep"), "--dataset", str(tmp_path / "data.h5"),
                                  "--reference", "gnss"])
@@ -330,7 +330,7 @@ def test_end_to_end_filter_run_report(tmp_path):
     """A real filter + smoother run (test_result's car/GNSS case, with one outlier at 30 s):
     the report scores it against the simulated truth; a consistent filter has RMS/mean σ of
     order one, the smoother beats the filter, and the outlier is counted as rejected."""
-    from navlab.estimation.result import make_result
+    from navlab.processing.result import make_result
     from test_ins_filter import _world
     from test_result import _run
 

@@ -22,7 +22,7 @@ import pytest
 import yaml
 from typer.testing import CliRunner
 
-from navlab.estimation.config import load_config, parse_config, read_config_data, shipped_configs
+from navlab.processing.config import load_config, parse_config, read_config_data, shipped_configs
 from navlab.sim.scenario import load_scenario, parse_scenario, shipped_scenarios
 from navlab.verify import monte_carlo, nees_bounds
 
@@ -252,11 +252,12 @@ def test_shipped_pair_nees_full_length(name):
 def car_files(tmp_path_factory):
     """The shipped car (shortened) simulated once, its shipped configuration and the 'obvious'
     one beside it (paths relative to the configuration, as a user would have them)."""
+    from navlab.data import write_dataset
     from navlab.sim.run import simulate
 
     folder = tmp_path_factory.mktemp("car")
-    simulate(_scenario("car_gnss_outages", short=True)).dataset.write(
-        folder / "car_gnss_outages.h5")
+    write_dataset(folder / "car_gnss_outages.h5",
+                  simulate(_scenario("car_gnss_outages", short=True)).dataset)
     good = read_config_data(shipped_configs()["car_gnss_outages"])
     obvious = copy.deepcopy(good)
     obvious["imu"] = {"stream": "imu", "spec": "consumer"}

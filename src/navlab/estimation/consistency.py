@@ -1,6 +1,7 @@
-"""The innovation-consistency statistics shared by ``navlab process`` (the summary table and
-the report's ``summary.json``) and the one-click verdict, so both judge the same samples
-against the same band.
+"""The consistency statistics shared by ``navlab process`` (the summary table, its fit
+warnings and the report's ``summary.json``) and the one-click verdict, so both judge the same
+samples against the same band: the NIS selection and band, and the normalised smoother −
+filter differences (:func:`smoother_differences`).
 
 A consistent filter's NIS values are χ²(m); the mean of K of them is ``χ²(K·m)/K``. The mean is
 taken over the innovations the gate **accepted as they came**: samples it rejected are
@@ -17,9 +18,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from navlab import nvector as nv
 from navlab.estimation.chi2 import chi2_ppf
+from navlab.estimation.models.base import wrap_angle
 
-__all__ = ["mean_nis_band", "nis_selection"]
+__all__ = ["mean_nis_band", "nis_selection", "smoother_differences"]
 
 
 def mean_nis_band(count: int, dof: int, prob: float = 0.95,
@@ -45,3 +48,28 @@ def nis_selection(inn: dict[str, Any]) -> tuple[NDArray[np.bool_], NDArray[np.bo
     infl = np.asarray(inn.get("inflation", np.ones(nis.size)), dtype=float).reshape(-1)
     readmitted = acc & (infl != 1.0)
     return acc & ~readmitted & np.isfinite(nis), readmitted
+
+
+def smoother_differences(result: Any, min_variance_reduction: float = 1e-3
+                         ) -> dict[str, tuple[np.ndarray, int]]:
+    """Normalised smoother − filter differences ``d²/(σ_f² − σ_s²)`` per group
+    (``position`` N/E/D [m], ``velocity`` N/E/D [m/s], ``attitude`` roll/pitch/yaw [rad]) at
+    the output samples and components where ``σ_f² − σ_s² > min_variance_reduction·σ_f²``;
+    returns ``{group: (z² values, number of samples)}``. Position differences are exact
+    (``nvector.delta``, in the filter's N frame)."""
+    f, s = result.filter, result.smoother
+    d = {"position": nv.delta(f.n_EB_E, s.n_EB_E, f.z_EB, s.z_EB).p_AB_N,
+         "velocity": np.asarray(s.v_EB_N) - np.asarray(f.v_EB_N),
+         "attitude": wrap_angle(np.stack([s.roll - f.roll, s.pitch - f.pitch,
+                                          s.yaw - f.yaw], axis=-1))}
+    sig = {"position": (f.sigma_p_EB_N, s.sigma_p_EB_N),
+           "velocity": (f.sigma_v_EB_N, s.sigma_v_EB_N),
+           "attitude": (f.sigma_rpy, s.sigma_rpy)}
+    out = {}
+    for g, dg in d.items():
+        vf = np.asarray(sig[g][0], dtype=float) ** 2
+        var = vf - np.asarray(sig[g][1], dtype=float) ** 2
+        use = (var > min_variance_reduction * vf) & np.isfinite(dg)
+        z2 = dg[use] ** 2 / var[use]
+        out[g] = (z2, int(use.any(axis=1).sum()))
+    return out

@@ -14,8 +14,7 @@ import numpy as np
 import yaml
 
 from navlab import nvector as nv
-from navlab.data import Dataset, Provenance, Stream
-from navlab.estimation.config import ConfigError, EstimatorConfig, load_config
+from navlab.data import Dataset, Provenance, Stream, write_dataset
 from navlab.memory import check_estimator_memory
 from navlab.oneclick.config import InitPositionConfig, OneClickConfig, load_oneclick
 from navlab.oneclick.importing import import_inputs
@@ -23,6 +22,7 @@ from navlab.oneclick.notes import OneClickError
 from navlab.oneclick.preprocess import preprocess
 from navlab.oneclick.verdict import Verdict, compute_verdict
 from navlab.outputs import OutputPathError, atomic_write_text, check_outputs
+from navlab.processing.config import ConfigError, EstimatorConfig, load_config
 from navlab.rotations import zyx2R
 
 __all__ = ["OneClickRun", "estimator_config", "initial_position", "oneclick_outputs",
@@ -124,8 +124,7 @@ def estimator_config(cfg: OneClickConfig, base_dir: str | Path, streams: dict[st
 
 
 def _export(res: Any, cfg: OneClickConfig, out: Path) -> dict[str, Path]:
-    from navlab.estimation.result import export_csv
-    from navlab.export import write_geojson, write_kml, write_sbet
+    from navlab.export import export_csv, write_geojson, write_kml, write_sbet
 
     o = cfg.outputs
     which = o.solution if res.smoother is not None else "filter"
@@ -232,7 +231,7 @@ def run_oneclick(cfg: OneClickConfig, config_text: str = "", *, base_dir: str | 
                  provenance=Provenance(config_text=config_text))
     files: dict[str, Path] = {}
     if cfg.outputs.dataset:
-        files["dataset"] = ds.write(out / cfg.outputs.dataset)
+        files["dataset"] = write_dataset(out / cfg.outputs.dataset, ds)
     lap("preproc")
     est = est.model_copy(update={
         "dataset": str(files["dataset"].resolve()) if "dataset" in files else None,

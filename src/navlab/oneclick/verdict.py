@@ -31,12 +31,10 @@ import numpy as np
 from rich.markup import escape
 from scipy.stats import chi2
 
-from navlab import nvector as nv
-from navlab.estimation.consistency import mean_nis_band, nis_selection
-from navlab.estimation.result import readmission_records
+from navlab.estimation.consistency import mean_nis_band, nis_selection, smoother_differences
 from navlab.oneclick.config import VerdictConfig
 from navlab.oneclick.notes import Note
-from navlab.report.errors import wrap_angle
+from navlab.processing.result import readmission_records
 
 __all__ = ["Criterion", "Verdict", "compute_verdict", "smoother_differences"]
 
@@ -156,31 +154,6 @@ def _innovation_criteria(result: Any, cfg: VerdictConfig) -> list[Criterion]:
                              cfg.max_outlier_fraction, frac <= cfg.max_outlier_fraction,
                              detail=f"{n_out} of {K} rejected, re-admitted or NIS > "
                                     f"{limit:.3g}"))
-    return out
-
-
-def smoother_differences(result: Any, min_variance_reduction: float = 1e-3
-                         ) -> dict[str, tuple[np.ndarray, int]]:
-    """Normalised smoother − filter differences ``d²/(σ_f² − σ_s²)`` per group
-    (``position`` N/E/D [m], ``velocity`` N/E/D [m/s], ``attitude`` roll/pitch/yaw [rad]) at
-    the output samples and components where ``σ_f² − σ_s² > min_variance_reduction·σ_f²``;
-    returns ``{group: (z² values, number of samples)}``. Position differences are exact
-    (``nvector.delta``, in the filter's N frame)."""
-    f, s = result.filter, result.smoother
-    d = {"position": nv.delta(f.n_EB_E, s.n_EB_E, f.z_EB, s.z_EB).p_AB_N,
-         "velocity": np.asarray(s.v_EB_N) - np.asarray(f.v_EB_N),
-         "attitude": wrap_angle(np.stack([s.roll - f.roll, s.pitch - f.pitch,
-                                          s.yaw - f.yaw], axis=-1))}
-    sig = {"position": (f.sigma_p_EB_N, s.sigma_p_EB_N),
-           "velocity": (f.sigma_v_EB_N, s.sigma_v_EB_N),
-           "attitude": (f.sigma_rpy, s.sigma_rpy)}
-    out = {}
-    for g, dg in d.items():
-        vf = np.asarray(sig[g][0], dtype=float) ** 2
-        var = vf - np.asarray(sig[g][1], dtype=float) ** 2
-        use = (var > min_variance_reduction * vf) & np.isfinite(dg)
-        z2 = dg[use] ** 2 / var[use]
-        out[g] = (z2, int(use.any(axis=1).sum()))
     return out
 
 

@@ -29,7 +29,7 @@ from . import _kernels as K
 
 Array = NDArray[np.float64]
 
-__all__ = ["INS_BLOCKS", "NAV_BLOCKS", "NominalLayout"]
+__all__ = ["INS_BLOCKS", "INS_UNITS", "NAV_BLOCKS", "NominalLayout"]
 
 NAV_BLOCKS = ("pos", "vel", "att")
 #: the INS blocks and where they act: navigation ops, or the IMU part of the nominal
@@ -38,6 +38,9 @@ _INS = {"pos": (K.OP_POS, -1), "vel": (K.OP_VEL, -1), "att": (K.OP_ATT, -1),
         "gyro_scale": (K.OP_ADD, K.IMU_SG), "accel_scale": (K.OP_ADD, K.IMU_SA),
         "gyro_misalignment": (K.OP_ADD, K.IMU_MG), "accel_misalignment": (K.OP_ADD, K.IMU_MA)}
 INS_BLOCKS = tuple(_INS)
+#: SI units of the IMU blocks' components (a model block's unit is its model's, "SI")
+INS_UNITS = {"gyro_bias": "rad/s", "accel_bias": "m/s^2", "gyro_scale": "1", "accel_scale": "1",
+             "gyro_misalignment": "rad", "accel_misalignment": "rad"}
 
 
 @dataclass

@@ -49,8 +49,7 @@ def fit_warnings(result: Any, truth: Any = None) -> list[str]:
       needs no truth: above, the smoother corrected the filter by more than their σ allow);
     * with ``truth``: per solution and axis, RMS(error/σ) > :data:`TRUTH_RATIO`.
     """
-    from navlab.estimation.consistency import mean_nis_band
-    from navlab.oneclick.verdict import smoother_differences
+    from navlab.estimation.consistency import mean_nis_band, smoother_differences
 
     out = []
     for stream, d in sorted(result.innovations.items()):

@@ -13,8 +13,8 @@ rejected measurements, the configuration text and the dataset's SHA-256 complete
 :attr:`Result.readmissions`), ``meta['alignment']`` what the initialisation found.
 
 :meth:`Result.write`/:meth:`Result.read` use the navlab HDF5 container (``kind="result"``,
-series ``filter``, ``smoother``, ``innovations/<stream>``, ``rejected``);
-:func:`export_csv` writes one solution as CSV with the fixed header :data:`CSV_HEADER`.
+series ``filter``, ``smoother``, ``innovations/<stream>``, ``rejected``); the CSV export of a
+solution is :func:`navlab.export.csv.export_csv`.
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from navlab import nvector as nv
-from navlab.data import Dataset, FormatError, Provenance, Series, read_dataset
+from navlab.data import Dataset, FormatError, Provenance, Series, read_dataset, write_dataset
 from navlab.errors import InputError
 from navlab.estimation.gating import Readmission
 from navlab.rotations import R2zyx, rot_z, zyx2R
@@ -38,24 +38,17 @@ from navlab.rotations import R2zyx, rot_z, zyx2R
 Array = NDArray[np.float64]
 
 __all__ = [
-    "CSV_HEADER",
     "Result",
     "Solution",
     "dataset_hash",
     "euler_jacobian",
-    "export_csv",
     "make_result",
     "readmission_records",
     "readmission_table",
     "solution_from_arrays",
 ]
 
-CSV_HEADER = ("time_s,lat_deg,lon_deg,height_m,vel_n_mps,vel_e_mps,vel_d_mps,roll_deg,pitch_deg,"
-              "yaw_deg,sd_north_m,sd_east_m,sd_down_m,sd_vel_n_mps,sd_vel_e_mps,sd_vel_d_mps,"
-              "sd_roll_deg,sd_pitch_deg,sd_yaw_deg")
 
-_IMU_UNITS = {"gyro_bias": "rad/s", "accel_bias": "m/s^2", "gyro_scale": "1", "accel_scale": "1",
-              "gyro_misalignment": "rad", "accel_misalignment": "rad"}
 _NAV_ARRAYS = ("n_EB_E", "z_EB", "lat", "lon", "height", "v_EB_N", "roll", "pitch", "yaw",
                "omega_IB_B", "sigma_p_EB_N", "sigma_v_EB_N", "sigma_rpy")
 
@@ -127,8 +120,8 @@ def solution_from_arrays(t: Array, nav: dict[str, Array], P: Array | Mapping[str
     ``pos``, ``vel``, ``att`` blocks; ``FilterRun.out_cov``) —, the sensor-error estimates
     ``est`` (block → (M, nb)) and the compensated rates. Computed in blocks of ``rows`` rows
     (bounded temporaries)."""
-    from navlab.estimation.initial import pos_jacobian_NED
     from navlab.estimation.storage import cov_blocks
+    from navlab.processing.initial import pos_jacobian_NED
 
     R_EL = np.asarray(nav["R_EL"])
     z = np.asarray(nav["z_EB"])
@@ -196,10 +189,10 @@ class Result:
         """One solution as a ``pandas.DataFrame``: the CSV export's columns and units, then the
         sensor-error blocks (``<block>.<component>``, σ ``sd_<block>.<component>``, SI), units
         in ``df.attrs['units']``; indexed by GPS time (GPST ``datetime64``) when the GPS week
-        is known (``gps_week``, else ``meta['gps_week']``; :func:`navlab.estimation.tables.
+        is known (``gps_week``, else ``meta['gps_week']``; :func:`navlab.processing.tables.
         gps_week` reads it from a dataset), else by ``time_s``. Needs pandas
-        (``navlab[tables]``). See :mod:`navlab.estimation.tables`."""
-        from navlab.estimation.tables import to_dataframe
+        (``navlab[tables]``). See :mod:`navlab.processing.tables`."""
+        from navlab.processing.tables import to_dataframe
 
         return to_dataframe(self, solution, gps_week)
 
@@ -207,8 +200,8 @@ class Result:
         """One solution as an ``xarray.Dataset`` on ``time`` (GPST ``datetime64`` when the GPS
         week is known, as :meth:`to_dataframe`, else seconds), vectors on labelled dimensions
         (``ned``, ``rpy``, ``xyz``, ``<block>_component``), units in each variable's
-        ``attrs``. Needs xarray (``navlab[tables]``). See :mod:`navlab.estimation.tables`."""
-        from navlab.estimation.tables import to_xarray
+        ``attrs``. Needs xarray (``navlab[tables]``). See :mod:`navlab.processing.tables`."""
+        from navlab.processing.tables import to_xarray
 
         return to_xarray(self, solution, gps_week)
 
@@ -224,6 +217,8 @@ class Result:
 
     # ------------------------------------------------------------------ HDF5
     def _series(self, sol: Solution, name: str) -> Series:
+        from navlab.processing.nominal import INS_UNITS
+
         arrays = {k: getattr(sol, k) for k in _NAV_ARRAYS}
         units = {"sigma_rpy": "rad"}
         keys = {}
@@ -232,7 +227,7 @@ class Result:
             keys[key] = nm
             arrays[f"x_{key}"] = v
             arrays[f"sd_{key}"] = sol.sigma_sensors[nm]
-            u = _IMU_UNITS.get(nm, "SI")
+            u = INS_UNITS.get(nm, "SI")
             units[f"x_{key}"] = units[f"sd_{key}"] = u
         return Series(sol.t, arrays, units=units, attrs={"sensor_blocks": list(keys.values()),
                                                          "sensor_keys": list(keys)}, name=name)
@@ -272,7 +267,7 @@ class Result:
 
     def write(self, path: str | Path, **kw: Any) -> Path:
         """Write atomically to ``path`` (navlab HDF5, ``kind="result"``)."""
-        return self.to_dataset().write(path, **kw)
+        return write_dataset(path, self.to_dataset(), **kw)
 
     @classmethod
     def read(cls, path: str | Path) -> Result:
@@ -389,33 +384,3 @@ def make_result(run: Any, smoothed: Any = None, *, config_text: str = "",
         meta.update({k: float(v) for k, v in smoothed.timing.items()})
     return Result(filt, smo, inn, rejected, dict(run.lever_arms), blocks, config_text,
                   dataset_hash, meta)
-
-
-def export_csv(result: Result, path: str | Path, solution: str = "filter",
-               point: str = "imu") -> Path:
-    """Write one solution as CSV with exactly :data:`CSV_HEADER`.
-
-    ``point``: ``"imu"`` (the body origin, where the IMU is) or the name of a stream whose
-    lever arm ``p_BS_B`` gives the point (position ``p_EB_E + R_EB p_BS_B``, velocity
-    ``v_EB_N + R_NB (ω_EB_B × p_BS_B)``). The σ columns are those of the body origin."""
-    import io
-
-    from navlab.export import point_track
-    from navlab.outputs import atomic_write_text
-
-    sol = result.solution(solution)
-    lever = None
-    if point != "imu":
-        if point not in result.lever_arms:
-            raise InputError(f"point {point!r} is neither 'imu' nor a stream with a lever arm; "
-                             f"streams: {', '.join(sorted(result.lever_arms)) or 'none'}")
-        lever = result.lever_arms[point]
-    trk = point_track(sol, lever)
-    d = np.rad2deg
-    cols = np.column_stack([sol.t, d(trk.lat), d(trk.lon), trk.height, trk.v_ES_N,
-                            d(sol.roll), d(sol.pitch), d(sol.yaw), sol.sigma_p_EB_N,
-                            sol.sigma_v_EB_N, d(sol.sigma_rpy)])
-    fmt = ["%.6f", "%.10f", "%.10f", "%.4f"] + ["%.5f"] * 3 + ["%.6f"] * 3 + ["%.5g"] * 9
-    buf = io.StringIO()
-    np.savetxt(buf, cols, delimiter=",", header=CSV_HEADER, comments="", fmt=fmt)
-    return atomic_write_text(Path(path), buf.getvalue())

@@ -1,5 +1,5 @@
-"""A result's solution as a table: :meth:`Result.to_dataframe <navlab.estimation.result.Result.
-to_dataframe>` (pandas) and :meth:`Result.to_xarray <navlab.estimation.result.Result.to_xarray>`
+"""A result's solution as a table: :meth:`Result.to_dataframe <navlab.processing.result.Result.
+to_dataframe>` (pandas) and :meth:`Result.to_xarray <navlab.processing.result.Result.to_xarray>`
 (xarray), for notebooks and users' own analysis.
 
 pandas and xarray are optional (``pip install "navlab[tables]"``) and imported only inside the
@@ -12,7 +12,7 @@ a rollover: ``t`` may pass 604 800 s); with a week the tables are indexed by GPS
 :func:`navlab.io.gpstime.leap_seconds`), otherwise (a simulation) by seconds.
 
 Columns (:func:`solution_columns`): the 19 of the CSV export, same names and units
-(:data:`navlab.estimation.result.CSV_HEADER`: degrees for latitude, longitude and the Euler
+(:data:`navlab.export.csv.CSV_HEADER`: degrees for latitude, longitude and the Euler
 angles and their σ, metres, m/s), then every sensor-error block per component as
 ``<block>.<component>`` with its σ ``sd_<block>.<component>``, in SI (``units``).
 """
@@ -56,14 +56,14 @@ def gps_datetime(t: Array, week: int) -> NDArray[np.datetime64]:
 
 
 def _sensor_units(block: str) -> str:
-    from navlab.estimation.result import _IMU_UNITS
+    from navlab.processing.nominal import INS_UNITS
 
-    return _IMU_UNITS.get(block, "SI")
+    return INS_UNITS.get(block, "SI")
 
 
 def solution_columns(sol: Any, blocks: dict[str, list[str]] | None = None
                      ) -> tuple[dict[str, Array], dict[str, str]]:
-    """``(columns, units)`` of a :class:`~navlab.estimation.result.Solution`: name → (M,) array
+    """``(columns, units)`` of a :class:`~navlab.processing.result.Solution`: name → (M,) array
     in the documented order, name → unit. ``blocks``: block → component names (the result's
     ``blocks``; default ``0, 1, …``)."""
     d = np.rad2deg

@@ -27,7 +27,7 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-from navlab.errors import InputError
+from navlab.errors import ConfigError
 from navlab.schema import format_validation_errors, read_yaml_file
 from navlab.sensors.imu import ImuErrorModel, ImuSpec, imu_preset
 
@@ -43,10 +43,6 @@ __all__ = [
     "parse_config",
     "shipped_configs",
 ]
-
-
-class ConfigError(InputError):
-    """An invalid estimator configuration; the message names every offending key path."""
 
 
 class _Strict(BaseModel):
