@@ -232,7 +232,8 @@ def test_shipped_pair_nees_full_length(name):
     each block not below −t₀.₉₉₉(9) = −4.30 standard errors of the per-run values. (Not a bare
     smoothed RMS ≤ filtered: true in expectation, but where the smoother adds little — the
     position of mc_auv_dvl, which has no fixes; the attitude of paper4_dvl_gap — ten runs of
-    one draw each give it either sign: −2.4 % (z −0.66) and −20 % (z −1.66) measured.)"""
+    one draw each give it either sign: −2.4 % (z −0.66) and −20 % (z −1.66) measured; the
+    latter +18 % (z +1.3) on seeds 2000–2029.)"""
     from scipy.stats import t as student
 
     res = monte_carlo(_scenario(name, short=False), _config(name), seeds=SLOW_SEEDS, workers=2)
