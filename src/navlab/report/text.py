@@ -146,7 +146,7 @@ def _print_errors(result: Any, truth: Any, console: Console) -> None:
     """The actual error vs predicted σ table."""
     stats = error_summary(result, truth)
     err = Table(title="actual error vs predicted σ (RMS of error/σ ≈ 1 when the σ are honest)")
-    err.add_column("quantity")
+    err.add_column("quantity", no_wrap=True)
     for name in stats:
         err.add_column(f"{name} RMS error", justify="right")
         err.add_column(f"{name} RMS σ", justify="right")
