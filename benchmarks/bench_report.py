@@ -1,14 +1,17 @@
 """Report against estimator on the demo (``navlab demo``'s AUV survey, 22 figures): the report's
 CPU time as a ratio to the estimator's, measured side by side in one child process (warm numba
-cache, best of ``NAVLAB_BENCH_REPEAT`` runs, default 2). Goal: the report within 2× the
-estimator (ratio estimator/report ≥ 0.5). With ``NAVLAB_BASELINE_SRC`` (the ``src`` folder of
-another navlab version) that code runs the same case and a second row gives its figures.
+cache; ``NAVLAB_BENCH_REPEAT`` pairs, default 3, after one warm-up pair). Goal: the report
+within 2× the estimator (report/estimator ≤ 2). Rows give the minima; notes the medians and
+the min/median of the per-pair ratios (a loaded machine makes single pairs noisy). With
+``NAVLAB_BASELINE_SRC`` (the ``src`` folder of another navlab version) that code runs the same
+case and a second row gives its figures.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -43,12 +46,13 @@ CHILD = textwrap.dedent("""
         c = time.process_time()
         files = make_report(res, out / "report", dataset=ds)
         rep.append(time.process_time() - c)
-    json.dump({"estimator_cpu_s": min(est[1:]), "report_cpu_s": min(rep[1:]),
+    json.dump({"estimator_cpu_s": est[1:], "report_cpu_s": rep[1:],
                "figures": len(files.plots)}, open(out / "m.json", "w"))
 """)
 
 
 def measure(src: str | None, repeat: int) -> dict:
+    """CPU seconds of every timed pair: ``estimator_cpu_s``, ``report_cpu_s`` (lists)."""
     env = dict(os.environ)
     if src is not None:
         env["PYTHONPATH"] = src
@@ -59,12 +63,17 @@ def measure(src: str | None, repeat: int) -> dict:
 
 def run() -> list[Row]:
     base = os.environ.get("NAVLAB_BASELINE_SRC")
-    repeat = int(os.environ.get("NAVLAB_BENCH_REPEAT", "2"))
+    repeat = int(os.environ.get("NAVLAB_BENCH_REPEAT", "3"))
     rows = []
     for label, src in [("this tree", None)] + ([("baseline src", base)] if base else []):
         m = measure(src, repeat)
-        rows.append(Row(f"report vs estimator, demo ({label}), CPU", m["report_cpu_s"],
-                        "estimator", m["estimator_cpu_s"],
+        est, rep = m["estimator_cpu_s"], m["report_cpu_s"]
+        ratios = [r / e for r, e in zip(rep, est, strict=True)]
+        rows.append(Row(f"report vs estimator, demo ({label}), CPU", min(rep), "estimator",
+                        min(est),
                         {"figures": str(m["figures"]),
-                         "report/estimator": f"{m['report_cpu_s'] / m['estimator_cpu_s']:.2f}"}))
+                         "median report/estimator [s]":
+                             f"{statistics.median(rep):.2f}/{statistics.median(est):.2f}",
+                         "report/estimator per pair min/median":
+                             f"{min(ratios):.2f}/{statistics.median(ratios):.2f}"}))
     return rows

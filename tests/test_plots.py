@@ -7,6 +7,7 @@ simulated truth)."""
 
 from __future__ import annotations
 
+import itertools
 import os
 import re
 import subprocess
@@ -68,6 +69,42 @@ def test_lines_break_at_gaps_only():
     # jittered sampling (±40 %) is not a gap
     tj = np.cumsum(np.random.default_rng(2).uniform(0.06, 0.14, 500))
     assert gap_starts(tj).size == 0
+
+
+def test_decimated_lines_keep_every_extreme_and_every_gap():
+    """Display decimation of a long series with outages: each piece between gaps keeps its
+    minimum and maximum (single-sample spikes, also at a piece's edge), the line is broken
+    exactly once inside every gap and nowhere else, and every drawn point is a sample."""
+    rng = np.random.default_rng(3)
+    t = np.arange(200_000) * 0.01
+    keep = ~(((t > 300) & (t < 340)) | ((t > 1200) & (t < 1201)) | ((t > 1700) & (t < 1800)))
+    t = t[keep]
+    y = rng.normal(size=t.size)
+    gaps = gap_starts(t)
+    assert gaps.size == 3
+    spikes = [5, gaps[0], gaps[0] + 1, gaps[1] + 7, t.size - 1]  # edges of pieces too
+    y[spikes] = [70.0, -80.0, 90.0, -65.0, 75.0]
+    x, v = line_xy(t, y)
+    assert x.size <= 4000 + 4 * (gaps.size + 1) and np.all(np.diff(x) >= 0)
+    nan = np.flatnonzero(np.isnan(v))
+    assert nan.size == gaps.size
+    for i, g in zip(nan, gaps, strict=True):  # the break lies inside its gap
+        assert t[g] < x[i] < t[g + 1]
+    edges = np.concatenate([[0], gaps + 1, [t.size]])
+    for k, (a, b) in enumerate(itertools.pairwise(edges)):
+        lo = nan[k - 1] + 1 if k else 0
+        hi = nan[k] if k < nan.size else x.size
+        piece = v[lo:hi]
+        assert piece.max() == y[a:b].max() and piece.min() == y[a:b].min(), k
+        assert t[a] <= x[lo] and x[hi - 1] <= t[b - 1]
+    ok = np.isfinite(v)
+    i = np.searchsorted(t, x[ok])
+    np.testing.assert_array_equal(t[i], x[ok])  # drawn points are samples ...
+    np.testing.assert_array_equal(y[i], v[ok])  # ... with their own values
+    # a gap-free short series is drawn as it is
+    x2, v2 = line_xy(t[:100], y[:100])
+    np.testing.assert_array_equal(x2, t[:100])
+    np.testing.assert_array_equal(v2, y[:100])
 
 
 def test_unwrap_ignores_nan_and_starts_on_the_principal_branch():
@@ -470,6 +507,68 @@ def test_saving_uses_no_pyplot_figure(circle_run, tmp_path):
     before = plt.get_fignums()
     rp.plot_attitude(res, ds.truth, path=tmp_path / "a.png")
     assert plt.get_fignums() == before and (tmp_path / "a.png").stat().st_size > 10_000
+
+
+def _pixels(data: bytes) -> np.ndarray:
+    import io
+
+    from PIL import Image
+
+    return np.asarray(Image.open(io.BytesIO(data)).convert("RGBA"))
+
+
+def test_png_writer_gives_the_pixels_of_savefig(circle_run):
+    """The report's PNG writer (Agg canvas, RGB, zlib level 1) stores exactly the pixels of
+    matplotlib's ``savefig`` at the same dpi (whose alpha channel is opaque)."""
+    import io
+
+    from navlab.plots.style import DPI, new_figure, png_bytes
+
+    res, _ = circle_run
+    fig, axes = new_figure(3, 1, title="t", size=(10.0, 8.0))
+    for ax, y in zip(axes, np.asarray(res.filter.v_EB_N).T, strict=True):
+        ax.plot(*line_xy(res.filter.t, y), color="green", label="filter")
+        ax.set_ylabel("v [m/s]")
+    fig.legend()
+    mine = png_bytes(fig)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=DPI)
+    ref = _pixels(buf.getvalue())
+    assert np.all(ref[..., 3] == 255)
+    np.testing.assert_array_equal(_pixels(mine), ref)
+
+
+def test_reused_figures_draw_what_new_figures_draw(circle_run, tmp_path):
+    """Inside ``reused_figures`` every figure of a layout is drawn on the figure saved before
+    (axes and ticks made once): each PNG is pixel for pixel the one of a new figure, in an
+    order that goes through log scales, fixed limits, legends and off-scale marks."""
+    from navlab.plots.style import reused_figures
+    from navlab.report import truth_errors
+
+    res, ds = circle_run
+    tr = ds.truth
+    errs = {k: truth_errors(s, tr) for k, s in (("filter", res.filter),
+                                                ("smoother", res.smoother))}
+    plots = [("sigma", rp.plot_sigma, (res,), {}),
+             ("position", rp.plot_position, (res, tr), {"streams": ds.streams}),
+             ("sensor", rp.plot_sensor_errors, (res, "accel_bias"), {}),
+             ("attitude", rp.plot_attitude, (res, tr), {"streams": ds.streams}),
+             ("innovations", rp.plot_innovations, (res, "gnss"), {"kind": "gnss_position"}),
+             ("error_attitude", rp.plot_errors, (errs, "attitude"), {}),
+             ("sigma2", rp.plot_sigma, (res,), {}),
+             ("track", rp.plot_track, (res, tr, ds.streams), {}),
+             ("velocity", rp.plot_velocity, (res, tr), {"streams": ds.streams})]
+    for sub in ("new", "reused"):
+        (tmp_path / sub).mkdir()
+    for name, fn, a, kw in plots:
+        fn(*a, path=tmp_path / "new" / f"{name}.png", **kw)
+    with reused_figures():
+        for name, fn, a, kw in plots:
+            fn(*a, path=tmp_path / "reused" / f"{name}.png", **kw)
+    for name, *_ in plots:
+        new = _pixels((tmp_path / "new" / f"{name}.png").read_bytes())
+        reused = _pixels((tmp_path / "reused" / f"{name}.png").read_bytes())
+        assert new.shape == reused.shape and np.array_equal(new, reused), name
 
 
 def test_a_registered_kind_gets_its_truth_and_units_from_the_registry():

@@ -211,6 +211,26 @@ def test_report_files_and_page(report):
     assert "synthetic run" in text and "accel_bias" in text
 
 
+def test_report_plots_are_those_of_new_figures(report, run, tmp_path, monkeypatch):
+    """The report draws each layout's figures on one reused figure: every PNG is pixel for
+    pixel what a new figure per plot gives (the same report with the reuse switched off)."""
+    import contextlib
+    import io
+
+    from PIL import Image
+
+    import navlab.report.build as build
+
+    monkeypatch.setattr(build, "reused_figures", contextlib.nullcontext)
+    res, ds = run
+    fresh = make_report(res, tmp_path, dataset=ds, title="synthetic run")
+    assert [p.name for p in fresh.plots] == [p.name for p in report.plots]
+    for a, b in zip(report.plots, fresh.plots, strict=True):
+        pa, pb = (np.asarray(Image.open(io.BytesIO(p.read_bytes())).convert("RGB"))
+                  for p in (a, b))
+        assert pa.shape == pb.shape and np.array_equal(pa, pb), a.name
+
+
 def test_report_without_truth_or_smoother(run, tmp_path):
     res, _ = run
     r2 = Result(res.filter, None, {}, {}, {}, {}, "", "")

@@ -14,6 +14,7 @@ from navlab.plots import results as rp
 from navlab.plots.ins import free_inertial
 from navlab.plots.lines import time_axis
 from navlab.plots.quantities import stream_kinds
+from navlab.plots.style import reused_figures
 from navlab.plots.truth import BlockTruth, block_truth
 from navlab.report.errors import NavErrors, reference_errors, truth_errors
 from navlab.report.html import render_html
@@ -70,47 +71,11 @@ def report_outputs(out_dir: str | Path, result: Any = None, dataset: Any = None
                        if isinstance(v, str | Path)}}
 
 
-def make_report(result: Any, out_dir: str | Path, dataset: Any = None,
-                reference: str | None = None, title: str | None = None,
-                verdict: dict[str, Any] | None = None) -> ReportFiles:
-    """Write the report of ``result`` (a ``Result`` or its file) into ``out_dir``.
-
-    ``dataset`` (a ``Dataset`` or its file, optional) supplies the position measurements for
-    the track, the truth (error-vs-σ plots and statistics, true sensor errors) and reference
-    streams. ``reference``: name of a dataset stream with ECEF positions to score against
-    instead of the truth (position errors only, at the stream's lever arm). ``verdict``: a
-    one-click verdict (``navlab.oneclick.Verdict.as_dict()``), shown first on the page and
-    stored as ``summary["verdict"]``. Output paths are checked first
-    (:func:`report_outputs`); every file is written atomically."""
-    check_outputs(**report_outputs(out_dir, result, dataset))
-    result, dataset, match = _load(result, dataset)
-    out = Path(out_dir)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise OSError(f"{out}: cannot create the report folder: {e.strerror or e}") from None
-    truth = getattr(dataset, "truth", None) if dataset is not None else None
-    streams = dict(getattr(dataset, "streams", {}) or {}) if dataset is not None else {}
-    sols = {"filter": result.filter}
-    if result.smoother is not None:
-        sols["smoother"] = result.smoother
-
-    errors: dict[str, NavErrors] = {}
-    if reference is not None:
-        if dataset is None:
-            raise InputError(f"reference {reference!r}: the reference stream is read from the "
-                             "dataset; give it (--dataset)")
-        if reference not in streams:
-            raise InputError(f"reference: no stream {reference!r} in the dataset; streams are "
-                             f"{sorted(streams)}")
-        for k, s in sols.items():
-            errors[k] = reference_errors(s, streams[reference], name=reference)
-    elif truth is not None:
-        for k, s in sols.items():
-            e = truth_errors(s, truth)
-            if e.t.size:
-                errors[k] = e
-
+def _plots(result: Any, dataset: Any, truth: Any, streams: dict[str, Any],
+           errors: dict[str, NavErrors], out: Path
+           ) -> tuple[list[tuple[str, str, str]], list[Path]]:
+    """Write the report's plots into ``out``: ([(section, file name, caption)], paths), in
+    page order."""
     figs: list[tuple[str, str, str]] = []
     plots: list[Path] = []
 
@@ -153,6 +118,52 @@ def make_report(result: Any, out_dir: str | Path, dataset: Any = None,
         add("Innovations", f"innovations_{_key(stream)}.png",
             f"Innovations of {stream} with ±3σ from S; rejected marked ×",
             rp.plot_innovations, result, stream, kind=kinds.get(stream), time=time)
+    return figs, plots
+
+
+def make_report(result: Any, out_dir: str | Path, dataset: Any = None,
+                reference: str | None = None, title: str | None = None,
+                verdict: dict[str, Any] | None = None) -> ReportFiles:
+    """Write the report of ``result`` (a ``Result`` or its file) into ``out_dir``.
+
+    ``dataset`` (a ``Dataset`` or its file, optional) supplies the position measurements for
+    the track, the truth (error-vs-σ plots and statistics, true sensor errors) and reference
+    streams. ``reference``: name of a dataset stream with ECEF positions to score against
+    instead of the truth (position errors only, at the stream's lever arm). ``verdict``: a
+    one-click verdict (``navlab.oneclick.Verdict.as_dict()``), shown first on the page and
+    stored as ``summary["verdict"]``. Output paths are checked first
+    (:func:`report_outputs`); every file is written atomically."""
+    check_outputs(**report_outputs(out_dir, result, dataset))
+    result, dataset, match = _load(result, dataset)
+    out = Path(out_dir)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise OSError(f"{out}: cannot create the report folder: {e.strerror or e}") from None
+    truth = getattr(dataset, "truth", None) if dataset is not None else None
+    streams = dict(getattr(dataset, "streams", {}) or {}) if dataset is not None else {}
+    sols = {"filter": result.filter}
+    if result.smoother is not None:
+        sols["smoother"] = result.smoother
+
+    errors: dict[str, NavErrors] = {}
+    if reference is not None:
+        if dataset is None:
+            raise InputError(f"reference {reference!r}: the reference stream is read from the "
+                             "dataset; give it (--dataset)")
+        if reference not in streams:
+            raise InputError(f"reference: no stream {reference!r} in the dataset; streams are "
+                             f"{sorted(streams)}")
+        for k, s in sols.items():
+            errors[k] = reference_errors(s, streams[reference], name=reference)
+    elif truth is not None:
+        for k, s in sols.items():
+            e = truth_errors(s, truth)
+            if e.t.size:
+                errors[k] = e
+
+    with reused_figures():  # one figure per layout, cleared and drawn again
+        figs, plots = _plots(result, dataset, truth, streams, errors, out)
 
     summary = summarize(result, errors, title=title or "navlab result report")
     summary["dataset_matches_result"] = match
