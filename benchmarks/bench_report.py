@@ -25,7 +25,10 @@ CHILD = textwrap.dedent("""
     from pathlib import Path
     import navlab
     from navlab.data import write_dataset
-    from navlab.processing.config import load_config
+    try:
+        from navlab.processing.config import load_config
+    except ImportError:  # a baseline from before the package split
+        from navlab.estimation.config import load_config
     from navlab.processing.pipeline import run_estimator
     from navlab.report import make_report
     from navlab.sim.run import simulate
