@@ -144,6 +144,7 @@ def _inputs(nav, f_IB_B, omega_IB_B, comp, mean):
 
 
 _MI = np.array(MISALIGNMENT_INDEX)
+_MI.flags.writeable = False  # as the compiled callers' global table: one kernel signature
 
 
 def _imu_columns(R, P, Ainv, scale: bool, mis: bool):

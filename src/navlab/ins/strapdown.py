@@ -437,7 +437,8 @@ def _run(state, t, dt, dtheta, dv, comp, ellipsoid, omega_ie, coning, sculling, 
     if validated and t is None:  # checked by the caller: only the kernel's array layout
         dtheta = np.ascontiguousarray(dtheta, dtype=float)
         dv = np.ascontiguousarray(dv, dtype=float)
-        dt = np.ascontiguousarray(np.broadcast_to(np.asarray(dt, dtype=float), (len(dv),)))
+        # writeable C arrays (a broadcast view is read-only: a second kernel signature)
+        dt = np.require(np.broadcast_to(np.asarray(dt, dtype=float), (len(dv),)), requirements="CW")
         t = state.t + np.cumsum(dt)
     else:
         t, dt, dtheta, dv = _imu_arrays(state.t, t, dt, dtheta, dv)
@@ -446,7 +447,7 @@ def _run(state, t, dt, dtheta, dv, comp, ellipsoid, omega_ie, coning, sculling, 
     hold = hold_z is not None
     if hold:
         hz = hold_z(t) if callable(hold_z) else hold_z
-        hz = np.ascontiguousarray(np.broadcast_to(np.asarray(hz, dtype=float), (n,)))
+        hz = np.require(np.broadcast_to(np.asarray(hz, dtype=float), (n,)), requirements="CW")
         if not np.all(np.isfinite(hz)):
             i = int(np.argmax(~np.isfinite(hz)))
             raise ValueError(f"vertical_aid: non-finite depth in row {i}")

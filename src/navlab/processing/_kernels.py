@@ -568,7 +568,8 @@ def propagate_interval(
         o_v = np.empty((nout, 3))
         o_RLB = np.empty((nout, 3, 3))
         nav_loop(R_EL, z, v, R_LB, prev, dts, dth, dvv, comp, a, e2, omega_ie,
-                 np.array([1, 1, 0], dtype=np.int64), np.zeros(1), -1, o_REL, o_z, o_v, o_RLB,
+                 np.array([1, 1, 0], dtype=np.int64), np.zeros(1), np.int64(-1), o_REL, o_z,
+                 o_v, o_RLB,
                  acc, mask)
         Tsub = 0.0
         for r in range(m):
