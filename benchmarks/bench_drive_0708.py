@@ -49,6 +49,10 @@ VARIANTS: dict[str, dict] = {
     "filter only, 25 Hz output": {"smoother": False},
     "filter + smoother, 1 Hz output": {"output_rate_hz": 1.0},
     "filter + smoother, 10 Hz output": {"output_rate_hz": 10.0},
+    # the fixed cost of a run (interpreter, imports, numba cache loads, file I/O): the same
+    # command on the drive's first 10 s after the start of processing (``init.t0_s``);
+    # ``_span_s`` is consumed by PREPARE, not a filter key
+    "start-up floor: first 10 s of the drive": {"_span_s": 10.0},
 }
 
 #: run by each code version (its own PYTHONPATH): dataset + one configuration per variant
@@ -58,15 +62,21 @@ PREPARE = textwrap.dedent("""
     import numpy as np
     import yaml
     from navlab.cases import drive_0708 as d
+    from navlab.data import write_dataset
 
     root, out, variants = Path(sys.argv[1]), Path(sys.argv[2]), json.loads(sys.argv[3])
     ds = d.prepare(root)
-    from navlab.data import write_dataset
     write_dataset(out / "drive_0708.h5", ds)
     _, text = d.load_config(ds)
     for i, filt in enumerate(variants):
         data = yaml.safe_load(text)
         data["dataset"] = "drive_0708.h5"
+        span = filt.pop("_span_s", None)
+        if span is not None:
+            t_imu = float(np.asarray(ds.streams["imu"].t)[0])
+            t0 = float((data.get("init") or {}).get("t0_s") or t_imu)  # the start of processing
+            write_dataset(out / f"drive_0708_{i}.h5", ds.slice(t_imu, t0 + span))
+            data["dataset"] = f"drive_0708_{i}.h5"
         data["outputs"] = {"result": "result.h5"}
         data["filter"] = {**data.get("filter", {}), **filt}
         (out / f"config_{i}.yaml").write_text(yaml.safe_dump(data, sort_keys=False))
@@ -179,7 +189,9 @@ def run() -> list[Row]:
             return timed([*navlab, "process", f"config_{i}.yaml", "-o", "result.h5"],
                          _env(sides[side]), work[side])
 
+        cpu: dict[str, dict[str, float]] = {}
         for i, name in enumerate(VARIANTS):
+            real_i = VARIANTS[name].get("_span_s", real)
             for side in sides:  # warm-up: numba caches of this version and variant
                 process(side, i)
             runs: dict[str, list[dict]] = {side: [] for side in sides}
@@ -198,12 +210,22 @@ def run() -> list[Row]:
                  "wall_s": f"{_med(n, 'wall'):.2f}",
                  "baseline_wall_s": f"{_med(b, 'wall'):.2f}",
                  "wall_ratio_pairs": f"{_median_ratio(b, n, 'wall'):.2f}",
-                 "x_real_time_cpu": f"{real / _med(n, 'cpu'):.0f}",
-                 "baseline_x_real_time_cpu": f"{real / _med(b, 'cpu'):.0f}",
+                 "x_real_time_cpu": f"{real_i / _med(n, 'cpu'):.0f}",
+                 "baseline_x_real_time_cpu": f"{real_i / _med(b, 'cpu'):.0f}",
                  "peak_rss_MB": f"{max(r['rss_mb'] for r in n):.0f}",
                  "baseline_peak_rss_MB": f"{max(r['rss_mb'] for r in b):.0f}",
-                 "real_time_s": f"{real:.1f}", "pairs": str(repeat)}))
+                 "real_time_s": f"{real_i:.1f}", "pairs": str(repeat)}))
+            cpu[name] = {"navlab": _med(n, "cpu"), "baseline": _med(b, "cpu")}
             print(rows[-1], flush=True)
+        full, floor = (cpu[k] for k in (next(iter(VARIANTS)), list(VARIANTS)[-1]))
+        above = {side: full[side] - floor[side] for side in sides}
+        rows.append(Row("drive_0708 filter + smoother, 25 Hz: CPU above the start-up floor",
+                        above["navlab"], label, above["baseline"],
+                        {"ratio": f"{above['baseline'] / above['navlab']:.2f}",
+                         "x_real_time_cpu": f"{real / above['navlab']:.0f}",
+                         "floor_navlab_cpu_s": f"{floor['navlab']:.2f}",
+                         "floor_baseline_cpu_s": f"{floor['baseline']:.2f}"}))
+        print(rows[-1], flush=True)
         helps: dict[str, list[dict]] = {side: [] for side in sides}
         for _ in range(5):
             for side, src in sides.items():
