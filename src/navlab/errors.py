@@ -1,7 +1,7 @@
 """Input errors versus bugs, and the exit codes of the ``navlab`` command.
 
 An :class:`InputError` says that what the user gave — a configuration key, a scenario value, a
-data file, a path — cannot be used; its message names the file and the key (``init.yaw_deg``,
+data file, a path — cannot be used; its message names the file and the key (``init.yaw``,
 ``streams.dvl.options.lever_arm``, ``sensors.gnss.errors.sigma_N``) and is all the user sees.
 Every other exception escaping a command is a bug in navlab: it is shown with its traceback and
 a request to report it, never dressed up as an input error.

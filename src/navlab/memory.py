@@ -190,7 +190,7 @@ def check_estimator_memory(config: Any, dataset: Any) -> None:
     span = float(t[n_imu - 1] - t[0]) if n_imu > 1 else 0.0
     rate = (n_imu - 1) / span if span > 0 else 0.0
     n_rows = float(n_imu)
-    out_rate = config.filter.output_rate_hz
+    out_rate = config.filter.output_rate
     if out_rate is not None and rate > 0:
         n_rows = n_imu / max(1, round(rate / out_rate))
     n_aid = sum(int(streams[k].t.shape[0]) for k, s in config.streams.items()
@@ -201,5 +201,5 @@ def check_estimator_memory(config: Any, dataset: Any) -> None:
     check_memory(need, f"the estimator run ({n_imu} IMU samples over {span:.6g} s, "
                  f"{math.ceil(n_rows)} output rows at {rate_txt}, ≈ {n} states"
                  f"{', filter and smoother' if config.filter.smoother else ''})",
-                 "Set filter.output_rate_hz lower (e.g. 1 Hz), turn filter.smoother off, or "
+                 "Set filter.output_rate lower (e.g. 1 Hz), turn filter.smoother off, or "
                  "process the data in shorter pieces")

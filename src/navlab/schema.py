@@ -1,20 +1,133 @@
 """The YAML schemas (scenario, estimator and one-click configurations): reading a YAML file
 (:func:`read_yaml_file`: missing, folder, binary, not UTF-8, syntax errors and duplicate keys
-each a message naming the file and line) and the one message format of validation errors (a line per
-problem with its key path, :func:`format_validation_errors`)."""
+each a message naming the file and line), the quantity types every schema uses for physical
+values (:func:`Q`, :func:`Q3`, :data:`Intervals`, :data:`Mounting`) and the one message format of
+validation errors (a line per problem with its key path, :func:`format_validation_errors`; a
+renamed key is named with its new name, :func:`renamed_hint`).
+
+Values and units, the one convention of every schema: a physical value carries its unit —
+``"59.5 deg"``, ``"0.05 m"``, ``"0.1 deg/sqrt(h)"``, ``[2 m, 2 m, 0.5 m]``, ``{value: [2, 2,
+0.5], unit: m}`` — converted to SI by :func:`navlab.units.parse_quantity` (a unit of another
+dimension is an error naming the key); **a bare number is SI** (m, s, rad, m/s, Hz). The one
+exception is an IMU datasheet (``imu.spec`` and a scenario's ``imu.gyro``/``imu.accel``), whose
+bare numbers are in the field's datasheet unit (``°/√h``, ``µg``, …; :class:`navlab.sensors.
+imu.ImuSpec`). Mounting, in scenarios, estimator configurations and one-click alike:
+``lever_arm`` = ``p_BS_B`` (from B to the sensor point S, in B) and ``mounting_rpy`` = [roll,
+pitch, yaw] of ``R_BS`` (``x_B = R_BS x_S``, ``R_BS = zyx2R(yaw, pitch, roll)``,
+:func:`R_BS_from_rpy`).
+"""
 
 from __future__ import annotations
 
 import re
+from collections.abc import Mapping
+from functools import partial
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
+import numpy as np
 import yaml
-from pydantic import ValidationError
+from pydantic import BeforeValidator, ValidationError
 
+from navlab.units import parse_quantity
 from navlab.yamlfile import DuplicateKeyError, load_yaml
 
-__all__ = ["format_validation_errors", "parse_yaml", "read_yaml_file", "validation_lines"]
+__all__ = [
+    "MOUNTING_RENAMED",
+    "Q3",
+    "Intervals",
+    "Mounting",
+    "Q",
+    "R_BS_from_rpy",
+    "format_validation_errors",
+    "parse_yaml",
+    "read_yaml_file",
+    "renamed_hint",
+    "validation_lines",
+]
+
+
+# --------------------------------------------------------------------------------------------
+# quantities
+
+
+def _q(dim: str, value: Any) -> Any:
+    return parse_quantity(value, dim)
+
+
+def _q3(dim: str, value: Any) -> Any:
+    out = np.atleast_1d(parse_quantity(value, dim))
+    if out.shape == (1,):
+        out = np.repeat(out, 3)
+    if out.shape != (3,):
+        raise ValueError(f"expected 3 components, got {out.size}")
+    return tuple(float(x) for x in out)
+
+
+def _interval_list(value: Any) -> Any:
+    if value is None:
+        return []
+    out = []
+    for i, pair in enumerate(value):
+        if not isinstance(pair, list | tuple) or len(pair) != 2:
+            raise ValueError(f"item {i}: an interval is a pair [start, end], got {pair!r}")
+        a, b = (parse_quantity(x, "time", where=f"item {i}") for x in pair)
+        if not b > a:
+            raise ValueError(f"item {i}: interval end {b} s must be after its start {a} s")
+        out.append((a, b))
+    return out
+
+
+def Q(dim: str):
+    """A scalar quantity of dimension ``dim`` (a :mod:`navlab.units` dimension: SI float after
+    validation; a bare number is SI)."""
+    return Annotated[float, BeforeValidator(partial(_q, dim))]
+
+
+def Q3(dim: str):
+    """A 3-vector quantity of dimension ``dim`` (a scalar is broadcast to 3 components)."""
+    return Annotated[tuple[float, float, float], BeforeValidator(partial(_q3, dim))]
+
+
+#: time intervals ``[[start, end], …]`` [s] (end after start)
+Intervals = Annotated[list[tuple[float, float]], BeforeValidator(_interval_list)]
+
+#: ``mounting_rpy``: [roll, pitch, yaw] of ``R_BS`` [rad after validation]
+Mounting = Q3("angle")
+
+
+def R_BS_from_rpy(rpy: Any) -> np.ndarray:
+    """``R_BS = zyx2R(yaw, pitch, roll)`` from ``mounting_rpy`` = [roll, pitch, yaw] [rad]."""
+    from navlab.rotations import zyx2R
+
+    roll, pitch, yaw = (float(x) for x in rpy)
+    return zyx2R(yaw, pitch, roll)
+
+
+# --------------------------------------------------------------------------------------------
+# renamed keys
+
+_SUFFIX_UNITS = {"_deg": "deg", "_dps": "deg/s", "_mps": "m/s", "_hz": "Hz", "_m": "m",
+                 "_s": "s"}
+
+
+def renamed_hint(old: str, new: str, value: Any = None) -> str:
+    """The message for a key renamed from ``old`` (a number in the unit of its suffix, e.g.
+    ``lat_deg``) to ``new`` (a quantity with a unit): ``renamed to 'lat', which takes a unit:
+    write lat: 59.5 deg`` (the value given, with the old key's unit)."""
+    unit = next((u for s, u in _SUFFIX_UNITS.items() if old.endswith(s)), None)
+    msg = f"renamed to {new!r}"
+    if unit is None:
+        return msg
+    msg += f", which takes a unit (a bare number is SI): write {new}: "
+
+    def one(v: Any) -> str:
+        return f"{v:g} {unit}" if isinstance(v, int | float) and not isinstance(v, bool) \
+            else f"<number> {unit}"
+
+    if isinstance(value, list | tuple) and value:
+        return msg + "[" + ", ".join(one(v) for v in value) + "]"
+    return msg + one(value)
 
 # error types whose message does not show the value the user gave
 _ECHO = ("literal_error", "enum", "float_parsing", "int_parsing", "bool_parsing",
@@ -70,16 +183,49 @@ def _merge_unions(errors: list[dict]) -> list[dict]:
     return merged
 
 
-def validation_lines(exc: ValidationError, doc: str, prefix: str = "") -> list[str]:
+def _mounting_hint(old: str) -> Any:
+    def hint(value: Any) -> str:
+        msg = ("renamed: the mounting is 'mounting_rpy', [roll, pitch, yaw] of R_BS with units "
+               "(as in scenarios)")
+        try:
+            a = np.radians(np.asarray(value, dtype=float))
+            if a.shape != (3,) or not np.all(np.isfinite(a)):
+                raise ValueError
+        except (TypeError, ValueError):
+            return msg
+        from navlab.rotations import R2zyx, zyx2R
+
+        R_BS = zyx2R(*a) if old == "R_BS_zyx_deg" else zyx2R(*a).T
+        yaw, pitch, roll = (float(np.degrees(x)) for x in R2zyx(R_BS))
+        return msg + f": write mounting_rpy: [{roll:.15g} deg, {pitch:.15g} deg, {yaw:.15g} deg]"
+    return hint
+
+
+#: mounting keys of earlier versions (one-click ``preproc.streams``) → the one way
+MOUNTING_RENAMED: dict[str, Any] = {
+    "lever_arm_m": "lever_arm",
+    "R_BS_zyx_deg": _mounting_hint("R_BS_zyx_deg"),
+    "R_SB_zyx_deg": _mounting_hint("R_SB_zyx_deg"),
+}
+
+
+def validation_lines(exc: ValidationError, doc: str, prefix: str = "",
+                     renamed: Mapping[str, Any] | None = None) -> list[str]:
     """``  <prefix><key.path>: <message>`` per problem of ``exc``, with the value given when
-    the message does not show it; unknown keys point to ``doc`` for the spelling; no internal
-    class names (union members, ``instance of <Model>``)."""
+    the message does not show it; unknown keys point to ``doc`` for the spelling, or, when the
+    key is in ``renamed`` (old key name → new name, or → ``f(value) -> message``), say what it
+    is called now; no internal class names (union members, ``instance of <Model>``)."""
     lines = []
     for err in _merge_unions(exc.errors()):
         loc = prefix + ".".join(str(p) for p in err["loc"]) if err["loc"] else \
             (prefix.rstrip(".") or "(top level)")
         msg = re.sub(r" or instance of \w+", "", err["msg"].removeprefix("Value error, "))
-        if err["type"] == "extra_forbidden":
+        old = str(err["loc"][-1]) if err["loc"] else ""
+        if err["type"] == "extra_forbidden" and renamed and old in renamed:
+            new = renamed[old]
+            msg = new(err.get("input")) if callable(new) else \
+                renamed_hint(old, new, err.get("input"))
+        elif err["type"] == "extra_forbidden":
             msg = f"unknown key (check its spelling against {doc})"
         elif err["type"] == "missing":
             msg = "required key is missing"
@@ -90,10 +236,11 @@ def validation_lines(exc: ValidationError, doc: str, prefix: str = "") -> list[s
     return lines
 
 
-def format_validation_errors(exc: ValidationError, source: str, what: str, doc: str) -> str:
+def format_validation_errors(exc: ValidationError, source: str, what: str, doc: str,
+                             renamed: Mapping[str, Any] | None = None) -> str:
     """``<source>: N problem(s) in the <what>:`` then ``  <key.path>: <message>`` per problem
-    (:func:`validation_lines`)."""
-    lines = validation_lines(exc, doc)
+    (:func:`validation_lines`, ``renamed`` keys named with their new name)."""
+    lines = validation_lines(exc, doc, renamed=renamed)
     return "\n".join([f"{source}: {len(lines)} problem(s) in the {what}:", *lines])
 
 

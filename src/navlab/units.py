@@ -221,7 +221,8 @@ def parse_quantity(value, dim: str, where: str = ""):
     """A configuration value → SI float or array, checking its dimension.
 
     Accepted: a bare number or list of numbers (taken as SI: ``SI_UNIT[dim]``), a string
-    ``"0.005 deg/h"``, a mapping ``{"value": [0.1, 0, 0], "unit": "m"}``, or a list of strings.
+    ``"0.005 deg/h"``, a mapping ``{"value": [0.1, 0, 0], "unit": "m"}``, or a list of strings
+    (and bare SI numbers: ``["90 deg", 0, 0]``).
     Raises ``ValueError`` naming ``where`` for unknown units, wrong dimensions or non-numbers.
     """
     if dim not in _DIMENSION_UNITS:
@@ -241,7 +242,7 @@ def parse_quantity(value, dim: str, where: str = ""):
             if not unit:
                 raise ValueError(f"{value!r} has no unit; write e.g. '{num} {SI_UNIT[dim]}'")
             return _convert(float(num), unit, dim)
-        if isinstance(value, list | tuple) and value and all(isinstance(v, str) for v in value):
+        if isinstance(value, list | tuple) and value and any(isinstance(v, str) for v in value):
             return np.array([parse_quantity(v, dim) for v in value])
         if isinstance(value, bool):
             raise ValueError(f"expected a number, got {value!r}")
@@ -260,8 +261,9 @@ def parse_in_unit(value, dim: str, unit: str, where: str = "") -> float:
     For fields stored in a datasheet unit (the IMU spec: ``°/√h``, ``µg``, ...): a bare number,
     or a string holding only a number, is taken to be in ``unit`` already and returned unchanged;
     ``"<number> <unit2>"`` is checked to be of dimension ``dim`` and converted (through SI) to
-    ``unit``. Raises ``ValueError`` starting with ``where`` for booleans, non-numbers, non-finite
-    values, unknown units and units of another dimension.
+    ``unit`` (a string in ``unit`` itself: the number exactly as written). Raises
+    ``ValueError`` starting with ``where`` for booleans, non-numbers, non-finite values,
+    unknown units and units of another dimension.
     """
     if dim not in _DIMENSION_UNITS:
         raise ValueError(f"unknown dimension {dim!r}")
@@ -276,6 +278,8 @@ def parse_in_unit(value, dim: str, unit: str, where: str = "") -> float:
                 number = float(parts[0])
             except (ValueError, IndexError):
                 raise ValueError(f"cannot read a number from {value!r}") from None
+            if len(parts) == 2 and normalize_unit(parts[1]) == normalize_unit(unit):
+                parts = parts[:1]  # already in the stored unit: the number as written
             if len(parts) == 2:
                 try:
                     si = _convert(number, parts[1], dim)

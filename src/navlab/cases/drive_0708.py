@@ -7,7 +7,7 @@ Data and geometry: ``/work/shared/data/drive_0708/README.md``; notes: ``docs/dri
   ``p_BA_B``) with the samples inside the outages removed and kept aside as
   ``gnss_withheld``, GNSS velocity.
 * :func:`load_config` — ``configs/drive_0708.yaml`` with the initial position and velocity
-  taken from the GNSS epoch at ``init.t0_s`` (as the README's peers were started), or
+  taken from the GNSS epoch at ``init.t0`` (as the README's peers were started), or
   ``configs/drive_0708_align.yaml`` (:data:`ALIGN_CONFIG_PATH`): from the first IMU sample
   with navlab's own alignment.
 * :func:`score` — the peers' table: horizontal antenna error against the RTK-fixed reference
@@ -27,9 +27,10 @@ import navlab.io as nio
 import navlab.nvector as nv
 import navlab.preproc as npp
 from navlab.data import Dataset, Stream
-from navlab.processing.config import EstimatorConfig, parse_config, read_config_data
+from navlab.processing.config import ConfigError, EstimatorConfig, parse_config, read_config_data
 from navlab.report.errors import reference_errors
 from navlab.rotations import zyx2R
+from navlab.units import parse_quantity
 
 __all__ = [
     "ALIGN_CONFIG_PATH", "CONFIG_PATH", "ESTIMATED_IMU_TIME_OFFSET", "IMU_TIME_OFFSET", "P_BA_B",
@@ -148,7 +149,7 @@ def _sample_at(stream: Stream, t: float) -> int:
 
 def initial_state(ds: Dataset, t0: float, roll: float, pitch: float, yaw: float
                   ) -> dict[str, Any]:
-    """``init`` entries ``lat_deg, lon_deg, height_m, v_EB_N_mps`` of the body origin from the
+    """``init`` entries ``lat, lon, height, v_EB_N`` (SI) of the body origin from the
     GNSS antenna position and velocity at ``t0``; attitude (roll, pitch, yaw [rad]) moves the
     antenna back by the lever arm: ``p_EB_E = p_EA_E − R_EN R_NB p_BA_B``. The ``ω × l``
     velocity term (≤ 2 cm/s at 20 °/s) is neglected."""
@@ -161,14 +162,14 @@ def initial_state(ds: Dataset, t0: float, roll: float, pitch: float, yaw: float
     n_EB_E, z_EB = nv.p_EB_E2n_EB_E(p_EB_E)
     lat, lon = nv.n_E2lat_lon(n_EB_E)
     v_EB_N = nv.n_E2R_EN(n_EB_E).T @ np.asarray(gv.fields["v_ES_E"][j], dtype=float)
-    return {"lat_deg": float(np.rad2deg(lat)), "lon_deg": float(np.rad2deg(lon)),
-            "height_m": float(-z_EB), "v_EB_N_mps": [float(v) for v in v_EB_N]}
+    return {"lat": float(lat), "lon": float(lon), "height": float(-z_EB),
+            "v_EB_N": [float(v) for v in v_EB_N]}
 
 
 def load_config(ds: Dataset, path: str | Path = CONFIG_PATH, **overrides: Any
                 ) -> tuple[EstimatorConfig, str]:
     """The configuration at ``path`` with the initial position/velocity from the GNSS epoch at
-    ``init.t0_s`` (as the peers; a file with ``init.mode: auto``, e.g. :data:`ALIGN_CONFIG_PATH`,
+    ``init.t0`` (as the peers; a file with ``init.mode: auto``, e.g. :data:`ALIGN_CONFIG_PATH`,
     is used as it is: navlab aligns itself from the first IMU sample). A file with
     ``extends: <file>`` takes that file's top-level sections and replaces those it gives.
     ``overrides``: top-level sections merged over the file's (dicts merge one level deep),
@@ -187,11 +188,19 @@ def load_config(ds: Dataset, path: str | Path = CONFIG_PATH, **overrides: Any
     ini = data.get("init", {})
     if ini.get("mode") == "auto":  # navlab's own alignment: nothing to fill in
         return parse_config(data, str(path)), yaml.safe_dump(data, sort_keys=False)
-    if ini.get("t0_s") is None:
-        raise ValueError(f"{path}: init.t0_s is required (the GNSS epoch to start from)")
-    deg = np.deg2rad
-    ini.update(initial_state(ds, float(ini["t0_s"]), deg(ini.get("roll_deg", 0.0)),
-                             deg(ini.get("pitch_deg", 0.0)), deg(ini["yaw_deg"])))
+    if ini.get("t0") is None:
+        raise ValueError(f"{path}: init.t0 is required (the GNSS epoch to start from)")
+
+    def q(key: str, dim: str, default: Any = None) -> float:
+        if ini.get(key, default) is None:
+            raise ConfigError(f"{path}: init.{key} is required (with the GNSS epoch init.t0)")
+        try:
+            return parse_quantity(ini.get(key, default), dim, where=f"init.{key}")
+        except ValueError as exc:
+            raise ConfigError(f"{path}: {exc}") from None
+
+    ini.update(initial_state(ds, q("t0", "time"), q("roll", "angle", 0.0),
+                             q("pitch", "angle", 0.0), q("yaw", "angle")))
     data["init"] = ini
     return parse_config(data, str(path)), yaml.safe_dump(data, sort_keys=False)
 

@@ -5,13 +5,12 @@ imu: {stream: imu, spec: tactical, scale_factors: true, misalignment: true}
 streams:
   dvl:
     model: dvl_bottom_track
-    options: {scale_sigma: [0.003, 0.003, 0.003], bias_sigma: [0.002, 0.002, 0.002],
-              misalignment_sigma: [0.001745, 0.001745, 0.001745]}
+    options: {scale_sigma: 0.3 %, bias_sigma: 2 mm/s, misalignment_sigma: 0.001745 rad}
   depth: {model: depth}
-  compass: {model: compass, options: {bias_sigma: 0.01745, bias_tau: 600.0}}
+  compass: {model: compass, options: {bias_sigma: 0.01745 rad, bias_tau: 600 s}}
   usbl: {model: usbl}
-init: {mode: given, lat_deg: 59.5, lon_deg: 10.5, height_m: -60.0, v_EB_N_mps: [2, 0, 0],
-       roll_deg: 0, pitch_deg: 0, yaw_deg: 0, sigma_pos_m: [2, 2, 0.5], sigma_vel_mps: 0.1,
-       sigma_att_deg: [0.1, 0.1, 1.0]}
-filter: {output_rate_hz: 1}
+init: {mode: given, lat: 59.5 deg, lon: 10.5 deg, height: -60 m, v_EB_N: [2 m/s, 0 m/s, 0 m/s],
+       roll: 0 deg, pitch: 0 deg, yaw: 0 deg, sigma_pos: [2 m, 2 m, 0.5 m], sigma_vel: 0.1 m/s,
+       sigma_att: [0.1 deg, 0.1 deg, 1.0 deg]}   # σ attitude: tilt N, tilt E, heading (N axes)
+filter: {output_rate: 1 Hz}
 outputs: {result: demo_auv_result.h5, csv: demo_auv.csv, csv_solution: smoother}

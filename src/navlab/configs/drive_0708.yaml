@@ -1,7 +1,7 @@
 # Estimator configuration for the real drive drive_0708 (consumer MEMS IMU + RTK GNSS).
 # Used by navlab.cases.drive_0708.load_config, which fills the initial antenna-derived body
-# position (lat_deg, lon_deg, height_m) and velocity (v_EB_N_mps) from the GNSS epoch at
-# init.t0_s, as the peers of the README were started. The dataset comes from prepare().
+# position (lat, lon, height) and velocity (v_EB_N) from the GNSS epoch at init.t0, as the
+# peers of the README were started. The dataset comes from prepare().
 imu:
   stream: imu
   bias_model: auto          # random walk with the random-constant start σ
@@ -30,15 +30,16 @@ streams:
   zupt: {model: zupt, enabled: false}   # prepare(): detect_static gated by GNSS speed
 init:
   mode: given
-  t0_s: 243315.499          # first epoch moving > 3 m/s with steady course (README)
-  roll_deg: 0.0
-  pitch_deg: 1.49
-  yaw_deg: 88.07            # from the GNSS course
-  sigma_pos_m: [0.05, 0.05, 0.05]   # RTK fix σ ≈ 1 cm, plus the 5 cm lever arm's attitude term
-  sigma_vel_mps: [0.1, 0.1, 0.1]    # GNSS velocity σ ≈ 0.06 m/s
-  sigma_att_deg: [2.0, 2.0, 3.0]    # roll 0 and pitch from the track; yaw = course (slip)
+  t0: 243315.499 s         # first epoch moving > 3 m/s with steady course (README)
+  roll: 0.0 deg
+  pitch: 1.49 deg
+  yaw: 88.07 deg            # from the GNSS course
+  sigma_pos: 0.05 m         # N-E-D; RTK fix σ ≈ 1 cm, plus the 5 cm lever arm's attitude term
+  sigma_vel: 0.1 m/s        # N-E-D; GNSS velocity σ ≈ 0.06 m/s
+  sigma_att: [2.0 deg, 2.0 deg, 3.0 deg]   # tilt N, tilt E, heading; roll 0 and pitch from
+                                           # the track; yaw = course (slip)
 filter:
   gate_prob: 0.9999        # fault detection + re-admission: docs/estimator.md §8
-  max_interval_s: 1.0
-  output_rate_hz: 25.0
+  max_interval: 1.0 s
+  output_rate: 25.0 Hz
   smoother: true

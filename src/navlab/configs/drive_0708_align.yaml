@@ -12,9 +12,9 @@ init:
   heading: auto
   gnss_position_stream: gnss
   gnss_velocity_stream: gnss_velocity   # used by the initialisation only (disabled above)
-  static_max_speed_mps: 0.2
-  course_min_speed_mps: 3.0
-  course_steady_s: 2.0
-  course_max_rate_dps: 3.0
-  sigma_slip_deg: 1.0
-  sigma_vel_mps: [0.05, 0.05, 0.05]  # parked, engine running
+  static_max_speed: 0.2 m/s
+  course_min_speed: 3.0 m/s
+  course_steady_duration: 2.0 s
+  course_max_rate: 3.0 deg/s
+  sigma_slip: 1.0 deg
+  sigma_vel: 0.05 m/s      # N-E-D; parked, engine running

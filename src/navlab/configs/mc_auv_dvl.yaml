@@ -5,14 +5,14 @@
 # `navlab montecarlo mc_auv_dvl <this file>`.
 imu:
   stream: imu
-  spec: {gyro: {white: 0.1, bias: 1.0, bias_random_walk: 3.0},
-         accel: {white: 0.03, bias: 1000.0, bias_random_walk: 300.0}}
+  spec: {gyro: {white: 0.1 deg/sqrt(h), bias: 1.0 deg/h, bias_random_walk: 3.0 deg/h/sqrt(h)},
+         accel: {white: 0.03 m/s/sqrt(h), bias: 1000 ug, bias_random_walk: 300 ug/sqrt(h)}}
 streams:
   dvl:
     model: dvl_bottom_track
-    options: {scale_sigma: [0.003, 0.003, 0.003], bias_sigma: [0.002, 0.002, 0.002],
-              misalignment_sigma: [0.001745, 0.001745, 0.001745]}
+    options: {scale_sigma: 0.3 %, bias_sigma: 2 mm/s, misalignment_sigma: 0.001745 rad}
   depth: {model: depth}
   compass: {model: compass}
-init: {mode: truth, sigma_pos_m: [2, 2, 0.5], sigma_vel_mps: 0.05, sigma_att_deg: [0.1, 0.1, 0.5]}
-filter: {output_rate_hz: 1}
+init: {mode: truth, sigma_pos: [2 m, 2 m, 0.5 m], sigma_vel: 0.05 m/s,
+       sigma_att: [0.1 deg, 0.1 deg, 0.5 deg]}
+filter: {output_rate: 1 Hz}

@@ -17,14 +17,15 @@ inputs:
 preproc:
   streams:
     imu:
-      time_offset_s: -0.125    # README: true time = IMU tag − 0.125 s (verdict RED: see below)
-      R_SB_zyx_deg: [185.35, -6.79, 180.0]           # README: R_SB = zyx2R(185.35°, −6.79°, 180°)
-    gnss: {lever_arm_m: [0.0, -0.05, 0.0]}           # IMU → antenna, in B
-    gnss_velocity: {lever_arm_m: [0.0, -0.05, 0.0]}
+      time_offset: -0.125 s # README: true time = IMU tag − 0.125 s (verdict RED: see below)
+      # README: R_SB = zyx2R(185.35°, −6.79°, 180°); R_BS = R_SBᵀ as roll, pitch, yaw
+      mounting_rpy: [-179.36394951817653 deg, 6.760282457068155 deg, -174.6124324833188 deg]
+    gnss: {lever_arm: [0 m, -0.05 m, 0 m]}           # p_BS_B: IMU → antenna, in B
+    gnss_velocity: {lever_arm: [0 m, -0.05 m, 0 m]}
   outages:
     file: ../../../../shared/data/drive_0708/outages.csv
     streams: [gnss, gnss_velocity]
-init_position: {stream: gnss, velocity_stream: gnss_velocity}   # at init.t0_s of drive_0708.yaml
+init_position: {stream: gnss, velocity_stream: gnss_velocity}   # at init.t0 of drive_0708.yaml
 estimator: drive_0708.yaml
 outputs:
   solution: smoother

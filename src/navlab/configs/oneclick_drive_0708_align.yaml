@@ -17,10 +17,11 @@ inputs:
 preproc:
   streams:
     imu:
-      time_offset_s: -0.20     # navlab's estimate (docs/drive_0708.md, "Time offset")
-      R_SB_zyx_deg: [185.35, -6.79, 180.0]           # README: R_SB = zyx2R(185.35°, −6.79°, 180°)
-    gnss: {lever_arm_m: [0.0, -0.05, 0.0]}           # IMU → antenna, in B
-    gnss_velocity: {lever_arm_m: [0.0, -0.05, 0.0]}
+      time_offset: -0.20 s  # navlab's estimate (docs/drive_0708.md, "Time offset")
+      # README: R_SB = zyx2R(185.35°, −6.79°, 180°); R_BS = R_SBᵀ as roll, pitch, yaw
+      mounting_rpy: [-179.36394951817653 deg, 6.760282457068155 deg, -174.6124324833188 deg]
+    gnss: {lever_arm: [0 m, -0.05 m, 0 m]}           # p_BS_B: IMU → antenna, in B
+    gnss_velocity: {lever_arm: [0 m, -0.05 m, 0 m]}
   outages:
     file: ../../../../shared/data/drive_0708/outages.csv
     streams: [gnss, gnss_velocity]

@@ -1,18 +1,21 @@
 """The one-click configuration (pydantic, YAML): inputs → preproc → estimator → outputs → verdict.
 
-Numbers are in the unit named by the key (``_s``, ``_m``, ``_deg``), as in the estimator
-configuration; relative paths are relative to the configuration file's folder. Unknown keys are
-refused and every error names its key path (:class:`OneClickConfigError`). Reference and
-example: ``docs/oneclick.md``.
+Physical values carry their unit, as in scenarios and the estimator configuration
+(:mod:`navlab.schema`): ``time_offset: -0.125 s``, ``lever_arm: [0 m, -0.05 m, 0 m]``; a bare
+number is SI. Mounting is given as everywhere else: ``lever_arm`` (``p_BS_B``) and
+``mounting_rpy`` ([roll, pitch, yaw] of ``R_BS``). Relative paths are relative to the
+configuration file's folder. Unknown keys are refused, a key of an earlier version
+(``lever_arm_m``, ``R_SB_zyx_deg``, ``time_offset_s``) is an error naming its new name, and every
+error names its key path (:class:`OneClickConfigError`). Reference and example:
+``docs/oneclick.md``.
 """
 
 from __future__ import annotations
 
 import re
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-import numpy as np
 from pydantic import (
     BaseModel,
     ConfigDict,
@@ -26,11 +29,21 @@ from pydantic import (
 from navlab.errors import InputError
 from navlab.io import FORMATS, TextFormat
 from navlab.preproc import POLICIES
+from navlab.processing.config import RENAMED as ESTIMATOR_RENAMED
 from navlab.processing.config import ConfigError, EstimatorConfig, parse_config
-from navlab.schema import format_validation_errors, read_yaml_file
+from navlab.schema import (
+    MOUNTING_RENAMED,
+    Q3,
+    Intervals,
+    Mounting,
+    Q,
+    format_validation_errors,
+    read_yaml_file,
+)
 
 __all__ = [
     "IMPORTERS",
+    "RENAMED",
     "InitPositionConfig",
     "InputConfig",
     "OneClickConfig",
@@ -68,13 +81,6 @@ def _existing(value: str, info: ValidationInfo) -> str:
     if base is not None and not (base / value).is_file():
         raise ValueError(f"no such file: {(base / value).resolve()}")
     return value
-
-
-def _vec3(v: Any) -> tuple[float, float, float]:
-    a = np.asarray(v, dtype=float)
-    if a.shape != (3,) or not np.all(np.isfinite(a)):
-        raise ValueError(f"expected 3 finite numbers, got {v!r}")
-    return (float(a[0]), float(a[1]), float(a[2]))
 
 
 class InputConfig(_Strict):
@@ -144,50 +150,41 @@ class WildPointConfig(_Strict):
 
 
 class StreamPreproc(_Strict):
-    """Per-stream pre-processing. ``time_offset_s``: true time = tag + offset [s];
-    mounting ``R_BS`` from z-y-x Euler angles [deg] ``R_BS_zyx_deg: [yaw, pitch, roll]``
-    (``R_BS = zyx2R(yaw, pitch, roll)``) or of the inverse, ``R_SB_zyx_deg`` (``R_BS = R_SBᵀ``,
-    the form of the drive_0708 README); ``lever_arm_m``: ``p_BS_B`` [m] in B;
-    ``wild_points``: overrides ``preproc.wild_points`` for this stream."""
+    """Per-stream pre-processing. ``time_offset``: true time = tag + offset [s]; the mounting
+    as in scenarios and estimator configurations: ``mounting_rpy`` = [roll, pitch, yaw] of
+    ``R_BS`` (``R_BS = zyx2R(yaw, pitch, roll)``; a datasheet's ``R_SB`` is ``R_BSᵀ``: give
+    the roll, pitch, yaw of its transpose, ``navlab.rotations.R2zyx(R_SB.T)`` reversed) and
+    ``lever_arm`` = ``p_BS_B`` (from B to the sensor point S, in B); ``wild_points``:
+    overrides ``preproc.wild_points`` for this stream."""
 
-    time_offset_s: float = 0.0
-    R_BS_zyx_deg: tuple[float, float, float] | None = None
-    R_SB_zyx_deg: tuple[float, float, float] | None = None
-    lever_arm_m: tuple[float, float, float] | None = None
+    time_offset: Q("time") = 0.0
+    mounting_rpy: Mounting | None = None
+    lever_arm: Q3("length") | None = None
     wild_points: WildPointConfig | bool | None = None
-
-    @field_validator("R_BS_zyx_deg", "R_SB_zyx_deg", "lever_arm_m", mode="before")
-    @classmethod
-    def _v3(cls, v: Any) -> Any:
-        return None if v is None else _vec3(v)
-
-    @model_validator(mode="after")
-    def _one_mounting(self) -> StreamPreproc:
-        if self.R_BS_zyx_deg is not None and self.R_SB_zyx_deg is not None:
-            raise ValueError("R_BS_zyx_deg, R_SB_zyx_deg: give one of them, not both")
-        return self
 
 
 class StaticConfig(_Strict):
     """Static (ZUPT) detection (:func:`navlab.preproc.detect_static`) on the IMU stream ``imu``
-    into a ``zupt`` stream ``name`` (the estimator uses it if ``estimator.streams`` names it).
-    ``reference_s``: [start, end] of a known static interval to measure the noise on
-    (seconds after the IMU start); otherwise the quietest ``quantile`` of the data."""
+    into a ``zupt`` stream ``name`` (the estimator uses it if ``estimator.streams`` names it);
+    ``window`` [s], ``min_duration`` [s], ``merge_gap`` [s], ``zupt_rate`` [Hz], ``sigma_v``
+    [m/s] (values with units, a bare number SI). ``reference``: [start, end] of a known static
+    interval to measure the noise on (seconds after the IMU start); otherwise the quietest
+    ``quantile`` of the data."""
 
     enabled: bool = False
     imu: str = "imu"
     name: str = "zupt"
-    window_s: float = Field(1.0, gt=0)
+    window: Annotated[Q("time"), Field(gt=0)] = 1.0
     factor: float = Field(1.0, gt=0)
     alpha: float = Field(1e-3, gt=0, lt=1)
     quantile: float = Field(0.05, gt=0, lt=1)
-    reference_s: tuple[float, float] | None = None
-    min_duration_s: float = Field(2.0, ge=0)
-    merge_gap_s: float = Field(0.0, ge=0)
-    zupt_rate_hz: float = Field(10.0, gt=0)
-    sigma_v_mps: float = Field(0.02, gt=0)
+    reference: tuple[Q("time"), Q("time")] | None = None
+    min_duration: Annotated[Q("time"), Field(ge=0)] = 2.0
+    merge_gap: Annotated[Q("time"), Field(ge=0)] = 0.0
+    zupt_rate: Annotated[Q("frequency"), Field(gt=0)] = 10.0
+    sigma_v: Annotated[Q("velocity"), Field(gt=0)] = 0.02
 
-    @field_validator("reference_s")
+    @field_validator("reference")
     @classmethod
     def _ref(cls, v: Any) -> Any:
         if v is not None and not v[1] > v[0] >= 0:
@@ -198,25 +195,17 @@ class StaticConfig(_Strict):
 class OutagesConfig(_Strict):
     """GNSS withheld for a test: samples of ``streams`` with ``start <= t < end`` [s, the
     data clock] are removed and kept as ``<stream>_withheld`` (for scoring; no model uses
-    them). Windows from ``windows_s`` and/or ``file`` (CSV rows ``start,end``, ``#`` comments)."""
+    them). Windows from ``windows`` (``[[start, end], …]``, with units or SI) and/or ``file``
+    (CSV rows ``start,end`` [s], ``#`` comments)."""
 
     streams: list[str] = Field(default_factory=lambda: ["gnss"])
-    windows_s: list[tuple[float, float]] = Field(default_factory=list)
+    windows: Intervals = Field(default_factory=list)
     file: str | None = None
 
     @field_validator("file")
     @classmethod
     def _file(cls, v: str | None, info: ValidationInfo) -> str | None:
         return None if v is None else _existing(v, info)
-
-    @field_validator("windows_s")
-    @classmethod
-    def _windows(cls, v: list[tuple[float, float]]) -> list[tuple[float, float]]:
-        for i, (a, b) in enumerate(v):
-            if not (np.isfinite(a) and np.isfinite(b) and b > a):
-                raise ValueError(f"window {i}: expected [start, end] with end > start, got "
-                                 f"[{a}, {b}]")
-        return v
 
 
 class PreprocConfig(_Strict):
@@ -238,15 +227,15 @@ class PreprocConfig(_Strict):
 
 
 class InitPositionConfig(_Strict):
-    """Fill the estimator's initial position (``init.lat_deg``, ``lon_deg``, ``height_m``) from
-    the position fix of ``stream`` nearest to the start (``init.t0_s``, or the IMU start), and
-    with mode ``given`` the velocity ``init.v_EB_N_mps`` from ``velocity_stream``; the fix is
-    moved back by the stream's lever arm with the configured attitude (yaw 0 if unknown).
-    The fix must lie within ``max_dt_s`` of the start."""
+    """Fill the estimator's initial position (``init.lat``, ``lon``, ``height``) from the
+    position fix of ``stream`` nearest to the start (``init.t0``, or the IMU start), and with
+    mode ``given`` the velocity ``init.v_EB_N`` from ``velocity_stream``; the fix is moved back
+    by the stream's lever arm with the configured attitude (yaw 0 if unknown). The fix must lie
+    within ``max_dt`` [s] of the start."""
 
     stream: str = "gnss"
     velocity_stream: str | None = None
-    max_dt_s: float = Field(0.5, gt=0)
+    max_dt: Annotated[Q("time"), Field(gt=0)] = 0.5
 
 
 class OutputsConfig(_Strict):
@@ -321,6 +310,15 @@ class OneClickConfig(_Strict):
         return v
 
 
+#: keys of earlier versions → their new names (an old key is an error naming the new one)
+RENAMED: dict[str, Any] = {
+    **ESTIMATOR_RENAMED, **MOUNTING_RENAMED, "time_offset_s": "time_offset",
+    "window_s": "window", "reference_s": "reference", "min_duration_s": "min_duration",
+    "merge_gap_s": "merge_gap", "zupt_rate_hz": "zupt_rate", "sigma_v_mps": "sigma_v",
+    "windows_s": "windows", "max_dt_s": "max_dt",
+}
+
+
 def parse_oneclick(data: Any, source: str = "<oneclick>", base_dir: str | Path | None = None
                    ) -> OneClickConfig:
     """Validate a configuration mapping; files are checked to exist under ``base_dir`` when
@@ -333,7 +331,8 @@ def parse_oneclick(data: Any, source: str = "<oneclick>", base_dir: str | Path |
     try:
         return OneClickConfig.model_validate(data, context={"base_dir": base_dir})
     except ValidationError as exc:
-        msg = format_validation_errors(exc, source, "one-click configuration", "docs/oneclick.md")
+        msg = format_validation_errors(exc, source, "one-click configuration", "docs/oneclick.md",
+                                       renamed=RENAMED)
         raise OneClickConfigError(msg) from None
 
 

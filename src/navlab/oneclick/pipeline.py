@@ -57,15 +57,15 @@ def _nearest(s: Stream, field_name: str, t0: float, max_dt: float, key: str) -> 
     i = int(idx[np.argmin(np.abs(t[idx] - t0))])
     if abs(t[i] - t0) > max_dt:
         raise OneClickError(f"{key}: the valid sample of {s.name!r} nearest to the start "
-                            f"t0 = {t0:.3f} s is {t[i] - t0:+.3f} s away (max_dt_s = "
+                            f"t0 = {t0:.3f} s is {t[i] - t0:+.3f} s away (init_position.max_dt = "
                             f"{max_dt:g})")
     return i
 
 
 def initial_position(ip: InitPositionConfig, streams: dict[str, Stream], t0: float,
                      roll: float, pitch: float, yaw: float) -> dict[str, Any]:
-    """``init`` entries (``lat_deg``, ``lon_deg``, ``height_m`` and, with a velocity stream,
-    ``v_EB_N_mps``) of the body origin from the fix nearest to ``t0`` [s]: the fix is the
+    """``init`` entries (``lat``, ``lon``, ``height`` and, with a velocity stream, ``v_EB_N``;
+    SI) of the body origin from the fix nearest to ``t0`` [s]: the fix is the
     sensor point S, so ``p_EB_E = p_ES_E − R_EN R_NB p_BS_B`` with the attitude (roll, pitch,
     yaw [rad]); the velocity ``v_EB_N = R_ENᵀ v_ES_E`` neglects ``ω × p_BS_B``."""
     for key, name in (("init_position.stream", ip.stream),
@@ -77,19 +77,18 @@ def initial_position(ip: InitPositionConfig, streams: dict[str, Stream], t0: flo
     if "p_ES_E" not in g.fields:
         raise OneClickError(f"init_position.stream: {ip.stream!r} (kind {g.kind!r}) has no "
                             "ECEF position p_ES_E")
-    i = _nearest(g, "p_ES_E", t0, ip.max_dt_s, "init_position.stream")
+    i = _nearest(g, "p_ES_E", t0, ip.max_dt, "init_position.stream")
     p_ES_E = np.asarray(g.fields["p_ES_E"][i], dtype=float)
     n_ES_E, _ = nv.p_EB_E2n_EB_E(p_ES_E)
     p_EB_E = p_ES_E - nv.n_E2R_EN(n_ES_E) @ zyx2R(yaw, pitch, roll) @ np.asarray(g.p_BS_B)
     n_EB_E, z_EB = nv.p_EB_E2n_EB_E(p_EB_E)
     lat, lon = nv.n_E2lat_lon(n_EB_E)
-    out: dict[str, Any] = {"lat_deg": float(np.rad2deg(lat)), "lon_deg": float(np.rad2deg(lon)),
-                           "height_m": float(-z_EB)}
+    out: dict[str, Any] = {"lat": float(lat), "lon": float(lon), "height": float(-z_EB)}
     if ip.velocity_stream is not None:
         v = streams[ip.velocity_stream]
-        j = _nearest(v, "v_ES_E", t0, ip.max_dt_s, "init_position.velocity_stream")
+        j = _nearest(v, "v_ES_E", t0, ip.max_dt, "init_position.velocity_stream")
         v_N = nv.n_E2R_EN(n_EB_E).T @ np.asarray(v.fields["v_ES_E"][j], dtype=float)
-        out["v_EB_N_mps"] = tuple(float(x) for x in v_N)
+        out["v_EB_N"] = tuple(float(x) for x in v_N)
     return out
 
 
@@ -113,11 +112,11 @@ def estimator_config(cfg: OneClickConfig, base_dir: str | Path, streams: dict[st
         if imu is None:
             raise OneClickError(f"estimator.imu.stream: no stream {est.imu.stream!r}; streams: "
                                 f"{', '.join(sorted(streams))}")
-        t0 = ini.t0_s if ini.t0_s is not None else float(imu.t[0] - imu.fields["dt"][0])
-        upd = initial_position(cfg.init_position, streams, t0, np.deg2rad(ini.roll_deg),
-                               np.deg2rad(ini.pitch_deg), np.deg2rad(ini.yaw_deg or 0.0))
+        t0 = ini.t0 if ini.t0 is not None else float(imu.t[0] - imu.fields["dt"][0])
+        upd = initial_position(cfg.init_position, streams, t0, ini.roll, ini.pitch,
+                               ini.yaw or 0.0)
         if ini.mode != "given":
-            upd.pop("v_EB_N_mps", None)
+            upd.pop("v_EB_N", None)
         est = est.model_copy(update={"init": ini.model_copy(update=upd)})
     text = yaml.safe_dump(est.model_dump(mode="json"), sort_keys=False)
     return est, text

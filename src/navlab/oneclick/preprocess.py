@@ -15,7 +15,7 @@ import navlab.preproc as npp
 from navlab.data import Stream
 from navlab.oneclick.config import OneClickConfig, OutagesConfig, WildPointConfig
 from navlab.oneclick.notes import Note, OneClickError
-from navlab.rotations import zyx2R
+from navlab.schema import R_BS_from_rpy
 
 in_windows = npp.in_windows  # re-exported: the one-click outage rule
 
@@ -23,8 +23,8 @@ __all__ = ["in_windows", "outage_windows", "preprocess"]
 
 
 def outage_windows(cfg: OutagesConfig, base_dir: str | Path) -> np.ndarray:
-    """The windows (K, 2) [s] of ``windows_s`` and of the CSV ``file``."""
-    rows = [np.asarray(cfg.windows_s, dtype=float).reshape(-1, 2)]
+    """The windows (K, 2) [s] of ``windows`` and of the CSV ``file``."""
+    rows = [np.asarray(cfg.windows, dtype=float).reshape(-1, 2)]
     if cfg.file is not None:
         try:
             rows.append(npp.read_windows(Path(base_dir) / cfg.file))
@@ -68,15 +68,11 @@ def preprocess(cfg: OneClickConfig, streams: dict[str, Stream], base_dir: str | 
     notes: list[Note] = []
     for name, sp in pp.streams.items():
         s = _need(out, name, f"preproc.streams.{name}")
-        if sp.time_offset_s:
-            s, rep = npp.shift_time(s, sp.time_offset_s)
+        if sp.time_offset:
+            s, rep = npp.shift_time(s, sp.time_offset)
             reports.append(rep)
-        R_BS = None
-        if sp.R_BS_zyx_deg is not None:
-            R_BS = zyx2R(*np.deg2rad(sp.R_BS_zyx_deg))
-        elif sp.R_SB_zyx_deg is not None:
-            R_BS = zyx2R(*np.deg2rad(sp.R_SB_zyx_deg)).T
-        p = None if sp.lever_arm_m is None else np.asarray(sp.lever_arm_m, dtype=float)
+        R_BS = None if sp.mounting_rpy is None else R_BS_from_rpy(sp.mounting_rpy)
+        p = None if sp.lever_arm is None else np.asarray(sp.lever_arm, dtype=float)
         if R_BS is not None or p is not None:
             s, rep = npp.set_mounting(s, R_BS=R_BS, p_BS_B=p)
             reports.append(rep)
@@ -104,14 +100,13 @@ def preprocess(cfg: OneClickConfig, streams: dict[str, Stream], base_dir: str | 
         if st.name in out:
             raise OneClickError(f"preproc.static.name: a stream {st.name!r} exists already")
         t0 = float(imu.t[0])
-        ref = None if st.reference_s is None else (t0 + st.reference_s[0],
-                                                   t0 + st.reference_s[1])
+        ref = None if st.reference is None else (t0 + st.reference[0], t0 + st.reference[1])
         try:
-            _, z, rep = npp.detect_static(imu, window=st.window_s, alpha=st.alpha,
+            _, z, rep = npp.detect_static(imu, window=st.window, alpha=st.alpha,
                                           factor=st.factor, quantile=st.quantile,
-                                          reference=ref, min_duration=st.min_duration_s,
-                                          merge_gap=st.merge_gap_s, zupt_rate=st.zupt_rate_hz,
-                                          sigma_v=st.sigma_v_mps, name=st.name)
+                                          reference=ref, min_duration=st.min_duration,
+                                          merge_gap=st.merge_gap, zupt_rate=st.zupt_rate,
+                                          sigma_v=st.sigma_v, name=st.name)
         except ValueError as e:
             raise OneClickError(f"preproc.static: {e}") from None
         reports.append(rep)

@@ -1,37 +1,52 @@
 """Estimator configuration (pydantic, YAML): dataset, streams and models, IMU error model,
 initialisation, filter settings, outputs.
 
-Numbers are in the unit named by the key (``_deg``, ``_m``, ``_s`` …); the IMU error model uses
-the simulator's :class:`navlab.sensors.imu.ImuSpec` (a preset name or a spec in datasheet units), so
-the filter's noise PSDs and bias models come from the same figures that generated the data.
-Unknown keys are refused; every error names its key path (:class:`ConfigError`).
+Physical values carry their unit, as in scenarios (:mod:`navlab.schema`): ``lat: 59.9 deg``,
+``sigma_pos: [3 m, 3 m, 5 m]``, ``output_rate: 10 Hz``; **a bare number is SI** (m, s, rad, m/s,
+Hz), a unit of the wrong dimension is an error naming the key. The IMU error model uses the
+simulator's :class:`navlab.sensors.imu.ImuSpec` (a preset name or a spec in datasheet units:
+there a bare number is in the field's datasheet unit, ``°/√h``, ``µg``, …), so the filter's
+noise PSDs and bias models come from the same figures that generated the data. Model options
+(``streams.<name>.options``) take units too where the model declares the option's dimension.
+Mounting as in scenarios: ``streams.<name>.lever_arm`` (``p_BS_B``) and ``mounting_rpy``
+(roll, pitch, yaw of ``R_BS``) replace the dataset stream's. Unknown keys are refused, a key
+of an earlier version (``lat_deg``) is an error naming its new name; every error names its key
+path (:class:`ConfigError`).
 
 Example::
 
     dataset: car.h5
     imu: {stream: imu, spec: tactical, bias_model: auto}
     streams:
-      gnss: {model: gnss_position}
-    init: {mode: given, lat_deg: 59.9, lon_deg: 10.7, sigma_pos_m: [3, 3, 5],
-           sigma_vel_mps: 0.1, sigma_att_deg: [0.5, 0.5, 2]}
-    filter: {gate_prob: 0.9999, max_interval_s: 1.0, output_rate_hz: 10}
+      gnss: {model: gnss_position, lever_arm: [0 m, 0 m, -1.2 m]}
+    init: {mode: given, lat: 59.9 deg, lon: 10.7 deg, sigma_pos: [3 m, 3 m, 5 m],
+           sigma_vel: 0.1 m/s, sigma_att: [0.5 deg, 0.5 deg, 2 deg]}
+    filter: {gate_prob: 0.9999, max_interval: 1 s, output_rate: 10 Hz}
     outputs: {result: car_result.h5, csv: car.csv}
 """
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from navlab.errors import ConfigError
-from navlab.schema import format_validation_errors, read_yaml_file
+from navlab.schema import (
+    MOUNTING_RENAMED,
+    Q3,
+    Mounting,
+    Q,
+    format_validation_errors,
+    read_yaml_file,
+)
 from navlab.sensors.imu import ImuErrorModel, ImuSpec, imu_preset
 
 __all__ = [
+    "RENAMED",
     "ConfigError",
     "EstimatorConfig",
     "FilterConfig",
@@ -49,24 +64,23 @@ class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
-def _vec3(value: Any, nonneg: bool = True) -> tuple[float, float, float]:
-    try:
-        a = np.broadcast_to(np.asarray(value, dtype=float), (3,)) if np.ndim(value) == 0 \
-            else np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"expected a number or 3 numbers, got {value!r}") from None
-    if a.shape != (3,):
-        raise ValueError(f"expected a number or 3 numbers, got {value!r}")
-    if not np.all(np.isfinite(a)) or (nonneg and np.any(a < 0)):
-        raise ValueError(f"expected finite values{' >= 0' if nonneg else ''}, got {value!r}")
-    return (float(a[0]), float(a[1]), float(a[2]))
+def _nonneg(value: tuple[float, ...]) -> tuple[float, ...]:
+    if any(v < 0 for v in value):
+        raise ValueError(f"expected values >= 0, got {list(value)}")
+    return value
+
+
+def Sigma3(dim: str):
+    """σ of 3 components (each ≥ 0) of dimension ``dim``; a scalar is broadcast."""
+    return Annotated[Q3(dim), AfterValidator(_nonneg)]
 
 
 class ImuModelConfig(_Strict):
     """``stream``: the IMU stream name; ``spec``: preset name or :class:`ImuSpec` fields;
     ``bias_model``: ``auto`` | ``random_constant`` | ``random_walk`` | ``gauss_markov``;
     ``scale_factors``: estimate scale-factor errors; ``misalignment``: estimate the six
-    misalignment angles per triad (σ from the spec); ``noise_factor``: scales ARW/VRW."""
+    misalignment angles per triad (σ from the spec); ``noise_factor``: scales ARW/VRW;
+    ``mounting_rpy``: [roll, pitch, yaw] of the IMU's ``R_BS``, in place of the dataset's."""
 
     stream: str = "imu"
     spec: str | ImuSpec = "tactical"
@@ -74,6 +88,7 @@ class ImuModelConfig(_Strict):
     scale_factors: bool = False
     misalignment: bool = False
     noise_factor: float = Field(1.0, gt=0)
+    mounting_rpy: Mounting | None = None
 
     @field_validator("spec", mode="before")
     @classmethod
@@ -92,112 +107,128 @@ class ImuModelConfig(_Strict):
 
 
 class StreamConfig(_Strict):
-    """One aiding stream: the registered ``model`` name and its keyword ``options``."""
+    """One aiding stream: the registered ``model`` name and its keyword ``options`` (values
+    with units where the model declares the option's dimension, a bare number SI);
+    ``lever_arm`` (``p_BS_B``, from B to the sensor point S, in B) and ``mounting_rpy`` ([roll,
+    pitch, yaw] of ``R_BS``), when given, replace the dataset stream's mounting (as in a
+    scenario's sensor)."""
 
     model: str
     options: dict[str, Any] = Field(default_factory=dict)
     enabled: bool = True
+    lever_arm: Q3("length") | None = None
+    mounting_rpy: Mounting | None = None
 
 
 class InitConfig(_Strict):
-    """Initial state. ``mode``: ``given`` (the values here), ``alignment`` (coarse alignment on
-    the first ``alignment_s`` seconds of IMU data at the given position; the filter starts at
-    the window's end; ``yaw_deg`` and ``sigma_yaw_deg`` are used when the gyros cannot find
-    north), ``auto`` (start at the first IMU sample, or ``t0_s``, from a static start: see
-    below) or ``truth`` (the dataset's truth at the start, for simulations). σ: position N-E-D
-    [m], velocity N-E-D [m/s], attitude about the N axes (tilt x, tilt y, heading) [deg].
+    """Initial state, values with units (a bare number is SI). ``mode``: ``given`` (the values
+    here), ``alignment`` (coarse alignment on the first ``alignment_duration`` of IMU data at
+    the given position; the filter starts at the window's end; ``yaw`` and ``sigma_yaw`` are
+    used when the gyros cannot find north), ``auto`` (start at the first IMU sample, or
+    ``t0``, from a static start: see below) or ``truth`` (the dataset's truth at the start, for
+    simulations). ``t0``: start time on the dataset clock [s]. Position ``lat``, ``lon``,
+    ``height``; velocity ``v_EB_N`` [north, east, down]; attitude ``roll``, ``pitch``, ``yaw``
+    (z-y-x Euler angles of ``R_NB``), ``wander_azimuth``.
+
+    σ: ``sigma_pos`` N-E-D [m], ``sigma_vel`` N-E-D [m/s], ``sigma_att`` the attitude error
+    about the **N axes** (tilt about north, tilt about east, heading about down) — the
+    filter's error state, not σ of the Euler angles. Near level the two agree (σ_roll ≈
+    σ_tilt N, σ_pitch ≈ σ_tilt E, σ_yaw ≈ σ_heading); in general ``ε_N = E [δroll, δpitch,
+    δyaw]`` with ``E = [Rz Ry e_x, Rz e_y, e_z]`` (docs/estimator.md §5), and ``E`` is
+    singular at pitch ±90°, where roll and yaw are not separately defined: σ of roll and yaw
+    (the result's ``sigma_rpy``, the CSV's ``sd_roll_deg``/``sd_yaw_deg``) grow without bound
+    there although ``sigma_att`` stays finite. Give ``sigma_att`` as N-axis tilts, never by
+    converting Euler σ at a steep pitch.
 
     ``auto`` (docs/drive_0708.md, "Alignment from the first IMU sample"): the static window
     runs from the start until the GNSS speed (``gnss_velocity_stream``) first reaches
-    ``static_max_speed_mps``, at most ``alignment_s``, at least ``static_min_s``; levelling on
-    it; the heading (``heading``) by gyrocompassing when its σ ≤ ``max_sigma_yaw_deg``, else
-    the better (smaller σ) of a heading stream (``heading_stream``, kind ``compass`` or
-    ``gnss_heading``: its samples in the window, σ ``heading_stream_sigma_deg`` or the
-    stream's per-sample σ, which holds only the white part) and the first GNSS course with speed ≥
-    ``course_min_speed_mps`` held for ``course_steady_s`` with a yaw rate ≤
-    ``course_max_rate_dps`` (side-slip σ ``sigma_slip_deg``), carried back to the start
-    through the gyros, else ``yaw_deg`` / ``sigma_yaw_deg``. Position from the GNSS fix
-    nearest the start (``gnss_position_stream``) unless ``lat_deg``/``lon_deg`` are given;
-    velocity zero. Stream names ``null``: the one stream of that kind among the configured
-    streams. Errors name what the data lack (no static start, never moving)."""
+    ``static_max_speed``, at most ``alignment_duration``, at least ``static_min_duration``;
+    levelling on it; the heading (``heading``) by gyrocompassing when its σ ≤
+    ``max_sigma_yaw``, else the better (smaller σ) of a heading stream (``heading_stream``,
+    kind ``compass`` or ``gnss_heading``: its samples in the window, σ
+    ``heading_stream_sigma`` or the stream's per-sample σ, which holds only the white part)
+    and the first GNSS course with speed ≥ ``course_min_speed`` held for
+    ``course_steady_duration`` with a yaw rate ≤ ``course_max_rate`` (side-slip σ
+    ``sigma_slip``), carried back to the start through the gyros, else ``yaw`` /
+    ``sigma_yaw``. Position from the GNSS fix nearest the start (``gnss_position_stream``)
+    unless ``lat``/``lon`` are given; velocity zero. Stream names ``null``: the one stream of
+    that kind among the configured streams. Errors name what the data lack (no static start,
+    never moving)."""
 
     mode: Literal["given", "alignment", "auto", "truth"] = "given"
-    t0_s: float | None = None
-    lat_deg: float = 0.0
-    lon_deg: float = 0.0
-    height_m: float = 0.0
-    v_EB_N_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    roll_deg: float = 0.0
-    pitch_deg: float = 0.0
-    yaw_deg: float | None = None
-    wander_azimuth_deg: float = 0.0
-    sigma_pos_m: tuple[float, float, float] = (10.0, 10.0, 10.0)
-    sigma_vel_mps: tuple[float, float, float] = (0.1, 0.1, 0.1)
-    sigma_att_deg: tuple[float, float, float] = (1.0, 1.0, 5.0)
-    sigma_yaw_deg: float | None = Field(None, gt=0)
-    alignment_s: float = Field(60.0, gt=0)
+    t0: Q("time") | None = None
+    lat: Q("angle") = 0.0
+    lon: Q("angle") = 0.0
+    height: Q("length") = 0.0
+    v_EB_N: Q3("velocity") = (0.0, 0.0, 0.0)
+    roll: Q("angle") = 0.0
+    pitch: Q("angle") = 0.0
+    yaw: Q("angle") | None = None
+    wander_azimuth: Q("angle") = 0.0
+    sigma_pos: Sigma3("length") = (10.0, 10.0, 10.0)
+    sigma_vel: Sigma3("velocity") = (0.1, 0.1, 0.1)
+    sigma_att: Sigma3("angle") = tuple(float(np.deg2rad(x)) for x in (1.0, 1.0, 5.0))
+    sigma_yaw: Annotated[Q("angle"), Field(gt=0)] | None = None
+    alignment_duration: Annotated[Q("time"), Field(gt=0)] = 60.0
     heading: Literal["auto", "gyrocompass", "heading_stream", "gnss_course", "given"] = "auto"
-    max_sigma_yaw_deg: float = Field(10.0, gt=0)
-    static_max_speed_mps: float = Field(0.2, gt=0)
-    static_min_s: float = Field(2.0, gt=0)
-    course_min_speed_mps: float = Field(3.0, gt=0)
-    course_steady_s: float = Field(2.0, ge=0)
-    course_max_rate_dps: float = Field(3.0, gt=0)
-    sigma_slip_deg: float = Field(1.0, ge=0)
+    max_sigma_yaw: Annotated[Q("angle"), Field(gt=0)] = float(np.deg2rad(10.0))
+    static_max_speed: Annotated[Q("velocity"), Field(gt=0)] = 0.2
+    static_min_duration: Annotated[Q("time"), Field(gt=0)] = 2.0
+    course_min_speed: Annotated[Q("velocity"), Field(gt=0)] = 3.0
+    course_steady_duration: Annotated[Q("time"), Field(ge=0)] = 2.0
+    course_max_rate: Annotated[Q("angular_rate"), Field(gt=0)] = float(np.deg2rad(3.0))
+    sigma_slip: Annotated[Q("angle"), Field(ge=0)] = float(np.deg2rad(1.0))
     gnss_position_stream: str | None = None
     gnss_velocity_stream: str | None = None
     heading_stream: str | None = None
-    heading_stream_sigma_deg: float | None = Field(None, gt=0)
+    heading_stream_sigma: Annotated[Q("angle"), Field(gt=0)] | None = None
 
-    @field_validator("sigma_pos_m", "sigma_vel_mps", "sigma_att_deg", mode="before")
-    @classmethod
-    def _sig(cls, v: Any) -> Any:
-        return _vec3(v)
-
-    @field_validator("v_EB_N_mps", mode="before")
+    @field_validator("v_EB_N", mode="before")
     @classmethod
     def _vel(cls, v: Any) -> Any:
-        if np.ndim(v) == 0:
-            raise ValueError(f"expected 3 numbers [north, east, down], got {v!r}")
-        return _vec3(v, nonneg=False)
-
-    @field_validator("lat_deg")
-    @classmethod
-    def _lat(cls, v: float) -> float:
-        if not -90.0 <= v <= 90.0:
-            raise ValueError(f"latitude must be within ±90°, got {v}")
+        if np.ndim(v) == 0 and not isinstance(v, dict):
+            raise ValueError(f"expected 3 values [north, east, down], got {v!r}")
         return v
 
-    @field_validator("lon_deg")
+    @field_validator("lat")
+    @classmethod
+    def _lat(cls, v: float) -> float:
+        if not abs(v) <= np.pi / 2 + 1e-12:
+            raise ValueError(f"latitude must be within ±90°, got {np.rad2deg(v):.6g}° "
+                             "(a bare number is in radians: write e.g. 59.5 deg)")
+        return v
+
+    @field_validator("lon")
     @classmethod
     def _lon(cls, v: float) -> float:
-        if not -180.0 <= v <= 360.0:
-            raise ValueError(f"longitude must be within −180° … 360°, got {v}")
+        if not -np.pi - 1e-12 <= v <= 2 * np.pi + 1e-12:
+            raise ValueError(f"longitude must be within −180° … 360°, got {np.rad2deg(v):.6g}° "
+                             "(a bare number is in radians: write e.g. 10.5 deg)")
         return v
 
 
 class FilterConfig(_Strict):
     """Filter settings. ``gate_prob``: χ² gate probability (``null``: no gate);
-    ``iekf_iterations``: 1 = EKF; ``max_interval_s``: longest interval over which F is held
-    constant (longer gaps are split and Φ, Q_d accumulated); ``discretization``: ``van_loan``
-    (exact for constant F) or ``series`` (``series_order``); ``output_rate_hz``: rate of the
-    navigation output (``null``: every IMU sample); ``smoother``: run the RTS smoother.
-    Gate recovery (``navlab.estimation.gating``, docs/estimator.md "Outliers and gate
-    recovery"): ``gate_confirm``: a run of this many consecutive rejected samples of one stream
-    whose innovations agree on a linear trend (the sensor is consistent, the filter is wrong)
-    re-admits the stream (``null``: no trend test); ``gate_recovery_s``: the longest lock-out
-    [s] before a re-admission regardless (``null``: none). A re-admitted sample is processed
-    with R/λ (the filter drifted: a model over-confident by λ) or after a jump of the measured
-    states added as process noise (the sensor stepped)."""
+    ``iekf_iterations``: 1 = EKF; ``max_interval``: longest interval over which F is held
+    constant (longer gaps are split and Φ, Q_d accumulated) [s]; ``discretization``:
+    ``van_loan`` (exact for constant F) or ``series`` (``series_order``); ``output_rate``: rate
+    of the navigation output [Hz] (``null``: every IMU sample); ``smoother``: run the RTS
+    smoother. Gate recovery (``navlab.estimation.gating``, docs/estimator.md "Outliers and
+    gate recovery"): ``gate_confirm``: a run of this many consecutive rejected samples of one
+    stream whose innovations agree on a linear trend (the sensor is consistent, the filter is
+    wrong) re-admits the stream (``null``: no trend test); ``gate_recovery``: the longest
+    lock-out [s] before a re-admission regardless (``null``: none). A re-admitted sample is
+    processed with R/λ (the filter drifted: a model over-confident by λ) or after a jump of
+    the measured states added as process noise (the sensor stepped)."""
 
     gate_prob: float | None = Field(0.9999, gt=0, lt=1)
     iekf_iterations: int = Field(1, ge=1, le=50)
-    max_interval_s: float = Field(1.0, gt=0)
+    max_interval: Annotated[Q("time"), Field(gt=0)] = 1.0
     discretization: Literal["van_loan", "series"] = "van_loan"
     series_order: int = Field(3, ge=1, le=8)
-    output_rate_hz: float | None = Field(None, gt=0)
+    output_rate: Annotated[Q("frequency"), Field(gt=0)] | None = None
     smoother: bool = True
-    gate_recovery_s: float | None = Field(10.0, gt=0)
+    gate_recovery: Annotated[Q("time"), Field(gt=0)] | None = 10.0
     gate_confirm: int | None = Field(3, ge=2, le=100)
 
 
@@ -228,6 +259,21 @@ def shipped_configs() -> dict[str, Path]:
     return {p.stem: p for p in sorted(folder.glob("*.yaml"))}
 
 
+#: keys of earlier versions → their new names (an old key is an error naming the new one)
+RENAMED: dict[str, str] = {
+    "t0_s": "t0", "lat_deg": "lat", "lon_deg": "lon", "height_m": "height",
+    "v_EB_N_mps": "v_EB_N", "roll_deg": "roll", "pitch_deg": "pitch", "yaw_deg": "yaw",
+    "wander_azimuth_deg": "wander_azimuth", "sigma_pos_m": "sigma_pos",
+    "sigma_vel_mps": "sigma_vel", "sigma_att_deg": "sigma_att", "sigma_yaw_deg": "sigma_yaw",
+    "alignment_s": "alignment_duration", "max_sigma_yaw_deg": "max_sigma_yaw",
+    "static_max_speed_mps": "static_max_speed", "static_min_s": "static_min_duration",
+    "course_min_speed_mps": "course_min_speed", "course_steady_s": "course_steady_duration",
+    "course_max_rate_dps": "course_max_rate", "sigma_slip_deg": "sigma_slip",
+    "heading_stream_sigma_deg": "heading_stream_sigma", "max_interval_s": "max_interval",
+    "output_rate_hz": "output_rate", "gate_recovery_s": "gate_recovery", **MOUNTING_RENAMED,
+}
+
+
 def parse_config(data: Any, source: str = "<config>") -> EstimatorConfig:
     """Validate a configuration mapping (e.g. parsed YAML); raise :class:`ConfigError`."""
     if data is None:
@@ -238,7 +284,8 @@ def parse_config(data: Any, source: str = "<config>") -> EstimatorConfig:
     try:
         return EstimatorConfig.model_validate(data)
     except ValidationError as exc:
-        msg = format_validation_errors(exc, source, "estimator configuration", "docs/estimator.md")
+        msg = format_validation_errors(exc, source, "estimator configuration", "docs/estimator.md",
+                                       renamed=RENAMED)
         raise ConfigError(msg) from None
 
 

@@ -115,20 +115,19 @@ def init_from_config(cfg: InitConfig, imu_stream: Any, imu_model: ImuErrorModel,
                      truth: Any = None, streams: Mapping[str, Any] | None = None,
                      filter_streams: Any = None) -> FilterInit:
     """:class:`FilterInit` from the ``init`` section: given values, coarse alignment on the
-    first ``alignment_s`` of IMU data, ``auto`` (static start, heading by gyrocompassing or
+    first ``alignment_duration`` of IMU data, ``auto`` (static start, heading by gyrocompassing or
     GNSS course, position from GNSS; needs the aiding ``streams`` by name), or the truth at
     the start (simulations). ``filter_streams``: the names of the streams the filter processes
     (``None``: all of ``streams``), so ``auto`` does not count their information twice."""
     t, dt, dth, dv = imu_arrays(imu_stream)
-    if cfg.t0_s is not None and not t[0] - dt[0] - 1e-9 <= cfg.t0_s <= t[-1]:
-        raise ConfigError(f"init.t0_s: {cfg.t0_s:g} s is outside the IMU record "
+    if cfg.t0 is not None and not t[0] - dt[0] - 1e-9 <= cfg.t0 <= t[-1]:
+        raise ConfigError(f"init.t0: {cfg.t0:g} s is outside the IMU record "
                           f"[{t[0] - dt[0]:g}, {t[-1]:g}] s")
     if cfg.mode == "auto":
         return _auto_init(cfg, t, dt, dth, dv, imu_model, streams, filter_streams)
-    t_start = float(t[0] - dt[0]) if cfg.t0_s is None else float(cfg.t0_s)
-    deg = np.deg2rad
-    s_pos, s_vel = np.array(cfg.sigma_pos_m), np.array(cfg.sigma_vel_mps)
-    s_att = deg(np.array(cfg.sigma_att_deg))
+    t_start = float(t[0] - dt[0]) if cfg.t0 is None else float(cfg.t0)
+    s_pos, s_vel = np.array(cfg.sigma_pos), np.array(cfg.sigma_vel)
+    s_att = np.array(cfg.sigma_att)
     if cfg.mode == "truth":
         if truth is None:
             raise ConfigError("init.mode: 'truth' needs a dataset with truth")
@@ -139,25 +138,25 @@ def init_from_config(cfg: InitConfig, imu_stream: Any, imu_model: ImuErrorModel,
         nav = NavState(t_start, R_EL, float(truth.z_EB[i]), R_EL.T @ np.asarray(truth.v_EB_E[i]),
                        np.asarray(truth.R_LB[i]))
         return FilterInit(nav, s_pos, s_vel, s_att, info={"mode": "truth"})
-    lat, lon = deg(cfg.lat_deg), deg(cfg.lon_deg)
+    lat, lon = cfg.lat, cfg.lon
     if cfg.mode == "given":
-        if cfg.yaw_deg is None:
-            raise ConfigError("init.yaw_deg: required with init.mode 'given'")
-        nav = NavState.from_lat_lon(t_start, lat, lon, cfg.height_m, v_EB_N=cfg.v_EB_N_mps,
-                                    roll=deg(cfg.roll_deg), pitch=deg(cfg.pitch_deg),
-                                    yaw=deg(cfg.yaw_deg),
-                                    wander_azimuth=deg(cfg.wander_azimuth_deg))
+        if cfg.yaw is None:
+            raise ConfigError("init.yaw: required with init.mode 'given'")
+        nav = NavState.from_lat_lon(t_start, lat, lon, cfg.height, v_EB_N=cfg.v_EB_N,
+                                    roll=cfg.roll, pitch=cfg.pitch,
+                                    yaw=cfg.yaw,
+                                    wander_azimuth=cfg.wander_azimuth)
         return FilterInit(nav, s_pos, s_vel, s_att, info={"mode": "given"})
     # alignment
-    sel = (t - dt >= t_start - 1e-9) & (t <= t_start + cfg.alignment_s + 1e-9)
+    sel = (t - dt >= t_start - 1e-9) & (t <= t_start + cfg.alignment_duration + 1e-9)
     if sel.sum() < 2:
-        raise ConfigError(f"init.alignment_s: fewer than 2 IMU samples in the window "
-                          f"[{t_start}, {t_start + cfg.alignment_s}] s")
-    if (cfg.yaw_deg is None) != (cfg.sigma_yaw_deg is None):
-        raise ConfigError("init.yaw_deg, init.sigma_yaw_deg: give both or neither with "
+        raise ConfigError(f"init.alignment_duration: fewer than 2 IMU samples in the window "
+                          f"[{t_start}, {t_start + cfg.alignment_duration}] s")
+    if (cfg.yaw is None) != (cfg.sigma_yaw is None):
+        raise ConfigError("init.yaw, init.sigma_yaw: give both or neither with "
                           "init.mode 'alignment'")
     try:
-        al = coarse_alignment(dt[sel], dth[sel], dv[sel], lat, cfg.height_m,
+        al = coarse_alignment(dt[sel], dth[sel], dv[sel], lat, cfg.height,
                               gyro_bias_sigma=imu_model.gyro_bias_sigma,
                               accel_bias_sigma=imu_model.accel_bias_sigma,
                               gyro_arw=imu_model.gyro_arw, accel_vrw=imu_model.accel_vrw,
@@ -165,14 +164,13 @@ def init_from_config(cfg: InitConfig, imu_stream: Any, imu_model: ImuErrorModel,
                               accel_bias_q=imu_model.accel_bias_q,
                               accel_scale_sigma=imu_model.accel_scale_sigma,
                               accel_mis_sigma=imu_model.accel_mis_sigma,
-                              yaw=None if cfg.yaw_deg is None else deg(cfg.yaw_deg),
-                              sigma_yaw=None if cfg.sigma_yaw_deg is None
-                              else deg(cfg.sigma_yaw_deg))
+                              yaw=cfg.yaw, sigma_yaw=cfg.sigma_yaw)
     except ValueError as exc:  # the window's data do not allow an alignment
-        raise ConfigError(f"init.mode 'alignment' (init.alignment_s = {cfg.alignment_s:g} s "
+        raise ConfigError(f"init.mode 'alignment' (init.alignment_duration = "
+                          f"{cfg.alignment_duration:g} s "
                           f"from t = {t_start:g} s): {exc}") from None
     t_al = float(t[sel][-1])
-    nav = al.nav_state(t_al, lat, lon, cfg.height_m, deg(cfg.wander_azimuth_deg))
+    nav = al.nav_state(t_al, lat, lon, cfg.height, cfg.wander_azimuth)
     # the filter starts after the window: the alignment's joint posterior (attitude, biases
     # and their correlations) and bias estimates are its prior — nothing is counted twice
     return FilterInit(nav, s_pos, s_vel, np.sqrt(np.diag(al.P_att)), comp=al.compensation(),
@@ -223,9 +221,8 @@ def _auto_init(cfg: InitConfig, t: Array, dt: Array, dth: Array, dv: Array,
     from navlab.ins.alignment import course_heading, heading_back_to
     from navlab.rotations import R2zyx, zyx2R
 
-    deg = np.deg2rad
     tol = 1e-6
-    t_s = float(t[0] - dt[0]) if cfg.t0_s is None else float(cfg.t0_s)
+    t_s = float(t[0] - dt[0]) if cfg.t0 is None else float(cfg.t0)
     gpos = _init_stream(streams, cfg.gnss_position_stream, "gnss_position",
                         "gnss_position_stream")
     gvel = _init_stream(streams, cfg.gnss_velocity_stream, "gnss_velocity",
@@ -233,23 +230,24 @@ def _auto_init(cfg: InitConfig, t: Array, dt: Array, dth: Array, dv: Array,
     hstr = _init_stream(streams, cfg.heading_stream, ("compass", "gnss_heading"),
                         "heading_stream")
     fs = set(streams or {}) if filter_streams is None else set(filter_streams)
-    given_pos = "lat_deg" in cfg.model_fields_set or "lon_deg" in cfg.model_fields_set
+    given_pos = "lat" in cfg.model_fields_set or "lon" in cfg.model_fields_set
     if given_pos:
-        lat, lon, h = deg(cfg.lat_deg), deg(cfg.lon_deg), cfg.height_m
+        lat, lon, h = cfg.lat, cfg.lon, cfg.height
     elif gpos is None:
-        raise ConfigError("init.mode 'auto': no init.lat_deg/lon_deg and no gnss_position stream "
+        raise ConfigError("init.mode 'auto': no init.lat/lon and no gnss_position stream "
                           "to take the initial position from")
     else:
         tp, pE, CpE = _valid_rows(gpos, "p_ES_E")
         if not np.any(tp >= t_s - 1.0):
             raise ConfigError(f"init.mode 'auto': stream {gpos.name!r} has no valid position "
-                              f"after t = {t_s:.3f} s; give init.lat_deg/lon_deg/height_m")
+                              f"after t = {t_s:.3f} s; give init.lat/lon/height")
         n_A, z_A = nv.p_EB_E2n_EB_E(pE[np.argmax(tp >= t_s - 1.0)])
         lat, lon = (float(a) for a in nv.n_E2lat_lon(n_A))
         h = float(-z_A)
     R_EN0 = nv.n_E2R_EN(nv.lat_lon2n_E(lat, lon))
-    # ---- the static window: from t_s until the GNSS speed first reaches static_max_speed_mps
-    t_e, why = t_s + cfg.alignment_s, f"init.alignment_s = {cfg.alignment_s} s"
+    # ---- the static window: from t_s until the GNSS speed first reaches static_max_speed
+    t_e = t_s + cfg.alignment_duration
+    why = f"init.alignment_duration = {cfg.alignment_duration} s"
     tv = np.zeros(0)
     if gvel is not None:
         tv, vE, CvE = _valid_rows(gvel, "v_ES_E")
@@ -258,26 +256,27 @@ def _auto_init(cfg: InitConfig, t: Array, dt: Array, dth: Array, dv: Array,
         CN0 = np.einsum("ij,kjl,lm->kim", R_EN0.T, CvE, R_EN0)
         speed = np.hypot(vN0[:, 0], vN0[:, 1])
         sig_h = np.sqrt(np.linalg.eigvalsh(CN0[:, :2, :2])[:, -1])
-        moving = (tv >= t_s - tol) & (speed >= np.maximum(cfg.static_max_speed_mps, 4 * sig_h))
+        moving = (tv >= t_s - tol) & (speed >= np.maximum(cfg.static_max_speed, 4 * sig_h))
         if moving.any():
             k = int(np.argmax(moving))
             before = tv[(tv < tv[k]) & (tv >= t_s - tol)]
             if tv[k] - 1e-9 < t_e:  # 0.5 s before the last slow epoch: motion starts earlier
                 t_e = float(before[-1]) - 0.5 if before.size else t_s
                 why = (f"the horizontal GNSS speed of {gvel.name!r} reaches {speed[k]:.2f} m/s "
-                       f"(≥ init.static_max_speed_mps and 4σ) at t = {tv[k]:.3f} s")
+                       f"(≥ init.static_max_speed and 4σ) at t = {tv[k]:.3f} s")
     sel = (t - dt >= t_s - 1e-9) & (t <= t_e + 1e-9)
     T_w = float(dt[sel].sum())
-    if T_w < cfg.static_min_s:
+    if T_w < cfg.static_min_duration:
         raise ConfigError(f"init.mode 'auto': no static start: static for {T_w:.2f} s from "
-                          f"t = {t_s:.3f} s ({why}); init.static_min_s = {cfg.static_min_s} s")
+                          f"t = {t_s:.3f} s ({why}); init.static_min_duration = "
+                          f"{cfg.static_min_duration} s")
     t_e = float(t[sel][-1])
     if not given_pos:
         near = np.flatnonzero((tp >= t_s - 1.0) & (tp <= t_e + tol))
         if near.size == 0:
             raise ConfigError(f"init.mode 'auto': stream {gpos.name!r} has no valid position in "
                               f"the static window [{t_s - 1.0:.3f}, {t_e:.3f}] s; give "
-                              "init.lat_deg/lon_deg/height_m")
+                              "init.lat/lon/height")
         j = int(near[np.argmin(np.abs(tp[near] - t_s))])
         n_A, z_A = nv.p_EB_E2n_EB_E(pE[j])
         lat, lon = (float(a) for a in nv.n_E2lat_lon(n_A))
@@ -293,7 +292,7 @@ def _auto_init(cfg: InitConfig, t: Array, dt: Array, dth: Array, dv: Array,
     al, cross_D, src, cands = None, 0.0, cfg.heading, []
     if src in ("auto", "gyrocompass"):
         try:
-            al = coarse_alignment(*W, max_sigma_yaw=deg(cfg.max_sigma_yaw_deg), **common)
+            al = coarse_alignment(*W, max_sigma_yaw=cfg.max_sigma_yaw, **common)
             src = "gyrocompass"
         except ValueError as exc:
             if src == "gyrocompass" or "max_sigma_yaw" not in str(exc):
@@ -308,22 +307,22 @@ def _auto_init(cfg: InitConfig, t: Array, dt: Array, dth: Array, dv: Array,
         r_D = al0.R_NB[2]
         rate_D = (dth @ r_D) / dt  # levelled yaw rate [rad/s] of every IMU sample
         k_c = None
-        for k in np.flatnonzero((tv > t_e) & (sp >= cfg.course_min_speed_mps)):
-            a = tv[k] - cfg.course_steady_s
+        for k in np.flatnonzero((tv > t_e) & (sp >= cfg.course_min_speed)):
+            a = tv[k] - cfg.course_steady_duration
             w = (tv >= a - tol) & (tv <= tv[k] + tol)
             rows = (t > a) & (t <= tv[k])
             turn = abs(float(np.angle(np.exp(1j * (chi[k] - chi[w][0])))))
-            if a >= t_e and np.all(sp[w] >= cfg.course_min_speed_mps) and (
+            if a >= t_e and np.all(sp[w] >= cfg.course_min_speed) and (
                     not rows.any() or abs(float(np.mean(rate_D[rows]))) <=
-                    deg(cfg.course_max_rate_dps)) and turn <= deg(cfg.course_max_rate_dps) * \
-                    max(cfg.course_steady_s, 0.25):
+                    cfg.course_max_rate) and turn <= cfg.course_max_rate * \
+                    max(cfg.course_steady_duration, 0.25):
                 k_c = int(k)
                 break
         if k_c is None:
             if src == "gnss_course":
                 raise ConfigError(f"init.heading 'gnss_course': stream {gvel.name!r} never "
-                                  f"reaches init.course_min_speed_mps = "
-                                  f"{cfg.course_min_speed_mps} m/s with a steady course after "
+                                  f"reaches init.course_min_speed = "
+                                  f"{cfg.course_min_speed} m/s with a steady course after "
                                   f"the static start (ends {t_e:.3f} s)")
             info["gnss_course"] = "never moving fast and steadily enough"
         else:
@@ -334,7 +333,7 @@ def _auto_init(cfg: InitConfig, t: Array, dt: Array, dth: Array, dv: Array,
             course, s_course = course_heading(vN[k_c], C_N, om_c,
                                               zyx2R(chi[k_c], al0.pitch, al0.roll),
                                               np.asarray(getattr(gvel, "p_BS_B", np.zeros(3))),
-                                              deg(cfg.sigma_slip_deg))
+                                              cfg.sigma_slip)
             rows = (t > t_s + tol) & (t <= t_c + tol)
             D = t_c - t_e  # noise after the window is not in the bias estimate
             al_c = al0
@@ -365,7 +364,7 @@ def _auto_init(cfg: InitConfig, t: Array, dt: Array, dth: Array, dv: Array,
             # circular mean; σ of one sample (heading errors are correlated in time: no √n)
             hd = float(np.angle(np.mean(np.exp(1j * np.array([g[0][0] for g in got])))))
             s_h = float(np.sqrt(np.median([g[1][0, 0] for g in got]))) \
-                if cfg.heading_stream_sigma_deg is None else deg(cfg.heading_stream_sigma_deg)
+                if cfg.heading_stream_sigma is None else cfg.heading_stream_sigma
             al0 = coarse_alignment(*W, yaw=0.0, sigma_yaw=np.pi, **common)
             R_BS = np.asarray(getattr(hstr, "R_BS", np.eye(3)), dtype=float)
             # the stream gives the yaw of R_NS = R_NB R_BS; a turn Δ about down adds Δ to it
@@ -378,11 +377,11 @@ def _auto_init(cfg: InitConfig, t: Array, dt: Array, dth: Array, dv: Array,
     if al is None and cands:
         _, src, al, cross_D, reobserved, extra = min(cands, key=lambda c: c[0])
         info.update(extra)
-    if al is None and cfg.yaw_deg is not None and src in ("auto", "given"):
+    if al is None and cfg.yaw is not None and src in ("auto", "given"):
         reobserved = False
-        if cfg.sigma_yaw_deg is None:
-            raise ConfigError("init.sigma_yaw_deg: required with init.yaw_deg in mode 'auto'")
-        al = coarse_alignment(*W, yaw=deg(cfg.yaw_deg), sigma_yaw=deg(cfg.sigma_yaw_deg),
+        if cfg.sigma_yaw is None:
+            raise ConfigError("init.sigma_yaw: required with init.yaw in mode 'auto'")
+        al = coarse_alignment(*W, yaw=cfg.yaw, sigma_yaw=cfg.sigma_yaw,
                               **common)
         src = "given"
     if al is None:
@@ -390,7 +389,7 @@ def _auto_init(cfg: InitConfig, t: Array, dt: Array, dth: Array, dv: Array,
              "init.mode 'auto': no heading — the gyros cannot find north "
              f"({info.get('gyrocompass', 'not tried')}), the GNSS course is unavailable "
              f"({info.get('gnss_course', 'no gnss_velocity stream')}), no heading stream "
-             f"({info.get('heading_stream', 'none')}), and init.yaw_deg/sigma_yaw_deg are not "
+             f"({info.get('heading_stream', 'none')}), and init.yaw/sigma_yaw are not "
              "given")
     info["heading_source"] = src
     R_NB = al.R_NB
@@ -403,8 +402,8 @@ def _auto_init(cfg: InitConfig, t: Array, dt: Array, dth: Array, dv: Array,
         s_pos = np.sqrt(np.clip(np.diag(R_EN_B.T @ CpE[j] @ R_EN_B), 0.0, None))
         info["position_from"] = {"stream": gpos.name, "t_s": float(tp[j])}
     else:
-        s_pos = np.array(cfg.sigma_pos_m)
-    nav = al.nav_state(t_s, lat, lon, h, deg(cfg.wander_azimuth_deg))
+        s_pos = np.array(cfg.sigma_pos)
+    nav = al.nav_state(t_s, lat, lon, h, cfg.wander_azimuth)
     # The filter runs through the window again with its aiding data, so what it can see there
     # itself (tilt ↔ accelerometer bias, horizontal gyro biases, the gyrocompass heading) starts
     # from the priors — the alignment only gives the linearisation point. What it cannot see
@@ -422,7 +421,7 @@ def _auto_init(cfg: InitConfig, t: Array, dt: Array, dth: Array, dv: Array,
     P[2, 2] = (3.0 * al.sigma_yaw) ** 2 if reobserved else al.sigma_yaw**2
     P[2, 3:6] = P[3:6, 2] = cross_D * r_D
     info["sigma_yaw_deg"] = float(np.rad2deg(np.sqrt(P[2, 2])))
-    return FilterInit(nav, s_pos, np.array(cfg.sigma_vel_mps), np.sqrt(np.diag(P[:3, :3])),
+    return FilterInit(nav, s_pos, np.array(cfg.sigma_vel), np.sqrt(np.diag(P[:3, :3])),
                       comp=al.compensation(), P_att=P[:3, :3], P_align=P, info=info)
 
 

@@ -396,8 +396,8 @@ class FilterLoop:
             raise ValueError(f"run_filter: initial time {self.t0} s is outside the IMU record "
                              f"[{t[0] - dt[0]}, {self.t_last}] s")
         every = 1
-        if fcfg.output_rate_hz is not None:
-            every = max(1, round(1.0 / (fcfg.output_rate_hz * float(np.median(dt)))))
+        if fcfg.output_rate is not None:
+            every = max(1, round(1.0 / (fcfg.output_rate * float(np.median(dt)))))
         out_idx = np.flatnonzero((np.arange(t.size) % every == every - 1) & (t > self.t0))
         is_out = np.zeros(t.size, dtype=np.bool_)
         is_out[out_idx] = True
@@ -435,7 +435,7 @@ class FilterLoop:
         wmax = self._max_samples()
         self.work = (np.empty(wmax), np.empty(wmax), np.empty(wmax),
                      np.empty(wmax, dtype=np.int64), np.empty(wmax, dtype=np.bool_))
-        self.monitor = GateMonitor(confirm=fcfg.gate_confirm, recovery_s=fcfg.gate_recovery_s,
+        self.monitor = GateMonitor(confirm=fcfg.gate_confirm, recovery_s=fcfg.gate_recovery,
                                    prob=fcfg.gate_prob if fcfg.gate_prob is not None else 0.9999)
         self.t_cur = self.t0
         self.epoch_nom: list[Array] = []
@@ -532,11 +532,11 @@ class FilterLoop:
         n = self.layout.n
         Phi, Qd = np.empty((n, n)), np.empty((n, n))
         span = T - self.t_cur
-        self.segs.reserve(int(span / self.fcfg.max_interval_s) + 3)
+        self.segs.reserve(int(span / self.fcfg.max_interval) + 3)
         nl, r, s = self.nominal, self.rows, self.segs
         fq = self.fq
         t_new, deferred = K.propagate_interval(
-            T, epoch_at_T, self.tol, float(self.fcfg.max_interval_s), self.method,
+            T, epoch_at_T, self.tol, float(self.fcfg.max_interval), self.method,
             int(self.fcfg.series_order), *self.imu, self.t_cur, self.nom, self.prev,
             self.kf._P, self.F0, self.Q0, fq.off, fq.flags, fq.tau, fq.q2, fq.a, fq.e2,
             fq.omega_ie, nl.dec_idx, nl.dec_rate, nl.rot_off, nl.rot_rate, nl.est_tab,

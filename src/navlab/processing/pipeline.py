@@ -18,6 +18,22 @@ from .smoothing import smooth
 __all__ = ["prepare_run", "run_estimator"]
 
 
+def _mounted(config: EstimatorConfig, streams: dict) -> dict:
+    """The dataset's streams with the mounting the configuration gives (``imu.mounting_rpy``,
+    ``streams.<name>.lever_arm``/``mounting_rpy``) in place of the recorded one."""
+    from navlab.preproc import set_mounting
+    from navlab.schema import R_BS_from_rpy
+
+    given = {name: (sc.mounting_rpy, sc.lever_arm) for name, sc in config.streams.items()}
+    given[config.imu.stream] = (config.imu.mounting_rpy, None)
+    out = dict(streams)
+    for name, (rpy, lever) in given.items():
+        if name in out and (rpy is not None or lever is not None):
+            out[name], _ = set_mounting(out[name], p_BS_B=lever,
+                                        R_BS=None if rpy is None else R_BS_from_rpy(rpy))
+    return out
+
+
 def prepare_run(config: EstimatorConfig, dataset: Any) -> tuple[Any, dict, list, FilterInit,
                                                                   ImuErrorModel]:
     """What :func:`run_filter` needs from a configuration and a loaded dataset: the IMU stream,
@@ -25,7 +41,7 @@ def prepare_run(config: EstimatorConfig, dataset: Any) -> tuple[Any, dict, list,
     and the IMU error model. Errors name the configuration key."""
     from navlab.estimation.models import configured_model
 
-    streams = dataset.streams
+    streams = _mounted(config, dataset.streams)
     if config.imu.stream not in streams:
         raise ConfigError(f"imu.stream: no stream {config.imu.stream!r} in the dataset; "
                           f"streams are {sorted(streams)}")

@@ -24,8 +24,7 @@ from pydantic import ValidationError
 from navlab import __version__
 from navlab import sensors as registry
 from navlab.memory import check_simulation_memory
-from navlab.rotations import zyx2R
-from navlab.schema import validation_lines
+from navlab.schema import R_BS_from_rpy, validation_lines
 from navlab.sensors.base import SensorOutput, SensorParams
 from navlab.sensors.imu import (
     AccelSpec,
@@ -180,7 +179,7 @@ def build_sensor(name: str, spec: SensorSpec) -> tuple[SensorParams, Measurement
             f"sensors.{name}.errors.{k}: unknown error parameter of a {spec.kind} sensor"
             for k in unknown) + f"\n  known for {spec.kind}: {', '.join(sorted(cls.error_keys()))}")
     try:
-        R_BS = zyx2R(spec.mounting_rpy[2], spec.mounting_rpy[1], spec.mounting_rpy[0])
+        R_BS = R_BS_from_rpy(spec.mounting_rpy)
         params = cls(
             name=name, p_BS_B=spec.lever_arm, R_BS=R_BS, outages=tuple(spec.outages), **kwargs
         )
@@ -300,7 +299,7 @@ def simulate(
     t_imu = _imu_times(traj, scenario.imu.rate)
     truth_imu, inc = traj.simulate(t_imu)
     report("trajectory", 0.5)
-    R_BS_imu = zyx2R(*scenario.imu.mounting_rpy[::-1])
+    R_BS_imu = R_BS_from_rpy(scenario.imu.mounting_rpy)
     R_SB = R_BS_imu.T
     dtheta_S = inc.dtheta_IB_B @ R_SB.T
     dv_S = inc.dv_IB_B @ R_SB.T

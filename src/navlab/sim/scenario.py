@@ -1,9 +1,11 @@
 """Scenario files: the validated description of a simulation (trajectory, IMU, aiding sensors).
 
 A scenario is YAML. Every physical value carries its unit — ``"0.005 deg/h"``, ``"2 m/s"``,
-``{value: [0.1, 0, 0.3], unit: m}`` — and is converted to SI here (``navlab.units``); a bare
-number is taken as SI. Unknown keys, wrong units, negative σ, zero durations, … are rejected
-with one message per problem naming the key path (:class:`ScenarioError`).
+``{value: [0.1, 0, 0.3], unit: m}`` — and is converted to SI here (``navlab.units``, the quantity
+types of :mod:`navlab.schema`, shared with the estimator and one-click configurations); a bare
+number is taken as SI (an IMU datasheet override excepted: its field's datasheet unit). Unknown
+keys, wrong units, negative σ, zero durations, … are rejected with one message per problem
+naming the key path (:class:`ScenarioError`).
 
 The schema (top level): ``name``, ``description``, ``seed``, ``trajectory`` (``start`` plus
 ``segments`` and/or a ``pattern``), ``imu`` (``rate``, ``preset``, overrides), ``sensors`` (a
@@ -12,7 +14,6 @@ mapping of stream name → sensor spec with a ``kind``). See ``docs/scenarios.md
 
 from __future__ import annotations
 
-from functools import partial
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -28,7 +29,7 @@ from pydantic import (
 )
 
 from navlab.errors import InputError
-from navlab.schema import format_validation_errors, read_yaml_file
+from navlab.schema import Q3, Intervals, Mounting, Q, format_validation_errors, read_yaml_file
 from navlab.units import parse_quantity
 
 __all__ = [
@@ -43,46 +44,6 @@ __all__ = [
 
 class ScenarioError(InputError):
     """A scenario file that cannot be used; the message names the file and every bad key."""
-
-
-def _q(dim: str, value: Any) -> Any:
-    return parse_quantity(value, dim)
-
-
-def _q3(dim: str, value: Any) -> Any:
-    out = np.atleast_1d(parse_quantity(value, dim))
-    if out.shape == (1,):
-        out = np.repeat(out, 3)
-    if out.shape != (3,):
-        raise ValueError(f"expected 3 components, got {out.size}")
-    return tuple(float(x) for x in out)
-
-
-def _interval_list(value: Any) -> Any:
-    if value is None:
-        return []
-    out = []
-    for i, pair in enumerate(value):
-        if not isinstance(pair, list | tuple) or len(pair) != 2:
-            raise ValueError(f"item {i}: an interval is a pair [start, end], got {pair!r}")
-        a, b = (parse_quantity(x, "time", where=f"item {i}") for x in pair)
-        if not b > a:
-            raise ValueError(f"item {i}: interval end {b} s must be after its start {a} s")
-        out.append((a, b))
-    return out
-
-
-def Q(dim: str):
-    """A scalar quantity of dimension ``dim`` (SI float after validation)."""
-    return Annotated[float, BeforeValidator(partial(_q, dim))]
-
-
-def Q3(dim: str):
-    """A 3-vector quantity of dimension ``dim`` (a scalar is broadcast to 3 components)."""
-    return Annotated[tuple[float, float, float], BeforeValidator(partial(_q3, dim))]
-
-
-Intervals = Annotated[list[tuple[float, float]], BeforeValidator(_interval_list)]
 
 
 class _Model(BaseModel):
@@ -327,7 +288,7 @@ class ImuScenarioSpec(_Model):
 
     rate: Annotated[Q("frequency"), Field(gt=0)]
     preset: Literal["navigation", "tactical", "consumer", "perfect"] = "navigation"
-    mounting_rpy: Q3("angle") = (0.0, 0.0, 0.0)
+    mounting_rpy: Mounting = (0.0, 0.0, 0.0)
     gyro: dict[str, Any] = Field(default_factory=dict)
     accel: dict[str, Any] = Field(default_factory=dict)
 
@@ -346,7 +307,7 @@ class SensorSpec(_Model):
     kind: str
     times: TimesSpec
     lever_arm: Q3("length") = (0.0, 0.0, 0.0)
-    mounting_rpy: Q3("angle") = (0.0, 0.0, 0.0)
+    mounting_rpy: Mounting = (0.0, 0.0, 0.0)
     outages: Intervals = Field(default_factory=list)
     errors: dict[str, Any] = Field(default_factory=dict)
 

@@ -12,7 +12,10 @@ over a kind's model. An unknown name is an error listing the known names.
 model from the ``streams.<name>`` section and reports every problem with the options under
 their configuration key (``streams.dvl.options.lever_arm: unknown option …``,
 ``streams.dvl.options.scale_sigma: expected a number or 3 numbers, got [1, 2]``), learning the
-option names from the model's signature and the accepted shapes from the model itself.
+option names from the model's signature and the accepted shapes from the model itself. An
+option whose dimension the model declares (``Model.option_dims``) takes a unit, as scenario
+values do (``sigma: 0.05 m``, ``bias_sigma: [2 mm/s, 2 mm/s, 2 mm/s]``; a bare number is SI);
+the other options (PSDs, counts, names) are plain numbers in SI.
 """
 
 from __future__ import annotations
@@ -35,6 +38,7 @@ __all__ = [
     "configured_model",
     "get_model",
     "model_names",
+    "option_dims",
     "register_model",
 ]
 
@@ -112,6 +116,27 @@ def _option_parameters(factory: Callable[..., Any]) -> dict[str, inspect.Paramet
     return None
 
 
+def option_dims(factory: Callable[..., Any]) -> dict[str, str]:
+    """The dimension of each option of ``factory`` that takes a unit (``Model.option_dims``
+    merged over the class hierarchy, subclasses last)."""
+    out: dict[str, str] = {}
+    for c in reversed(getattr(factory, "__mro__", (factory,))):
+        out.update(vars(c).get("option_dims", {}) if hasattr(c, "__dict__") else {})
+    return out
+
+
+def _with_units(value: Any, dim: str, where: str) -> Any:
+    """An option value with units → SI (a mapping of ids to values: each value)."""
+    from navlab.units import parse_quantity
+
+    if value is None or isinstance(value, bool):
+        return value
+    if isinstance(value, Mapping) and set(value) != {"value", "unit"}:
+        return {k: _with_units(v, dim, f"{where}.{k}") for k, v in value.items()}
+    out = parse_quantity(value, dim, where=where)
+    return out.tolist() if isinstance(out, np.ndarray) else out
+
+
 def _numeric(v: Any) -> bool:
     if isinstance(v, bool):
         return False
@@ -169,7 +194,7 @@ def _shape_problem(factory: Callable[..., Any], stream: Any, options: Mapping[st
         return None
     hint = ""
     if isinstance(v, str) and re.match(r"^\s*[-+.\d]", v):
-        hint = " (model options are plain numbers in SI units)"
+        hint = " (this option is a plain number in SI units)"
     return f"{key}.{k}: expected {_describe(ok)}, got {v!r}{hint}"
 
 
@@ -234,6 +259,12 @@ def configured_model(name: str, stream: Any, options: Mapping[str, Any], key: st
             elif "Sequence[str]" in ann and isinstance(v, str):
                 raise ConfigError(f"{where}.{k}: expected a list of names, e.g. [{v}], got "
                                   f"{v!r}")
+    for k, dim in option_dims(factory).items():
+        if k in opts:
+            try:
+                opts[k] = _with_units(opts[k], dim, f"{where}.{k}")
+            except ValueError as exc:
+                raise ConfigError(str(exc)) from None
     try:
         return build_model(name, stream, **opts)
     except (ValueError, TypeError, IndexError, KeyError) as exc:

@@ -31,7 +31,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -131,6 +131,10 @@ class Model:
     mounted: bool = True
     angle_components: tuple[int, ...] = ()
     kernel: Any = None
+    #: dimension (a :mod:`navlab.units` dimension) of the options that take a unit in a
+    #: configuration (``sigma: 0.05 m``); merged over the class hierarchy; options not listed
+    #: are plain numbers (SI)
+    option_dims: ClassVar[dict[str, str]] = {}
 
     def __init__(self, stream: Any, *, sigma: ArrayLike | None = None, min_quality: int = 1,
                  require_field: bool = True, gyro_blocks: Sequence[str] | None = None) -> None:

@@ -12,7 +12,7 @@ when its σ is given (random constant, random walk with ``*_psd``, or Gauss–Ma
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, ClassVar
 
 import numba
 import numpy as np
@@ -62,6 +62,9 @@ class Depth(Model):
     """
 
     kinds: tuple[str, ...] = ("depth",)
+    option_dims: ClassVar[dict[str, str]] = {
+        "bias_sigma": "length", "bias_tau": "time", "scale_sigma": "ratio",
+        "known_bias": "length", "sigma": "length"}
     field = "depth"
     kernel = depth_kernel
 

@@ -19,7 +19,7 @@ Derivations: ``docs/measurement_models.md``.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, ClassVar
 
 import numba
 import numpy as np
@@ -172,6 +172,10 @@ class DvlBottomTrack(Model):
     """
 
     kinds: tuple[str, ...] = ("dvl_bottom_track",)
+    option_dims: ClassVar[dict[str, str]] = {
+        "scale_sigma": "ratio", "bias_sigma": "velocity", "misalignment_sigma": "angle",
+        "scale0": "ratio", "bias0": "velocity", "misalignment0": "angle", "sigma": "velocity",
+        "scale_tau": "time", "bias_tau": "time", "misalignment_tau": "time"}
     field = "v_ES_S"
     size = 3
     kernel = dvl_kernel
@@ -245,6 +249,8 @@ class DvlWaterTrack(DvlBottomTrack):
     """
 
     kinds = ("dvl_water_track",)
+    option_dims: ClassVar[dict[str, str]] = {
+        "current_sigma": "velocity", "current_tau": "time", "current0": "velocity"}
     field = "v_WS_S"
     water = True
 

@@ -12,7 +12,7 @@ Error-state conventions of :mod:`navlab.ins.error_model`; derivations in
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, ClassVar
 
 import numba
 import numpy as np
@@ -66,6 +66,7 @@ class GnssVelocity(Model):
     """
 
     kinds = ("gnss_velocity",)
+    option_dims: ClassVar[dict[str, str]] = {"sigma": "velocity"}
     field = "v_ES_E"
     size = 3
     kernel = velocity_kernel

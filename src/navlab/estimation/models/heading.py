@@ -14,7 +14,7 @@ error rotates S, the position error rotates N by ``Φ``, :func:`._geo.n_frame`) 
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, ClassVar
 
 import numba
 import numpy as np
@@ -76,6 +76,8 @@ class HeadingModel(Model):
     """
 
     kinds: tuple[str, ...] = ("compass", "gnss_heading")
+    option_dims: ClassVar[dict[str, str]] = {
+        "bias_sigma": "angle", "bias_tau": "time", "sigma": "angle"}
     field = "heading"
     angle_components: tuple[int, ...] = (0,)
     kernel = heading_kernel

@@ -14,7 +14,7 @@ Jacobian of the bias term: the true N frame is ``R_EN exp(S(Φ [δθ_x, δθ_y])
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, ClassVar
 
 import numba
 import numpy as np
@@ -86,6 +86,7 @@ class PositionFix(Model):
     """
 
     kinds: tuple[str, ...] = ("usbl",)
+    option_dims: ClassVar[dict[str, str]] = {"sigma": "length"}
     field = "p_ES_E"
     size = 3
     kernel = position_kernel

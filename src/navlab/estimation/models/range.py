@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import Any, ClassVar
 
 import numba
 import numpy as np
@@ -141,6 +141,9 @@ class Range(Model):
     """
 
     kinds: tuple[str, ...] = ("range",)
+    option_dims: ClassVar[dict[str, str]] = {
+        "transponders": "length", "transponder_sigma": "length", "sound_speed": "velocity",
+        "turnaround": "time", "sigma": "length"}
     field = "range"
     kernel = range_kernel
 

@@ -7,7 +7,7 @@ Measurement ``h = v_EB_E = R_EL v_EB_L`` (the body origin's velocity, in E); ``H
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, ClassVar
 
 import numba
 import numpy as np
@@ -36,6 +36,7 @@ class Zupt(Model):
     stream's σ."""
 
     kinds: tuple[str, ...] = ("zupt",)
+    option_dims: ClassVar[dict[str, str]] = {"sigma": "velocity"}
     field = "v_EB_E"
     size = 3
     mounted = False
