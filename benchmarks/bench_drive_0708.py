@@ -43,14 +43,16 @@ REPO = Path(__file__).resolve().parents[1]
 DATA = (REPO / ".." / "shared" / "data" / "drive_0708").resolve()
 SRC = REPO / "src"
 
-#: variant → filter settings merged over configs/drive_0708.yaml's (25 Hz, smoother on)
+#: variant → filter settings merged over configs/drive_0708.yaml's (25 Hz, smoother on), in
+#: the keys of this version (PREPARE renames them for a version with the older keys,
+#: ``output_rate_hz``, ``init.t0_s``)
 VARIANTS: dict[str, dict] = {
     "filter + smoother, 25 Hz output": {},
     "filter only, 25 Hz output": {"smoother": False},
-    "filter + smoother, 1 Hz output": {"output_rate_hz": 1.0},
-    "filter + smoother, 10 Hz output": {"output_rate_hz": 10.0},
+    "filter + smoother, 1 Hz output": {"output_rate": 1.0},
+    "filter + smoother, 10 Hz output": {"output_rate": 10.0},
     # the fixed cost of a run (interpreter, imports, numba cache loads, file I/O): the same
-    # command on the drive's first 10 s after the start of processing (``init.t0_s``);
+    # command on the drive's first 10 s after the start of processing (``init.t0``);
     # ``_span_s`` is consumed by PREPARE, not a filter key
     "start-up floor: first 10 s of the drive": {"_span_s": 10.0},
 }
@@ -71,10 +73,14 @@ PREPARE = textwrap.dedent("""
     for i, filt in enumerate(variants):
         data = yaml.safe_load(text)
         data["dataset"] = "drive_0708.h5"
+        if "output_rate_hz" in data.get("filter", {}):  # a version with the older keys
+            filt = {("output_rate_hz" if k == "output_rate" else k): v for k, v in filt.items()}
         span = filt.pop("_span_s", None)
         if span is not None:
             t_imu = float(np.asarray(ds.streams["imu"].t)[0])
-            t0 = float((data.get("init") or {}).get("t0_s") or t_imu)  # the start of processing
+            ini = data.get("init") or {}
+            t0 = ini.get("t0", ini.get("t0_s"))  # the start of processing ("<number> s")
+            t0 = t_imu if t0 is None else float(str(t0).split()[0])
             write_dataset(out / f"drive_0708_{i}.h5", ds.slice(t_imu, t0 + span))
             data["dataset"] = f"drive_0708_{i}.h5"
         data["outputs"] = {"result": "result.h5"}

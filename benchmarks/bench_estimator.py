@@ -49,7 +49,7 @@ CHILD = SCENARIO + textwrap.dedent("""
     ds = simulate(scenario(duration)).dataset
     cfg = parse_config({"imu": {"stream": "imu", "spec": "tactical", "scale_factors": True},
                         "streams": {"gnss": {"model": "gnss_position"}},
-                        "init": {"mode": "truth"}, "filter": {"output_rate_hz": 1.0}})
+                        "init": {"mode": "truth"}, "filter": {"output_rate": 1.0}})
     t0, c0 = time.perf_counter(), time.process_time()
     res = run_estimator(cfg, dataset=ds)
     t_est, cpu = time.perf_counter() - t0, time.process_time() - c0

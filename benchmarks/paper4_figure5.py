@@ -82,11 +82,11 @@ def estimator_config(scn: Scenario, gate_prob: float | None = None) -> Estimator
             },
             "init": {
                 "mode": "truth",
-                "sigma_pos_m": [1.0, 1.0, 1.0],
-                "sigma_vel_mps": 0.01,
-                "sigma_att_deg": [0.005, 0.005, heading_deg],
+                "sigma_pos": [1.0, 1.0, 1.0],
+                "sigma_vel": 0.01,
+                "sigma_att": ["0.005 deg", "0.005 deg", f"{heading_deg} deg"],
             },
-            "filter": {"output_rate_hz": 0.1, "gate_prob": gate_prob},
+            "filter": {"output_rate": 0.1, "gate_prob": gate_prob},
         }
     )
 

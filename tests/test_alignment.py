@@ -228,7 +228,7 @@ def _auto_cfg(spec: str = "consumer", **init):
         "streams": {"gnss": {"model": "gnss_position"},
                     "gnss_velocity": {"model": "gnss_velocity", "enabled": False}},
         "init": {"mode": "auto", **init},
-        "filter": {"output_rate_hz": 4.0, "smoother": False},
+        "filter": {"output_rate": 4.0, "smoother": False},
     })
 
 
@@ -300,7 +300,7 @@ def test_auto_init_needs_a_static_start_and_motion():
         init_from_config(cfg.init, parked.streams["imu"], cfg.imu.error_model(), None,
                          streams=parked.streams)
     # a given heading is the fallback; a named stream must exist and be of the right kind
-    cfg = _auto_cfg(yaw_deg=-70.0, sigma_yaw_deg=5.0)
+    cfg = _auto_cfg(yaw="-70.0 deg", sigma_yaw="5.0 deg")
     ini = init_from_config(cfg.init, parked.streams["imu"], cfg.imu.error_model(), None,
                            streams=parked.streams)
     assert ini.info["heading_source"] == "given"
@@ -317,8 +317,8 @@ def test_auto_init_config_is_validated():
 
     with pytest.raises(ConfigError, match=r"init\.heading"):
         _auto_cfg(heading="magnetic")
-    with pytest.raises(ConfigError, match=r"init\.course_min_speed_mps"):
-        _auto_cfg(course_min_speed_mps=0)
+    with pytest.raises(ConfigError, match=r"init\.course_min_speed"):
+        _auto_cfg(course_min_speed=0)
 
 
 def test_auto_init_heading_from_a_compass_when_parked():
@@ -327,7 +327,7 @@ def test_auto_init_heading_from_a_compass_when_parked():
     from navlab.processing.initial import init_from_config
 
     ds = _car(end_static=True, compass=True, seed=9)
-    cfg = _auto_cfg(heading_stream_sigma_deg=1.2)
+    cfg = _auto_cfg(heading_stream_sigma="1.2 deg")
     ini = init_from_config(cfg.init, ds.streams["imu"], cfg.imu.error_model(), None,
                            streams=ds.streams, filter_streams=["gnss"])
     assert ini.info["heading_source"] == "heading_stream" and ini.info["n_heading_samples"] >= 39

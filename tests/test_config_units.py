@@ -17,7 +17,7 @@ from typer.testing import CliRunner
 
 from navlab.cli import app
 from navlab.errors import EXIT_INPUT, InputError
-from navlab.estimation.config import RENAMED, ConfigError, load_config, parse_config
+from navlab.processing.config import RENAMED, ConfigError, load_config, parse_config
 from navlab.estimation.models import _with_units as with_units
 from navlab.estimation.models import get_model, option_dims
 from navlab.oneclick.config import RENAMED as ONECLICK_RENAMED

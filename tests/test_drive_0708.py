@@ -73,12 +73,12 @@ def test_initial_state_is_antenna_minus_lever_arm(ds):
     ini = cfg.init
     g = ds.streams["gnss"]
     i = int(np.argmin(np.abs(g.t - d.T0)))
-    n_B = nv.lat_lon2n_E(np.deg2rad(ini.lat_deg), np.deg2rad(ini.lon_deg))
-    p_B = nv.n_EB_E2p_EB_E(n_B, depth=-ini.height_m)
-    R_NB = zyx2R(*np.deg2rad([ini.yaw_deg, ini.pitch_deg, ini.roll_deg]))
+    n_B = nv.lat_lon2n_E(ini.lat, ini.lon)
+    p_B = nv.n_EB_E2p_EB_E(n_B, depth=-ini.height)
+    R_NB = zyx2R(ini.yaw, ini.pitch, ini.roll)
     p_BA_N = nv.n_E2R_EN(n_B).T @ (g.fields["p_ES_E"][i] - p_B)
     np.testing.assert_allclose(p_BA_N, R_NB @ d.P_BA_B, atol=1e-6)
-    assert np.hypot(*ini.v_EB_N_mps[:2]) > 3.0  # the README's "moving > 3 m/s"
+    assert np.hypot(*ini.v_EB_N[:2]) > 3.0  # the README's "moving > 3 m/s"
 
 
 @pytest.mark.slow
@@ -214,8 +214,8 @@ def test_aligned_run_starts_at_the_first_imu_sample_without_a_typed_state(ds, ru
 
     cfg, res, s = run_aligned
     ini = cfg.init
-    assert ini.mode == "auto" and ini.yaw_deg is None and ini.t0_s is None
-    assert "lat_deg" not in ini.model_fields_set and "roll_deg" not in ini.model_fields_set
+    assert ini.mode == "auto" and ini.yaw is None and ini.t0 is None
+    assert "lat" not in ini.model_fields_set and "roll" not in ini.model_fields_set
     imu = ds.streams["imu"]
     t_first = float(imu.t[0] - imu.fields["dt"][0])
     sol = res.solution("filter")

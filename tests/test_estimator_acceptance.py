@@ -87,11 +87,11 @@ def _run(ds, gate_prob):
             },
             "init": {
                 "mode": "truth",
-                "sigma_pos_m": [1, 1, 1],
-                "sigma_vel_mps": 0.05,
-                "sigma_att_deg": [0.05, 0.05, 0.2],
+                "sigma_pos": [1, 1, 1],
+                "sigma_vel": 0.05,
+                "sigma_att": ["0.05 deg", "0.05 deg", "0.2 deg"],
             },
-            "filter": {"output_rate_hz": 1.0, "gate_prob": gate_prob, "gate_recovery_s": None},
+            "filter": {"output_rate": 1.0, "gate_prob": gate_prob, "gate_recovery": None},
         }
     )
     return run_estimator(cfg, dataset=ds)
@@ -232,9 +232,9 @@ def _gyrocompass_run(seed: int) -> tuple[float, float, float]:
     cfg = parse_config({
         "imu": {"stream": "imu", "spec": "navigation"},
         "streams": {"zupt": {"model": "zupt"}},
-        "init": {"mode": "alignment", "alignment_s": 60.0, "lat_deg": 60, "lon_deg": 10,
-                 "height_m": 50, "sigma_pos_m": [1, 1, 1], "sigma_vel_mps": 0.01},
-        "filter": {"output_rate_hz": 0.01, "smoother": False},
+        "init": {"mode": "alignment", "alignment_duration": 60.0, "lat": "60 deg", "lon": "10 deg",
+                 "height": 50, "sigma_pos": [1, 1, 1], "sigma_vel": 0.01},
+        "filter": {"output_rate": 0.01, "smoother": False},
     })
     res = run_estimator(cfg, dataset=ds)
     sol = res.solution("filter")

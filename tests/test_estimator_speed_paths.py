@@ -376,7 +376,7 @@ def _short_run(out_rate, imu_extra, filt_extra, duration=40.0, latency="0.0037 s
     cfg = parse_config({"imu": {"stream": "imu", "spec": "tactical", **imu_extra},
                         "streams": {"gnss": {"model": "gnss_position"}},
                         "init": {"mode": "truth"},
-                        "filter": {"output_rate_hz": out_rate, **filt_extra}})
+                        "filter": {"output_rate": out_rate, **filt_extra}})
     imu_model = cfg.imu.error_model()
     init = init_from_config(cfg.init, ds.streams["imu"], imu_model, ds.truth)
     with threadpool_limits(limits=1, user_api="blas"):
@@ -400,7 +400,7 @@ def _summary(run, sm, rows):
 
 ROWS = [3, 57, 158, 271, 399]
 # computed with the session-start code (commit 59c2522, before the compiled paths) by
-# ``_summary(*_short_run(10.0, {"scale_factors": True}, {"max_interval_s": 0.4}), ROWS)``
+# ``_summary(*_short_run(10.0, {"scale_factors": True}, {"max_interval": 0.4}), ROWS)``
 GOLDEN = [-99.8675782600952, -98.73467857274734, -104.33704474155934, -134.75864443837725,
     -189.21530774454584, 15.000324195245561, -0.003374742747687885, 0.000920627108607676,
     14.272390110933086, -0.6085959164367396, -0.0016768412379845846, 14.26380064642403,
@@ -468,7 +468,7 @@ GOLDEN = [-99.8675782600952, -98.73467857274734, -104.33704474155934, -134.75864
 
 
 def test_short_run_equals_the_session_start_code():
-    run, sm = _short_run(10.0, {"scale_factors": True}, {"max_interval_s": 0.4})
+    run, sm = _short_run(10.0, {"scale_factors": True}, {"max_interval": 0.4})
     assert run.out_t.size == 400 and (run.out_c >= 0).sum() > 300
     got, ref = _summary(run, sm, ROWS), np.array(GOLDEN)
     # navigation and filter σ to 1e-9; the smoothed σ pass P⁻⁻¹ of the RTS gain, whose
@@ -601,7 +601,7 @@ def test_compact_row_covariances_equal_the_rebuilt_full_ones(out_rate, keep, mon
     of the full rebuilt smoothed covariance."""
     if not keep:
         monkeypatch.setattr(FilterLoop, "KEEP_TRANSITIONS", 0)
-    run, sm = _short_run(out_rate, {"scale_factors": True}, {"max_interval_s": 0.4},
+    run, sm = _short_run(out_rate, {"scale_factors": True}, {"max_interval": 0.4},
                          duration=32.0)
     assert (run.out_Phi_kept is not None) == keep
     M, n = run.out_t.size, run.layout.n
@@ -634,7 +634,7 @@ def test_kept_row_transitions_equal_the_ones_rebuilt_from_the_segments(monkeypat
     ``KEEP_TRANSITIONS``) and the ones the smoother rebuilds from the stored segments when they
     do not (``KEEP_TRANSITIONS = 0``) are the same bit for bit — and so are the rebuilt filter
     covariances, the smoothed rows and their covariances."""
-    args = (10.0, {"scale_factors": True}, {"max_interval_s": 0.4})
+    args = (10.0, {"scale_factors": True}, {"max_interval": 0.4})
     kept, sm_k = _short_run(*args, duration=32.0)
     monkeypatch.setattr(FilterLoop, "KEEP_TRANSITIONS", 0)
     rebuilt, sm_r = _short_run(*args, duration=32.0)

@@ -360,9 +360,9 @@ def _estimate(ds, **filt):
     cfg = parse_config({
         "imu": {"stream": "imu", "spec": "tactical"},
         "streams": {"gnss": {"model": "gnss_position"}},
-        "init": {"mode": "truth", "sigma_pos_m": [1, 1, 2], "sigma_vel_mps": 0.1,
-                 "sigma_att_deg": [0.1, 0.1, 0.5]},
-        "filter": {"output_rate_hz": 1.0, "gate_prob": 0.9999, **filt},
+        "init": {"mode": "truth", "sigma_pos": [1, 1, 2], "sigma_vel": 0.1,
+                 "sigma_att": ["0.1 deg", "0.1 deg", "0.5 deg"]},
+        "filter": {"output_rate": 1.0, "gate_prob": 0.9999, **filt},
     })
     return run_estimator(cfg, dataset=ds)
 
@@ -441,7 +441,7 @@ def test_genuine_step_is_followed_after_confirmation(iekf):
     e_step = np.hypot(*(d_N[late, :2] - step[:2]).T)
     assert np.all(e_step < 4 * s[late])
     if iekf == 1:
-        locked = _estimate(ds, gate_confirm=None, gate_recovery_s=None)
+        locked = _estimate(ds, gate_confirm=None, gate_recovery=None)
         assert len(locked.rejected["t"]) > 30 and locked.readmissions == []
 
 
@@ -463,9 +463,9 @@ def test_drift_readmission_adds_a_zero_length_epoch_in_the_loop():
     cfg = parse_config({
         "imu": {"stream": "imu", "spec": "tactical"},
         "streams": {"gnss": {"model": "gnss_position"}},
-        "init": {"mode": "truth", "sigma_pos_m": [1, 1, 2], "sigma_vel_mps": 0.1,
-                 "sigma_att_deg": [0.1, 0.1, 0.5]},
-        "filter": {"output_rate_hz": 2.0, "gate_prob": 0.9999}})
+        "init": {"mode": "truth", "sigma_pos": [1, 1, 2], "sigma_vel": 0.1,
+                 "sigma_att": ["0.1 deg", "0.1 deg", "0.5 deg"]},
+        "filter": {"output_rate": 2.0, "gate_prob": 0.9999}})
     imu, used, models, init, imu_model = prepare_run(cfg, ds)
     run = run_filter(imu, used, models, init, cfg.filter, imu_model=imu_model)
     drifts = [r for r in run.readmissions if r.R_factor < 1.0]
@@ -491,7 +491,7 @@ def test_gate_options_are_validated_with_their_key():
 
     base = {"imu": {"stream": "imu", "spec": "tactical"},
             "streams": {"gnss": {"model": "gnss_position"}}, "init": {"mode": "truth"}}
-    for bad in ({"gate_confirm": 1}, {"gate_recovery_s": 0.0}):
+    for bad in ({"gate_confirm": 1}, {"gate_recovery": 0.0}):
         with pytest.raises(ConfigError, match=f"filter.{next(iter(bad))}"):
             parse_config({**base, "filter": bad})
     assert parse_config({**base, "filter": {"gate_confirm": None}}).filter.gate_confirm is None

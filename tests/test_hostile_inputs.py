@@ -59,13 +59,13 @@ ESTIMATOR: dict[str, Any] = {
     "imu": {"stream": "imu", "spec": "tactical"},
     "streams": {
         "gnss": {"model": "gnss_position"},
-        "dvl": {"model": "dvl_bottom_track", "options": {"scale_sigma": 0.003}},
+        "dvl": {"model": "dvl_bottom_track", "options": {"scale_sigma": "0.3 %"}},
         "depth": {"model": "depth"},
     },
-    "init": {"mode": "given", "lat_deg": 59.5, "lon_deg": 10.5, "height_m": -10.0,
-             "v_EB_N_mps": [2.0, 0.0, 0.0], "yaw_deg": 0.0, "sigma_pos_m": [2, 2, 1],
-             "sigma_vel_mps": 0.1, "sigma_att_deg": [0.5, 0.5, 2.0]},
-    "filter": {"output_rate_hz": 1},
+    "init": {"mode": "given", "lat": "59.5 deg", "lon": "10.5 deg", "height": "-10 m",
+             "v_EB_N": ["2 m/s", 0.0, 0.0], "yaw": "0 deg", "sigma_pos": ["2 m", "2 m", "1 m"],
+             "sigma_vel": "0.1 m/s", "sigma_att": ["0.5 deg", "0.5 deg", "2.0 deg"]},
+    "filter": {"output_rate": "1 Hz"},
 }
 
 
@@ -230,36 +230,42 @@ UTF16 = "dataset: x.h5\nimu: {stream: imu}\n".encode("utf-16")
 
 # ---- estimator configuration: keys, types, values
 case("est-unknown-top-key", process({"filtr": {"gate_prob": 0.99}}), "filtr")
-case("est-init-yaw-typo", process({"init": {"yaw": 10}}), "init.yaw")
-case("est-init-lat-text", process({"init": {"lat_deg": "north"}}), "init.lat_deg")
-case("est-init-lat-95", process({"init": {"lat_deg": 95}}), "init.lat_deg", "95")
-case("est-init-lat-nan", process({"init": {"lat_deg": NAN}}), "init.lat_deg")
-case("est-init-lon-inf", process({"init": {"lon_deg": INF}}), "init.lon_deg")
-case("est-init-lon-720", process({"init": {"lon_deg": 720}}), "init.lon_deg")
-case("est-init-height-nan", process({"init": {"height_m": NAN}}), "init.height_m")
-case("est-init-yaw-unit", process({"init": {"yaw_deg": "10 deg"}}), "init.yaw_deg")
-case("est-init-yaw-nan", process({"init": {"yaw_deg": NAN}}), "init.yaw_deg")
-case("est-init-roll-inf", process({"init": {"roll_deg": -INF}}), "init.roll_deg")
-case("est-init-sigma-pos-shape", process({"init": {"sigma_pos_m": [1, 2]}}),
-     "init.sigma_pos_m", "[1, 2]")
-case("est-init-sigma-pos-negative", process({"init": {"sigma_pos_m": -1}}), "init.sigma_pos_m")
-case("est-init-sigma-att-nan", process({"init": {"sigma_att_deg": [1, 1, NAN]}}),
-     "init.sigma_att_deg", "nan")
-case("est-init-sigma-vel-text", process({"init": {"sigma_vel_mps": "fast"}}),
-     "init.sigma_vel_mps")
-case("est-init-velocity-shape", process({"init": {"v_EB_N_mps": [1, 2]}}), "init.v_EB_N_mps")
-case("est-init-velocity-nan", process({"init": {"v_EB_N_mps": [NAN, 0, 0]}}),
-     "init.v_EB_N_mps")
+case("est-init-yaw-typo", process({"init": {"yw": "10 deg"}}), "init.yw", "unknown key")
+case("est-init-yaw-old-key", process({"init": {"yaw_deg": 10}}), "init.yaw_deg",
+     "renamed to 'yaw'", "write yaw: 10 deg")
+case("est-init-lat-text", process({"init": {"lat": "north"}}), "init.lat")
+case("est-init-lat-95", process({"init": {"lat": "95 deg"}}), "init.lat", "95")
+case("est-init-lat-bare-degrees", process({"init": {"lat": 59.5}}), "init.lat", "59.5 deg")
+case("est-init-lat-nan", process({"init": {"lat": NAN}}), "init.lat")
+case("est-init-lat-wrong-unit", process({"init": {"lat": "59 m"}}), "init.lat", "angle")
+case("est-init-lon-inf", process({"init": {"lon": INF}}), "init.lon")
+case("est-init-lon-720", process({"init": {"lon": "720 deg"}}), "init.lon")
+case("est-init-height-nan", process({"init": {"height": NAN}}), "init.height")
+case("est-init-height-unit", process({"init": {"height": "10 deg"}}), "init.height", "length")
+case("est-init-yaw-unit", process({"init": {"yaw": "10 m/s"}}), "init.yaw", "angle")
+case("est-init-yaw-nan", process({"init": {"yaw": NAN}}), "init.yaw")
+case("est-init-roll-inf", process({"init": {"roll": -INF}}), "init.roll")
+case("est-init-sigma-pos-shape", process({"init": {"sigma_pos": [1, 2]}}),
+     "init.sigma_pos", "[1, 2]")
+case("est-init-sigma-pos-negative", process({"init": {"sigma_pos": -1}}), "init.sigma_pos")
+case("est-init-sigma-att-nan", process({"init": {"sigma_att": ["1 deg", "1 deg", NAN]}}),
+     "init.sigma_att", "nan")
+case("est-init-sigma-vel-text", process({"init": {"sigma_vel": "fast"}}),
+     "init.sigma_vel")
+case("est-init-velocity-shape", process({"init": {"v_EB_N": [1, 2]}}), "init.v_EB_N")
+case("est-init-velocity-nan", process({"init": {"v_EB_N": [NAN, 0, 0]}}),
+     "init.v_EB_N")
 case("est-init-mode", process({"init": {"mode": "magic"}}), "init.mode", "magic")
-case("est-init-sigma-yaw-negative", process({"init": {"sigma_yaw_deg": -1}}),
-     "init.sigma_yaw_deg")
-case("est-init-alignment-zero", process({"init": {"alignment_s": 0}}), "init.alignment_s")
-case("est-init-t0-late", process({"init": {"t0_s": 1e6}}), "init.t0_s")
-case("est-init-t0-early", process({"init": {"t0_s": -100.0}}), "init.t0_s")
+case("est-init-sigma-yaw-negative", process({"init": {"sigma_yaw": "-1 deg"}}),
+     "init.sigma_yaw")
+case("est-init-alignment-zero", process({"init": {"alignment_duration": 0}}),
+     "init.alignment_duration")
+case("est-init-t0-late", process({"init": {"t0": 1e6}}), "init.t0")
+case("est-init-t0-early", process({"init": {"t0": -100.0}}), "init.t0")
 case("est-init-not-mapping", process({"init": "truth"}), "init")
 case("est-init-auto-moving", process({"init": {"mode": "auto"}}), "init")
-case("est-init-alignment-moving", process({"init": {"mode": "alignment", "alignment_s": 5}}),
-     "init")
+case("est-init-alignment-moving",
+     process({"init": {"mode": "alignment", "alignment_duration": "5 s"}}), "init")
 case("est-imu-spec-preset", process({"imu": {"spec": "nosuch"}}), "imu.spec", "nosuch")
 case("est-imu-stream", process({"imu": {"stream": "nosuch"}}), "imu.stream", "nosuch")
 case("est-imu-stream-not-imu", process({"imu": {"stream": "gnss"}}), "imu.stream", "gnss")
@@ -300,8 +306,11 @@ case("opt-shape-2d", process({"streams": {"dvl": {"options": {"scale_sigma": [[1
      "streams.dvl.options.scale_sigma", "3")
 case("opt-text", process({"streams": {"dvl": {"options": {"scale_sigma": "abc"}}}}),
      "streams.dvl.options.scale_sigma", "abc")
-case("opt-unit-text", process({"streams": {"depth": {"options": {"sigma": "1 m"}}}}),
-     "streams.depth.options.sigma", "1 m")
+case("opt-unit-text", process({"streams": {"depth": {"options": {"sigma": "1 s"}}}}),
+     "streams.depth.options.sigma", "1 s", "length")
+case("opt-unit-on-plain-option",
+     process({"streams": {"dvl": {"options": {"bias_psd": "1 m"}}}}),
+     "streams.dvl.options.bias_psd", "plain number in SI units")
 case("opt-negative", process({"streams": {"dvl": {"options": {"scale_sigma": -0.1}}}}),
      "streams.dvl.options.scale_sigma", "-0.1")
 case("opt-nan", process({"streams": {"dvl": {"options": {"scale_sigma": NAN}}}}),
@@ -345,11 +354,11 @@ case("opt-depth-bias-inf", process({"streams": {"depth": {"options": {"bias_sigm
      "streams.depth.options.bias_sigma", "inf")
 # ---- filter and outputs
 case("est-gate-prob", process({"filter": {"gate_prob": 2}}), "filter.gate_prob")
-case("est-output-rate-negative", process({"filter": {"output_rate_hz": -1}}),
-     "filter.output_rate_hz")
-case("est-output-rate-inf", process({"filter": {"output_rate_hz": INF}}), "filter.output_rate_hz")
-case("est-max-interval-nan", process({"filter": {"max_interval_s": NAN}}),
-     "filter.max_interval_s")
+case("est-output-rate-negative", process({"filter": {"output_rate": -1}}),
+     "filter.output_rate")
+case("est-output-rate-inf", process({"filter": {"output_rate": INF}}), "filter.output_rate")
+case("est-max-interval-nan", process({"filter": {"max_interval": NAN}}),
+     "filter.max_interval")
 case("est-iekf-fraction", process({"filter": {"iekf_iterations": 1.5}}), "filter.iekf_iterations")
 case("est-csv-solution", process({"outputs": {"csv_solution": "best"}}), "outputs.csv_solution")
 case("est-csv-point", process({"outputs": {"csv": "out.csv", "csv_point": "nosuch"}}),
@@ -527,7 +536,9 @@ case("oc-input-binary-csv",
      oneclick({"inputs": {"ds": {"format": "kf_gins_imu"}}}, dataset="binary"),
      "inputs.ds", "noise.bin")
 case("oc-estimator-missing", oneclick({"estimator": "nosuch.yaml"}), "estimator", "nosuch.yaml")
-case("oc-estimator-key", oneclick({"estimator": {"init": {"yaw": 3}}}), "estimator.init.yaw")
+case("oc-estimator-key", oneclick({"estimator": {"init": {"yaww": 3}}}), "estimator.init.yaww")
+case("oc-estimator-old-key", oneclick({"estimator": {"init": {"yaw_deg": 3}}}),
+     "estimator.init.yaw_deg", "renamed to 'yaw'")
 case("oc-estimator-option",
      oneclick({"estimator": {"streams": {"dvl": {"options": {"lever_arm": [1, 2, 3]}}}}}),
      "streams.dvl.options.lever_arm")
@@ -536,15 +547,29 @@ case("oc-estimator-stream",
 case("oc-estimator-number", oneclick({"estimator": 5}), "estimator")
 case("oc-time-policy", oneclick({"preproc": {"time_policy": "magic"}}), "preproc.time_policy",
      "magic")
-case("oc-lever-arm-shape", oneclick({"preproc": {"streams": {"gnss": {"lever_arm_m": [1, 2]}}}}),
-     "preproc.streams.gnss.lever_arm_m")
+case("oc-lever-arm-shape", oneclick({"preproc": {"streams": {"gnss": {"lever_arm": [1, 2]}}}}),
+     "preproc.streams.gnss.lever_arm")
+case("oc-lever-arm-old-key",
+     oneclick({"preproc": {"streams": {"gnss": {"lever_arm_m": [1, 2, 3]}}}}),
+     "preproc.streams.gnss.lever_arm_m", "renamed to 'lever_arm'", "[1 m, 2 m, 3 m]")
+case("oc-mounting-old-key",
+     oneclick({"preproc": {"streams": {"imu": {"R_SB_zyx_deg": [0, 0, 90]}}}}),
+     "preproc.streams.imu.R_SB_zyx_deg", "mounting_rpy")
+case("oc-mounting-unit", oneclick({"preproc": {"streams": {"imu": {"mounting_rpy": "1 m"}}}}),
+     "preproc.streams.imu.mounting_rpy", "angle")
+case("est-lever-arm-old-key",
+     process({"streams": {"dvl": {"model": "dvl_bottom_track", "lever_arm_m": [1, 0, 0]}}}),
+     "streams.dvl.lever_arm_m", "renamed to 'lever_arm'")
+case("est-option-unit", process({"streams": {"dvl": {"model": "dvl_bottom_track",
+                                                     "options": {"bias_sigma": "1 deg"}}}}),
+     "streams.dvl.options.bias_sigma", "velocity")
 case("oc-preproc-unknown-stream",
-     oneclick({"preproc": {"streams": {"nosuch": {"time_offset_s": 1.0}}}}),
+     oneclick({"preproc": {"streams": {"nosuch": {"time_offset": 1.0}}}}),
      "preproc.streams", "nosuch")
-case("oc-outage-reversed", oneclick({"preproc": {"outages": {"windows_s": [[5, 3]]}}}),
-     "preproc.outages.windows_s")
+case("oc-outage-reversed", oneclick({"preproc": {"outages": {"windows": [[5, 3]]}}}),
+     "preproc.outages.windows")
 case("oc-outage-stream", oneclick({"preproc": {"outages": {"streams": ["nosuch"],
-                                                           "windows_s": [[5, 8]]}}}),
+                                                           "windows": [[5, 8]]}}}),
      "preproc.outages", "nosuch")
 case("oc-verdict-prob", oneclick({"verdict": {"band_prob": 2}}), "verdict.band_prob")
 case("oc-formats", oneclick({"outputs": {"formats": ["pdf"]}}), "outputs.formats", "pdf")
@@ -608,8 +633,8 @@ case("mc-runs-zero",
                    str(_write(d, "c.yaml", ESTIMATOR)), "--runs", "0", "--no-plot"], "runs")
 case("mc-config-key",
      lambda f, d: ["montecarlo", str(_write(d, "s.yaml", SCENARIO)),
-                   str(_write(d, "c.yaml", merged(ESTIMATOR, {"init": {"yaw": 1}}))),
-                   "--runs", "2", "--no-plot"], "init.yaw")
+                   str(_write(d, "c.yaml", merged(ESTIMATOR, {"init": {"yw": 1}}))),
+                   "--runs", "2", "--no-plot"], "init.yw")
 case("mc-config-option",
      lambda f, d: ["montecarlo", str(_write(d, "s.yaml", SCENARIO)),
                    str(_write(d, "c.yaml", merged(

@@ -213,7 +213,7 @@ def _car_case(seed: int, report: float = 1.0, smoother: bool = True, world: str 
     if report != 1.0:  # an over-confident filter: the reported covariance shrunk
         g.cov = g.cov * report**2
     init = _init(truth, seed)
-    run = run_filter(imu, {"gnss": g}, [GnssDouble(g)], init, FilterConfig(output_rate_hz=1.0),
+    run = run_filter(imu, {"gnss": g}, [GnssDouble(g)], init, FilterConfig(output_rate=1.0),
                      imu_model=_imu_model())
     _, nf = _errors(truth, run.out_t, run.out_navvec, run.out_P)
     out = {"filter": nf, "t": run.out_t}
@@ -241,7 +241,7 @@ def _auv_case(seed: int, smoother: bool = True):
     init = _init(truth, seed, sp=(2.0, 2.0, 0.5), sv=(0.05, 0.05, 0.05), sa_deg=(0.1, 0.1, 0.5))
     mdvl = DvlDouble(dvl, scale_block="dvl.scale", scale_sigma=0.003)
     run = run_filter(imu, {"dvl": dvl, "depth": dep}, [mdvl, DepthDouble(dep)], init,
-                     FilterConfig(output_rate_hz=1.0), imu_model=_imu_model())
+                     FilterConfig(output_rate=1.0), imu_model=_imu_model())
     _, nf = _errors(truth, run.out_t, run.out_navvec, run.out_P)
     out = {"filter": nf, "s_true": s_true, "run": run}
     if smoother:
@@ -302,7 +302,7 @@ def test_error_free_exact_start_stays_on_truth_with_off_grid_measurements():
     init = FilterInit(NavState.from_truth(truth, 0), np.full(3, 0.01), np.full(3, 1e-3),
                       np.full(3, 1e-5))
     run = run_filter(_perfect_imu(), [g], [GnssDouble(g)], init,
-                     FilterConfig(output_rate_hz=10.0, gate_prob=None), imu_model=_tiny_model())
+                     FilterConfig(output_rate=10.0, gate_prob=None), imu_model=_tiny_model())
     assert len(run.epoch_t) == t_meas.size + 1
     np.testing.assert_allclose(run.epoch_t[1:], t_meas, atol=1e-12)
     e, _ = _errors(truth, run.out_t, run.out_navvec, run.out_P)
@@ -325,7 +325,7 @@ def test_error_free_converges_without_bias():
         g = _gnss(truth, seed, sigma=(0.5, 0.5, 0.5))
         init = _init(truth, seed)
         run = run_filter(_perfect_imu(), [g], [GnssDouble(g)], init,
-                         FilterConfig(output_rate_hz=1.0), imu_model=_tiny_model())
+                         FilterConfig(output_rate=1.0), imu_model=_tiny_model())
         e, _ = _errors(truth, run.out_t, run.out_navvec, run.out_P)
         sig = np.sqrt(np.diagonal(run.out_P, axis1=1, axis2=2))[:, :9]
         # converged: σ of position and velocity down by ≥ 5 × from the start
@@ -398,7 +398,7 @@ def test_scale_factor_states_estimated():
     g = _gnss(truth, 12, sigma=(0.3, 0.3, 0.5))
     model = ImuErrorModel.from_spec(spec, scale_factors=True)
     run = run_filter(imu, [g], [GnssDouble(g)], _init(truth, 12),
-                     FilterConfig(output_rate_hz=1.0), imu_model=model)
+                     FilterConfig(output_rate=1.0), imu_model=model)
     assert "gyro_scale" in run.layout and "accel_scale" in run.layout
     sm = smooth(run)
     for blk, true in (("gyro_scale", imu_o.truth.gyro_scale_factor),
@@ -433,7 +433,7 @@ def test_misalignment_states_estimated():
     for on in (True, False):
         model = ImuErrorModel.from_spec(spec, misalignment=on)
         run = run_filter(imu, [g], [GnssDouble(g)], _init(truth, 13),
-                         FilterConfig(output_rate_hz=1.0), imu_model=model)
+                         FilterConfig(output_rate=1.0), imu_model=model)
         _, nees[on] = _errors(truth, run.out_t, run.out_navvec, run.out_P)
         if not on:
             assert "gyro_misalignment" not in run.layout
@@ -479,7 +479,7 @@ def test_every_gauss_markov_block_decays_in_the_loop():
                           misalignment_sigma=[0.01] * 3, misalignment_tau=400.0),
               build_model("depth", dep, bias_sigma=0.5, bias_tau=150.0)]
     init = _init(truth, 14, sp=(2.0, 2.0, 0.5), sv=(0.05,) * 3, sa_deg=(0.1, 0.1, 0.5))
-    run = run_filter(imu, [dvl, dep], models, init, FilterConfig(output_rate_hz=2.0),
+    run = run_filter(imu, [dvl, dep], models, init, FilterConfig(output_rate=2.0),
                      imu_model=imu_m)
     taus = {"gyro_bias": 300.0, "accel_bias": 200.0, "dvl.misalignment": 400.0,
             "depth.bias": 150.0, "dvl.scale": None}
@@ -532,7 +532,7 @@ def test_asynchronous_streams_merged_and_out_of_span_recorded():
                 fields={"p_ES_E": np.vstack([g2.fields["p_ES_E"], g2.fields["p_ES_E"][-1]])},
                 cov=np.concatenate([g2.cov, g2.cov[-1:]]))
     run = run_filter(imu, [g1, g2], [GnssDouble(g1), GnssDouble(g2)], _init(truth, 3),
-                     FilterConfig(output_rate_hz=2.0), imu_model=_imu_model())
+                     FilterConfig(output_rate=2.0), imu_model=_imu_model())
     recs = run.kf.records
     assert sum(r.name == "gnss" for r in recs) == g1.t.size
     assert sum(r.name == "gnss2" for r in recs) == g2.t.size - 1
@@ -551,17 +551,17 @@ def test_outlier_rejected_and_recorded():
     g = _gnss(truth, 5)
     g.fields["p_ES_E"][40] += np.array([60.0, -40.0, 30.0])
     run = run_filter(_imu("car", 5), [g], [GnssDouble(g)], _init(truth, 5),
-                     FilterConfig(output_rate_hz=1.0, gate_prob=0.9999), imu_model=_imu_model())
+                     FilterConfig(output_rate=1.0, gate_prob=0.9999), imu_model=_imu_model())
     rej = run.kf.rejected
     assert [r.t for r in rej] == [pytest.approx(g.t[40])]
     # without a gate the outlier is accepted
     run2 = run_filter(_imu("car", 5), [g], [GnssDouble(g)], _init(truth, 5),
-                      FilterConfig(output_rate_hz=1.0, gate_prob=None), imu_model=_imu_model())
+                      FilterConfig(output_rate=1.0, gate_prob=None), imu_model=_imu_model())
     assert not run2.kf.rejected
 
 
 def test_gate_lockout_recovers_after_gate_recovery_s():
-    """A sustained jump (e.g. a datum change) is gated at first; with ``gate_recovery_s`` the
+    """A sustained jump (e.g. a datum change) is gated at first; with ``gate_recovery`` the
     filter accepts the stream again after that long, without it it stays locked out until its
     own covariance has grown enough (here almost a minute)."""
     _, truth, _ = _world("car")
@@ -571,7 +571,7 @@ def test_gate_lockout_recovers_after_gate_recovery_s():
 
     def run(recovery):
         return run_filter(_imu("car", 6), [g], [GnssDouble(g)], _init(truth, 6),
-                          FilterConfig(output_rate_hz=1.0, gate_recovery_s=recovery,
+                          FilterConfig(output_rate=1.0, gate_recovery=recovery,
                                        gate_confirm=None),
                           imu_model=_imu_model())
 
@@ -597,12 +597,12 @@ def test_max_interval_and_discretisation_agree():
     _, truth, _ = _world("car")
     g = _gnss(truth, 6, every=300)  # 3 s between fixes
     imu = _imu("car", 6)
-    base = dict(output_rate_hz=1.0)
+    base = dict(output_rate=1.0)
     runs = {}
-    for key, cfg in {"vl_3s": FilterConfig(max_interval_s=3.5, **base),
-                     "vl_1s": FilterConfig(max_interval_s=1.0, **base),
-                     "vl_01s": FilterConfig(max_interval_s=0.25, **base),
-                     "series": FilterConfig(max_interval_s=0.25, discretization="series",
+    for key, cfg in {"vl_3s": FilterConfig(max_interval=3.5, **base),
+                     "vl_1s": FilterConfig(max_interval=1.0, **base),
+                     "vl_01s": FilterConfig(max_interval=0.25, **base),
+                     "series": FilterConfig(max_interval=0.25, discretization="series",
                                             series_order=3, **base)}.items():
         runs[key] = run_filter(imu, [g], [GnssDouble(g)], _init(truth, 6), cfg,
                                imu_model=_imu_model())
@@ -618,10 +618,10 @@ def test_iekf_matches_ekf_for_gnss():
     _, truth, _ = _world("car")
     g = _gnss(truth, 8)
     imu = _imu("car", 8)
-    r1 = run_filter(imu, [g], [GnssDouble(g)], _init(truth, 8), FilterConfig(output_rate_hz=1.0),
+    r1 = run_filter(imu, [g], [GnssDouble(g)], _init(truth, 8), FilterConfig(output_rate=1.0),
                     imu_model=_imu_model())
     r3 = run_filter(imu, [g], [GnssDouble(g)], _init(truth, 8),
-                    FilterConfig(output_rate_hz=1.0, iekf_iterations=3), imu_model=_imu_model())
+                    FilterConfig(output_rate=1.0, iekf_iterations=3), imu_model=_imu_model())
     e1, _ = _errors(truth, r1.out_t, r1.out_navvec, r1.out_P)
     e3, _ = _errors(truth, r3.out_t, r3.out_navvec, r3.out_P)
     sig = np.sqrt(np.diagonal(r1.out_P, axis1=1, axis2=2))[:, :9]
@@ -744,17 +744,16 @@ def test_alignment_initialisation():
     _, truth, _ = _world("car")
     imu = _imu("car", 9)
     lat, lon = nv.n_E2lat_lon(truth.n_EB_E[0])
-    cfg = InitConfig(mode="alignment", lat_deg=float(np.rad2deg(lat)),
-                     lon_deg=float(np.rad2deg(lon)), height_m=float(-truth.z_EB[0]),
-                     alignment_s=4.0, yaw_deg=float(np.rad2deg(truth_yaw(truth)) + 1.0),
-                     sigma_yaw_deg=1.0)
+    cfg = InitConfig(mode="alignment", lat=float(lat), lon=float(lon),
+                     height=float(-truth.z_EB[0]), alignment_duration="4 s",
+                     yaw=float(truth_yaw(truth) + np.deg2rad(1.0)), sigma_yaw="1.0 deg")
     init = init_from_config(cfg, imu, _imu_model())
     i = int(np.searchsorted(truth.t, init.nav.t - 1e-9))
     d = nav_error(NavState.from_truth(truth, i), init.nav)
     Pa = init.block_P0()["att"]
     assert d["att"] @ np.linalg.solve(Pa, d["att"]) < chi2.ppf(0.999, 3)
     assert init.nav.t == pytest.approx(4.0, abs=0.011)
-    with pytest.raises(ValueError, match="yaw_deg"):
+    with pytest.raises(ValueError, match=r"init\.yaw: required"):
         init_from_config(InitConfig(mode="given"), imu, _imu_model())
 
 
@@ -787,11 +786,11 @@ def test_bad_inputs_name_the_problem():
 
 def test_config_errors_name_the_key():
     with pytest.raises(ConfigError) as e:
-        parse_config({"filter": {"gate_prb": 0.9}, "init": {"sigma_pos_m": [1, 2]},
+        parse_config({"filter": {"gate_prb": 0.9}, "init": {"sigma_pos": [1, 2]},
                       "streams": {"gnss": {"options": {}}}})
     msg = str(e.value)
     assert "filter.gate_prb: unknown key" in msg
-    assert "init.sigma_pos_m" in msg
+    assert "init.sigma_pos" in msg
     assert "streams.gnss.model: required key is missing" in msg
     with pytest.raises(ConfigError, match=r"imu\.spec"):
         parse_config({"imu": {"spec": "no_such_preset"}})
@@ -863,8 +862,8 @@ imu: {stream: imu, spec: {gyro: {white: 0.1, bias: 1.0, bias_instability: 0.3, b
       accel: {white: 0.03, bias: 1000, bias_instability: 100, bias_tau: 600}}}
 streams:
   gnss: {model: gnss_position}
-init: {mode: truth, sigma_pos_m: 3, sigma_vel_mps: 0.2, sigma_att_deg: [0.5, 0.5, 2]}
-filter: {output_rate_hz: 2}
+init: {mode: truth, sigma_pos: 3, sigma_vel: 0.2, sigma_att: ["0.5 deg", "0.5 deg", "2 deg"]}
+filter: {output_rate: 2}
 outputs: {result: out.h5, csv: out.csv}
 """
     import yaml
@@ -943,7 +942,7 @@ def test_car_tactical_outages_consistent_with_misalignment_states(tmp_path):
             "imu": {"spec": "tactical", "scale_factors": True, "misalignment": mis},
             "streams": {"gnss": {"model": "gnss_position"},
                         "gnss_velocity": {"model": "gnss_velocity"}},
-            "init": {"mode": "truth"}, "filter": {"output_rate_hz": 10}})
+            "init": {"mode": "truth"}, "filter": {"output_rate": 10}})
         res = run_estimator(cfg, base_dir=tmp_path)
         for which in ("filter", "smoother"):
             e = truth_errors(res.solution(which), sim.dataset.truth)

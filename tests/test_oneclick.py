@@ -89,17 +89,17 @@ def car_config(noise_factor: float = 1.0, lever=LEVER, report: str | None = "rep
         "inputs": {"imu": {"file": "imu.txt", "format": "kf_gins_imu"},
                    "gnss": {"file": "gnss.txt", "format": "kf_gins_gnss"},
                    "gnss_velocity": {"file": "gnss_vel.csv", "format": VELOCITY_FORMAT}},
-        "preproc": {"streams": {"gnss": {"lever_arm_m": list(lever)},
-                                "gnss_velocity": {"lever_arm_m": list(lever)}}},
+        "preproc": {"streams": {"gnss": {"lever_arm": list(lever)},
+                                "gnss_velocity": {"lever_arm": list(lever)}}},
         "init_position": {"stream": "gnss"},
         "estimator": {
             "imu": {"spec": "consumer", "scale_factors": True, "misalignment": True,
                     "noise_factor": noise_factor},
             "streams": {"gnss": {"model": "gnss_position"},
                         "gnss_velocity": {"model": "gnss_velocity"}},
-            "init": {"mode": "alignment", "alignment_s": 30, "yaw_deg": 90,
-                     "sigma_yaw_deg": 2, "sigma_pos_m": 0.1, "sigma_vel_mps": 0.05},
-            "filter": {"output_rate_hz": 10}},
+            "init": {"mode": "alignment", "alignment_duration": 30, "yaw": "90 deg",
+                     "sigma_yaw": "2 deg", "sigma_pos": 0.1, "sigma_vel": 0.05},
+            "filter": {"output_rate": 10}},
         "outputs": {"report": report},
     }
 
@@ -381,8 +381,8 @@ def test_time_repairs_wild_points_static_and_outages(car, tmp_path):
     with pytest.raises(OneClickError, match=r"inputs\.imu .*imu\.txt.*line 501"):
         import_inputs(parse_oneclick(cfg, base_dir=tmp_path), tmp_path)
     cfg["inputs"]["imu"]["time_policy"] = "drop_exact_duplicates"
-    cfg["preproc"]["static"] = {"enabled": True, "reference_s": [0, 20], "factor": 1.5}
-    cfg["preproc"]["outages"] = {"windows_s": [[50, 60], [300, 310]],
+    cfg["preproc"]["static"] = {"enabled": True, "reference": [0, 20], "factor": 1.5}
+    cfg["preproc"]["outages"] = {"windows": [[50, 60], [300, 310]],
                                  "streams": ["gnss", "gnss_velocity"]}
     c = parse_oneclick(cfg, base_dir=tmp_path)
     streams, _, notes = import_inputs(c, tmp_path)
@@ -442,11 +442,13 @@ def test_malformed_configs_name_the_key(car, tmp_path):
         ({"inputs": {"imu": {"file": "imu.txt", "format": "kf_gins_imu", "rate": 1}},
           "estimator": {}}, ["inputs.imu.rate: unknown key"]),
         ({"inputs": {"imu": {"file": "imu.txt", "format": "kf_gins_imu"}},
-          "preproc": {"streams": {"imu": {"R_BS_zyx_deg": [0, 0, 0],
-                                          "R_SB_zyx_deg": [0, 0, 0]}},
+          "preproc": {"streams": {"imu": {"R_BS_zyx_deg": [90, 0, 0],
+                                          "mounting_rpy": "5 m"}},
                       "time_policy": "fix_it"},
           "estimator": {"imu": {"noise_factor": 0}}},
-         ["preproc.streams.imu: R_BS_zyx_deg, R_SB_zyx_deg: give one",
+         ["preproc.streams.imu.R_BS_zyx_deg: renamed: the mounting is 'mounting_rpy'",
+          "write mounting_rpy: [0 deg, 0 deg, 90 deg]",
+          "preproc.streams.imu.mounting_rpy: unit 'm' is for length",
           "preproc.time_policy: unknown time policy 'fix_it'",
           "estimator.imu.noise_factor"]),
         ({"inputs": {"imu": {"file": "imu.txt", "format": {"kind": "imu", "time": {"column": 1},
@@ -465,7 +467,7 @@ def test_malformed_configs_name_the_key(car, tmp_path):
             assert k in str(ei.value), (k, str(ei.value))
     # keys checked against the data once imported: the error names the key
     cfg = car_config(report=None)
-    cfg["preproc"]["streams"]["gnsss"] = {"time_offset_s": 0.1}
+    cfg["preproc"]["streams"]["gnsss"] = {"time_offset": 0.1}
     with pytest.raises(OneClickError, match=r"preproc\.streams\.gnsss: no stream 'gnsss'"):
         run_oneclick(parse_oneclick(cfg, base_dir=folder), base_dir=folder,
                      outdir=tmp_path / "x")

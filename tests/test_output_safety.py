@@ -550,11 +550,11 @@ def test_process_refuses_output_rows_that_would_not_fit(tmp_path, monkeypatch):
     monkeypatch.setenv(memory.ENV, "10 MB")
     res = _run(["process", tmp_path / "cfg.yaml", "-o", tmp_path / "r.h5"])
     _refused(res, "the estimator run", "20000 output rows", "needs about",
-             f"{memory.ENV}=10 MB", "filter.output_rate_hz")
+             f"{memory.ENV}=10 MB", "filter.output_rate")
     from navlab.processing.config import parse_config
 
     cfg = parse_config({"streams": {"gnss": {"model": "gnss_position"}},
-                        "filter": {"output_rate_hz": 1}})
+                        "filter": {"output_rate": 1}})
     memory.check_estimator_memory(cfg, tmp_path / "data.h5")  # fits: no error
 
 

@@ -251,7 +251,7 @@ def test_recorded_gauss_markov_dvl_estimates_decay_between_epochs():
     cfg = fig5.estimator_config(scn)
     # output rows between the 1 Hz epochs (the case's 0.1 Hz rows all sit at epochs)
     cfg = cfg.model_copy(update={"filter": cfg.filter.model_copy(
-        update={"output_rate_hz": 3.0})})
+        update={"output_rate": 3.0})})
     tau = float(cfg.streams["dvl"].options["bias_tau"])
     imu, used, models, init, _ = prepare_run(cfg, ds)
     # the aiding ends 3 s before the IMU: rows after the last epoch too

@@ -205,8 +205,7 @@ def drive_0708_late(offset: float, duration: float):
     v_N = R_EN.T @ np.asarray(gv.fields[_field_name(gv, "v_ES_E", "v_EB_E")][j], dtype=float)
     yaw, pitch = np.arctan2(v_N[1], v_N[0]), np.arctan2(-v_N[2], np.hypot(v_N[0], v_N[1]))
     ds = ds.slice(None, t0 + duration)
-    return ds, d.load_config(ds, init={"t0_s": t0, "yaw_deg": float(np.rad2deg(yaw)),
-                                       "pitch_deg": float(np.rad2deg(pitch))})[0]
+    return ds, d.load_config(ds, init={"t0": t0, "yaw": float(yaw), "pitch": float(pitch)})[0]
 
 
 def drive_available() -> bool:

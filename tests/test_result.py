@@ -33,7 +33,7 @@ def _run():
     g.fields["p_ES_E"][30] += 80.0  # an outlier for the rejected list
     m = GnssDouble(g, lever=g.p_BS_B)
     run = run_filter(_imu("car", 21), [g], [m], _init(truth, 21),
-                     FilterConfig(output_rate_hz=5.0, gate_prob=0.9999), imu_model=_imu_model())
+                     FilterConfig(output_rate=5.0, gate_prob=0.9999), imu_model=_imu_model())
     return run, smooth(run)
 
 

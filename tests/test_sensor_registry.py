@@ -162,9 +162,9 @@ def test_a_toy_kind_from_a_test_module_goes_through_simulate_process_report(toy_
         "imu": {"stream": "imu", "spec": "tactical"},
         "streams": {"gnss": {"model": "gnss_position"},
                     "baro": {"model": "toy_baro", "options": {"bias_sigma": 10.0}}},
-        "init": {"mode": "truth", "sigma_pos_m": [3, 3, 6], "sigma_vel_mps": 0.2,
-                 "sigma_att_deg": [0.2, 0.2, 1.0]},
-        "filter": {"output_rate_hz": 1.0},
+        "init": {"mode": "truth", "sigma_pos": [3, 3, 6], "sigma_vel": 0.2,
+                 "sigma_att": ["0.2 deg", "0.2 deg", "1.0 deg"]},
+        "filter": {"output_rate": 1.0},
     })
     result = run_estimator(cfg, base_dir=tmp_path)
     est = result.smoother.sensors["baro.bias"][-1, 0]

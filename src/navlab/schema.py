@@ -60,7 +60,7 @@ def _q3(dim: str, value: Any) -> Any:
     if out.shape == (1,):
         out = np.repeat(out, 3)
     if out.shape != (3,):
-        raise ValueError(f"expected 3 components, got {out.size}")
+        raise ValueError(f"expected 1 or 3 components, got {out.size}: {value!r}")
     return tuple(float(x) for x in out)
 
 
@@ -188,16 +188,19 @@ def _mounting_hint(old: str) -> Any:
         msg = ("renamed: the mounting is 'mounting_rpy', [roll, pitch, yaw] of R_BS with units "
                "(as in scenarios)")
         try:
-            a = np.radians(np.asarray(value, dtype=float))
+            a = np.asarray(value, dtype=float)
             if a.shape != (3,) or not np.all(np.isfinite(a)):
                 raise ValueError
         except (TypeError, ValueError):
             return msg
         from navlab.rotations import R2zyx, zyx2R
 
-        R_BS = zyx2R(*a) if old == "R_BS_zyx_deg" else zyx2R(*a).T
-        yaw, pitch, roll = (float(np.degrees(x)) for x in R2zyx(R_BS))
-        return msg + f": write mounting_rpy: [{roll:.15g} deg, {pitch:.15g} deg, {yaw:.15g} deg]"
+        if old == "R_BS_zyx_deg":  # [yaw, pitch, roll] of R_BS: the same angles reversed
+            yaw, pitch, roll = a
+        else:  # of R_SB = R_BSᵀ
+            yaw, pitch, roll = np.degrees(R2zyx(zyx2R(*np.radians(a)).T))
+        rpy = ", ".join(f"{float(x) + 0.0:.15g} deg" for x in (roll, pitch, yaw))
+        return msg + f": write mounting_rpy: [{rpy}]"
     return hint
 
 

@@ -14,7 +14,7 @@ Criteria (thresholds and their reasoning in docs/oneclick.md):
   have covariance ``P_f − P_s`` for an optimal smoother (the smoothing error is orthogonal to the
   data, so ``x − x̂_f = (x − x̂_s) + (x̂_s − x̂_f)`` splits into uncorrelated parts); the mean of
   ``d_i²/(σ_f,i² − σ_s,i²)`` per group must lie in its χ² band widened by k;
-- **gate lock-outs** (a stream re-admitted only by the ``gate_recovery_s`` timeout: it stayed
+- **gate lock-outs** (a stream re-admitted only by the ``gate_recovery`` timeout: it stayed
   locked out) at most ``max_gate_recoveries``; re-admissions confirmed by the gate's trend test
   are listed, advisory;
 - **warnings** (time repairs, IMU gaps, wild points, samples the estimator skipped): listed;

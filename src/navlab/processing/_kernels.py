@@ -10,7 +10,7 @@ decay by per-component rates.
 
 * :func:`propagate_interval` — one interval between filter epochs: the IMU samples (split at
   the interval's ends, constant rate within a sample) through the navigation equations in
-  sub-chunks of at most ``max_interval_s``, F and Q of each sub-chunk at its end state and
+  sub-chunks of at most ``max_interval``, F and Q of each sub-chunk at its end state and
   chunk means, Φ and Q_d (Van Loan) accumulated, the output rows (navigation, compensated
   rate, compact covariance, sensor-error estimates) and the rows' transition segments, the
   Gauss–Markov decay of the nominal.

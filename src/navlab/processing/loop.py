@@ -4,7 +4,7 @@ Per epoch (the merged measurement times of all aiding streams) Python only orche
 
 1. :func:`~navlab.processing._kernels.propagate_interval` (compiled) integrates the strapdown
    navigation equations over the IMU samples up to the epoch (a sample straddling the epoch
-   is split, constant rate within it), in sub-chunks of at most ``max_interval_s``, with Φ and
+   is split, constant rate within it), in sub-chunks of at most ``max_interval``, with Φ and
    Q_d of each sub-chunk from F, Q at its end state and chunk means (Van Loan), the output
    rows (navigation, compensated rate, compact covariance, sensor-error estimates) in the same
    pass, and the Gauss–Markov decay of the nominal;
@@ -193,7 +193,7 @@ class FilterRun:
     timing: dict[str, float] = field(default_factory=dict)
     readmissions: list = field(default_factory=list)
     """Rejected samples re-admitted by the gate's fault detection (``FilterConfig.gate_confirm``,
-    ``gate_recovery_s``): :class:`~navlab.estimation.gating.Readmission` records (a drift
+    ``gate_recovery``): :class:`~navlab.estimation.gating.Readmission` records (a drift
     re-admission adds a zero-length epoch, :mod:`~navlab.estimation.gating`)."""
     alignment: dict = field(default_factory=dict)
     """What the initialisation found (:func:`~navlab.processing.initial.alignment_summary`)."""

@@ -125,12 +125,20 @@ def option_dims(factory: Callable[..., Any]) -> dict[str, str]:
     return out
 
 
+def _has_text(value: Any) -> bool:
+    if isinstance(value, str):
+        return True
+    if isinstance(value, Mapping):
+        return any(_has_text(v) for v in value.values())
+    return isinstance(value, list | tuple) and any(_has_text(v) for v in value)
+
+
 def _with_units(value: Any, dim: str, where: str) -> Any:
     """An option value with units → SI (a mapping of ids to values: each value)."""
     from navlab.units import parse_quantity
 
-    if value is None or isinstance(value, bool):
-        return value
+    if value is None or isinstance(value, bool) or not _has_text(value):
+        return value  # a bare number is SI: passed on as written
     if isinstance(value, Mapping) and set(value) != {"value", "unit"}:
         return {k: _with_units(v, dim, f"{where}.{k}") for k, v in value.items()}
     out = parse_quantity(value, dim, where=where)
@@ -259,12 +267,18 @@ def configured_model(name: str, stream: Any, options: Mapping[str, Any], key: st
             elif "Sequence[str]" in ann and isinstance(v, str):
                 raise ConfigError(f"{where}.{k}: expected a list of names, e.g. [{v}], got "
                                   f"{v!r}")
-    for k, dim in option_dims(factory).items():
-        if k in opts:
+    dims = option_dims(factory)
+    for k, v in opts.items():
+        if k in dims:
             try:
-                opts[k] = _with_units(opts[k], dim, f"{where}.{k}")
+                opts[k] = _with_units(v, dims[k], f"{where}.{k}")
             except ValueError as exc:
                 raise ConfigError(str(exc)) from None
+        elif params is not None and k in params and _has_text(v) and re.search(
+                r"float|int|ArrayLike", str(params[k].annotation)) and \
+                "str" not in str(params[k].annotation):
+            raise ConfigError(f"{where}.{k}: got {v!r}; this option is a plain number in SI "
+                              "units (it takes no unit)")
     try:
         return build_model(name, stream, **opts)
     except (ValueError, TypeError, IndexError, KeyError) as exc:
