@@ -60,7 +60,7 @@ def _q3(dim: str, value: Any) -> Any:
     if out.shape == (1,):
         out = np.repeat(out, 3)
     if out.shape != (3,):
-        raise ValueError(f"expected 1 or 3 components, got {out.size}: {value!r}")
+        raise ValueError(f"expected 3 components, got {out.size}: {value!r}")
     return tuple(float(x) for x in out)
 
 
