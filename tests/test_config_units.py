@@ -17,11 +17,11 @@ from typer.testing import CliRunner
 
 from navlab.cli import app
 from navlab.errors import EXIT_INPUT, InputError
-from navlab.processing.config import RENAMED, ConfigError, load_config, parse_config
 from navlab.estimation.models import _with_units as with_units
 from navlab.estimation.models import get_model, option_dims
 from navlab.oneclick.config import RENAMED as ONECLICK_RENAMED
 from navlab.oneclick.config import OneClickConfigError, load_oneclick, parse_oneclick
+from navlab.processing.config import RENAMED, ConfigError, load_config, parse_config
 from navlab.rotations import zyx2R
 from navlab.schema import R_BS_from_rpy
 

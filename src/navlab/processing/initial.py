@@ -429,7 +429,7 @@ def alignment_summary(init: FilterInit) -> dict[str, Any]:
     """What the initialisation found, as plain data (the result's ``meta['alignment']`` and the
     report): ``init.info`` (``mode``, ``window_s``, ``heading_source``, …; ``mode`` ``given``
     when empty), the initial ``t_s``, ``roll_deg``/``pitch_deg``/``yaw_deg`` of ``R_NB``,
-    their σ ``sigma_att_deg`` (N frame), ``sigma_pos_m``, ``sigma_vel`` (N-E-D) and the
+    their σ ``sigma_att_deg`` (N frame), ``sigma_pos_m``, ``sigma_vel_mps`` (N-E-D) and the
     bias estimates ``gyro_bias_dph`` [°/h] and ``accel_bias_mg`` [mg] (sensor axes)."""
     rpy = [float(np.rad2deg(a)) for a in init.nav.roll_pitch_yaw]
     out: dict[str, Any] = {"mode": "given", **init.info}
