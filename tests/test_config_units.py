@@ -266,3 +266,30 @@ def test_shipped_oneclick_config_same_numbers_as_before(name: str) -> None:
     old["preproc"].pop("streams")
     new["preproc"].pop("streams")
     _old_to_new(old, new, name, ONECLICK_RENAMED)
+
+
+def test_estimator_mounting_replaces_the_datasets() -> None:
+    """``streams.<name>.lever_arm``/``mounting_rpy`` and ``imu.mounting_rpy`` replace the
+    recorded mounting (as a scenario's sensor gives it: R_BS = zyx2R(yaw, pitch, roll)); a stream
+    without them keeps the dataset's."""
+    from navlab.data import Stream
+    from navlab.processing.pipeline import _mounted
+
+    R0 = zyx2R(0.1, 0.2, 0.3)
+    dvl = Stream("dvl", "dvl_bottom_track", [0.0, 1.0], {"v_ES_S": np.zeros((2, 3))},
+                 sigma=np.full((2, 3), 0.01), R_BS=R0, p_BS_B=[1.0, 2.0, 3.0])
+    imu = Stream("imu", "imu", [0.01, 0.02], {"dt": np.full(2, 0.01),
+                                              "dtheta": np.zeros((2, 3)),
+                                              "dv": np.zeros((2, 3))})
+    cfg = parse_config({"imu": {"mounting_rpy": ["180 deg", 0, 0]},
+                        "streams": {"dvl": {"model": "dvl_bottom_track",
+                                            "lever_arm": ["10 cm", 0, "-2 m"],
+                                            "mounting_rpy": ["1 deg", "2 deg", "30 deg"]}}})
+    out = _mounted(cfg, {"dvl": dvl, "imu": imu})
+    np.testing.assert_array_equal(out["dvl"].p_BS_B, [0.1, 0.0, -2.0])
+    np.testing.assert_allclose(out["dvl"].R_BS, zyx2R(30 * DEG, 2 * DEG, 1 * DEG), atol=1e-16)
+    np.testing.assert_allclose(out["imu"].R_BS, np.diag([1.0, -1.0, -1.0]), atol=1e-15)
+    kept = _mounted(parse_config({"streams": {"dvl": {"model": "dvl_bottom_track"}}}),
+                    {"dvl": dvl, "imu": imu})
+    assert kept["dvl"] is dvl and kept["imu"] is imu
+    np.testing.assert_array_equal(dvl.R_BS, R0)  # the dataset's stream is not changed
