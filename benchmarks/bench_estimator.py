@@ -41,15 +41,17 @@ SCENARIO = textwrap.dedent("""
 
 CHILD = SCENARIO + textwrap.dedent("""
     import json, resource, sys, time
-    from navlab.processing.config import parse_config
+    from navlab.processing.config import FilterConfig, parse_config
     from navlab.processing.pipeline import run_estimator
     from navlab.sim.run import simulate
 
     duration, out = float(sys.argv[1]), sys.argv[2]
     ds = simulate(scenario(duration)).dataset
+    # the key of this version (output_rate_hz before the unit strings)
+    rate = "output_rate" if "output_rate" in FilterConfig.model_fields else "output_rate_hz"
     cfg = parse_config({"imu": {"stream": "imu", "spec": "tactical", "scale_factors": True},
                         "streams": {"gnss": {"model": "gnss_position"}},
-                        "init": {"mode": "truth"}, "filter": {"output_rate": 1.0}})
+                        "init": {"mode": "truth"}, "filter": {rate: 1.0}})
     t0, c0 = time.perf_counter(), time.process_time()
     res = run_estimator(cfg, dataset=ds)
     t_est, cpu = time.perf_counter() - t0, time.process_time() - c0

@@ -39,18 +39,23 @@ SIMULATE = SCENARIO + textwrap.dedent("""
 
 PROCESS = textwrap.dedent("""
     import json, resource, sys, time
-    from navlab.processing.config import parse_config
+    from navlab.processing.config import FilterConfig, parse_config
     from navlab.processing.pipeline import run_estimator
 
     path, out, rate = sys.argv[1], sys.argv[2], sys.argv[3]
+    init = {"mode": "given", "lat": "60 deg", "lon": "10 deg", "height": "100 m",
+            "v_EB_N": ["15 m/s", 0, 0], "yaw": "0 deg", "sigma_pos": "1 m",
+            "sigma_att": ["0.1 deg", "0.1 deg", "0.5 deg"]}
+    filt = {"output_rate": None if rate == "imu" else float(rate)}
+    if "output_rate" not in FilterConfig.model_fields:  # a version before the unit strings
+        init = {"mode": "given", "lat_deg": 60, "lon_deg": 10, "height_m": 100,
+                "v_EB_N_mps": [15, 0, 0], "yaw_deg": 0, "sigma_pos_m": [1, 1, 1],
+                "sigma_att_deg": [0.1, 0.1, 0.5]}
+        filt = {"output_rate_hz": filt["output_rate"]}
     cfg = parse_config({"dataset": path,
                         "imu": {"stream": "imu", "spec": "tactical", "scale_factors": True},
                         "streams": {"gnss": {"model": "gnss_position"}},
-                        "init": {"mode": "given", "lat": "60 deg", "lon": "10 deg",
-                                 "height": "100 m", "v_EB_N": ["15 m/s", 0, 0], "yaw": "0 deg",
-                                 "sigma_pos": "1 m",
-                                 "sigma_att": ["0.1 deg", "0.1 deg", "0.5 deg"]},
-                        "filter": {"output_rate": None if rate == "imu" else float(rate)}})
+                        "init": init, "filter": filt})
     rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     t0, c0 = time.perf_counter(), time.process_time()
     res = run_estimator(cfg)
