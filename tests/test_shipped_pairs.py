@@ -191,7 +191,19 @@ def test_paper4_configuration_is_the_benchmarks_plus_imu_misalignment():
     assert shipped.imu.misalignment and not bench.imu.misalignment
     a = shipped.model_copy(update={"imu": shipped.imu.model_copy(update={"misalignment": False}),
                                    "dataset": None})
-    _assert_same(a.model_dump(), bench.model_dump(), "config")
+    _assert_same(_si_options(a.model_dump()), _si_options(bench.model_dump()), "config")
+
+
+def _si_options(cfg: dict) -> dict:
+    """A configuration dump with the model options in SI (values with units converted by the
+    model's declared dimensions, as ``configured_model`` does)."""
+    from navlab.estimation.models import _with_units, get_model, option_dims
+
+    for sc in cfg["streams"].values():
+        dims = option_dims(get_model(sc["model"]))
+        sc["options"] = {k: _with_units(v, dims[k], k) if k in dims else v
+                         for k, v in sc["options"].items()}
+    return cfg
 
 
 def _assert_same(a, b, where: str) -> None:

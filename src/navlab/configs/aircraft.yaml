@@ -10,7 +10,8 @@
 dataset: aircraft.h5
 imu: {stream: imu, spec: tactical, scale_factors: true, misalignment: true}
 streams:
-  gnss: {model: gnss_position, options: {bias_sigma: [1.0, 1.0, 2.0], bias_tau: 300.0}}
+  gnss: {model: gnss_position, options: {bias_sigma: [1 m, 1 m, 2 m], bias_tau: 300 s}}
   gnss_velocity: {model: gnss_velocity}
-init: {mode: truth, sigma_pos_m: [2, 2, 3], sigma_vel_mps: 0.1, sigma_att_deg: [0.2, 0.2, 1]}
-filter: {output_rate_hz: 1}
+init: {mode: truth, sigma_pos: [2 m, 2 m, 3 m], sigma_vel: 0.1 m/s,
+       sigma_att: [0.2 deg, 0.2 deg, 1 deg]}     # tilt N, tilt E, heading
+filter: {output_rate: 1 Hz}

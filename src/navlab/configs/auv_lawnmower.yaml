@@ -13,10 +13,10 @@ imu: {stream: imu, spec: tactical, scale_factors: true, misalignment: true}
 streams:
   dvl:
     model: dvl_bottom_track
-    options: {scale_sigma: [0.003, 0.003, 0.003], bias_sigma: [0.002, 0.002, 0.002],
-              misalignment_sigma: [0.001745, 0.001745, 0.001745]}
+    options: {scale_sigma: 0.3 %, bias_sigma: 2 mm/s, misalignment_sigma: 0.001745 rad}
   depth: {model: depth}
-  compass: {model: compass, options: {bias_sigma: 0.01745, bias_tau: 600.0}}
+  compass: {model: compass, options: {bias_sigma: 0.01745 rad, bias_tau: 600 s}}
   usbl: {model: usbl}
-init: {mode: truth, sigma_pos_m: [2, 2, 0.5], sigma_vel_mps: 0.1, sigma_att_deg: [0.1, 0.1, 1.0]}
-filter: {output_rate_hz: 1}
+init: {mode: truth, sigma_pos: [2 m, 2 m, 0.5 m], sigma_vel: 0.1 m/s,
+       sigma_att: [0.1 deg, 0.1 deg, 1.0 deg]}   # tilt N, tilt E, heading
+filter: {output_rate: 1 Hz}

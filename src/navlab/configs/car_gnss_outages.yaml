@@ -14,5 +14,6 @@ imu: {stream: imu, spec: consumer, scale_factors: true, misalignment: true}
 streams:
   gnss: {model: gnss_position}
   gnss_velocity: {model: gnss_velocity}
-init: {mode: truth, sigma_pos_m: [0.1, 0.1, 0.1], sigma_vel_mps: 0.05, sigma_att_deg: [1, 1, 2]}
-filter: {output_rate_hz: 5}
+init: {mode: truth, sigma_pos: 0.1 m, sigma_vel: 0.05 m/s,
+       sigma_att: [1 deg, 1 deg, 2 deg]}         # tilt N, tilt E, heading
+filter: {output_rate: 5 Hz}

@@ -17,13 +17,11 @@ imu: {stream: imu, spec: navigation, misalignment: true}
 streams:
   dvl:
     model: dvl_bottom_track
-    options: {scale_sigma: [0.002, 0.002, 0.002], scale_tau: 1800.0,
-              bias_sigma: [0.001, 0.001, 0.001], bias_tau: 1800.0,
-              misalignment_sigma: [0.0017453292519943296, 0.0017453292519943296,
-                                   0.0017453292519943296],
-              misalignment_tau: 1800.0}
+    options: {scale_sigma: [0.2 %, 0.2 %, 0.2 %], scale_tau: 1800 s,
+              bias_sigma: [1 mm/s, 1 mm/s, 1 mm/s], bias_tau: 1800 s,
+              misalignment_sigma: [0.1 deg, 0.1 deg, 0.1 deg], misalignment_tau: 1800 s}
   depth: {model: depth}
   position: {model: gnss_position}
-init: {mode: truth, sigma_pos_m: [1.0, 1.0, 1.0], sigma_vel_mps: 0.01,
-       sigma_att_deg: [0.005, 0.005, 0.0282842712474619]}
-filter: {output_rate_hz: 0.1, gate_prob: null}
+init: {mode: truth, sigma_pos: 1.0 m, sigma_vel: 0.01 m/s,
+       sigma_att: [0.005 deg, 0.005 deg, 0.0282842712474619 deg]}   # tilt N, tilt E, heading
+filter: {output_rate: 0.1 Hz, gate_prob: null}

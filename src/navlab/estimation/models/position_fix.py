@@ -86,7 +86,8 @@ class PositionFix(Model):
     """
 
     kinds: tuple[str, ...] = ("usbl",)
-    option_dims: ClassVar[dict[str, str]] = {"sigma": "length"}
+    option_dims: ClassVar[dict[str, str]] = {
+        "sigma": "length", "bias_sigma": "length", "bias_tau": "time"}
     field = "p_ES_E"
     size = 3
     kernel = position_kernel
