@@ -41,8 +41,12 @@ SCENARIO = textwrap.dedent("""
 
 CHILD = SCENARIO + textwrap.dedent("""
     import json, resource, sys, time
-    from navlab.processing.config import FilterConfig, parse_config
-    from navlab.processing.pipeline import run_estimator
+    try:
+        from navlab.processing.config import FilterConfig, parse_config
+        from navlab.processing.pipeline import run_estimator
+    except ImportError:  # a baseline from before the issue-9 rebuild (NAVLAB_BASELINE_SRC)
+        from navlab.estimation.config import FilterConfig, parse_config
+        from navlab.estimation.ins_filter import run_estimator
     from navlab.sim.run import simulate
 
     duration, out = float(sys.argv[1]), sys.argv[2]

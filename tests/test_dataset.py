@@ -773,7 +773,9 @@ def test_write_refuses_missing_folder_and_bad_compression(tmp_path):
 
 @pytest.mark.slow
 def test_24_hour_100_hz_imu_file(tmp_path, request):
-    """8.64 M IMU rows: write, windowed read ≥ 10× faster than a full read, info is instant."""
+    """8.64 M IMU rows: write, a windowed read returns exactly the window's rows, info reports the
+    count. (Its speed — window vs full read, info — is benchmarks/bench_dataset.py: no wall-clock
+    assertion in a test.)"""
     if "slow" not in (request.config.getoption("markexpr") or ""):
         pytest.skip("opt-in study (≈ 30 s, 1.5 GB): run with -m slow")
     n = 8_640_000
@@ -783,18 +785,13 @@ def test_24_hour_100_hz_imu_file(tmp_path, request):
                    "dtheta": np.round(rng.normal(size=(n, 3)) * 30 + 100) * 1e-7,
                    "dv": np.round(rng.normal(size=(n, 3)) * 30 + [0, 0, -9800]) * 1e-5})
     path = nd.write_dataset(tmp_path / "day.h5", nd.Dataset([s]))
-    c0 = time.perf_counter()
     full = nd.read_dataset(path)
-    c1 = time.perf_counter()
+    assert full.streams["imu"].n == n
     win = nd.read_dataset(path, t0=43200.0, t1=43260.0)
-    c2 = time.perf_counter()
     assert win.streams["imu"].n == 6000
     assert_bitwise(win.streams["imu"].fields["dv"], s.fields["dv"][4319999:4325999])
-    assert (c1 - c0) > 10 * (c2 - c1), (c1 - c0, c2 - c1)
     del full
-    c3 = time.perf_counter()
     assert "8640000 samples" in nd.info_text(path)
-    assert time.perf_counter() - c3 < 1.0
 
 
 def test_atomic_h5_for_incremental_writers(tmp_path):
