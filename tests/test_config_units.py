@@ -75,8 +75,30 @@ def test_bare_number_is_si() -> None:
 
 
 def test_bare_degrees_for_latitude_refused_with_the_unit_hint() -> None:
-    with pytest.raises(ConfigError, match=r"init\.lat: latitude must be within ±90°.*59\.5 deg"):
-        parse_config({"init": {"lat": 59.5}})
+    with pytest.raises(ConfigError, match=r"init\.lat: 59\.5 is a bare number.*write '59\.5 deg'"):
+        parse_config({"init": {"lat": 59.5}})  # beyond a full turn: the bare-angle check
+    with pytest.raises(ConfigError,
+                       match=r"init\.lat: latitude must be within ±90°, got 114\.592°"):
+        parse_config({"init": {"lat": 2.0}})  # within a turn, beyond ±90°: the latitude range
+
+
+@pytest.mark.parametrize("section, key, value", [
+    ("init", "yaw", 88), ("init", "sigma_att", [0.5, 0.5, 10]), ("init", "roll", -7.0)])
+def test_bare_degrees_for_an_angle_beyond_a_turn_refused(section: str, key: str, value) -> None:
+    """A bare angle is rad; beyond 2π it is degrees written without a unit, never taken as rad."""
+    with pytest.raises(ConfigError, match=rf"{section}\.{key}: .*bare number, so rad.*"
+                                          rf"write '.*deg'"):
+        parse_config({section: {key: value}})
+    ok = parse_config({section: {key: [6.0, 0.5, 0.1] if isinstance(value, list) else 6.0}})
+    assert getattr(ok.init, key) == ((6.0, 0.5, 0.1) if isinstance(value, list) else 6.0)
+
+
+def test_bare_angle_beyond_a_turn_in_a_scenario_refused() -> None:
+    from navlab.sim.scenario import parse_scenario
+
+    with pytest.raises(ValueError, match=r"bare number, so rad"):
+        parse_scenario({"name": "x", "trajectory": {"start": {"lat": "60 deg", "lon": "10 deg",
+                                                              "height": "0 m", "yaw": 90}}})
 
 
 def test_model_options_with_units_closed_form() -> None:

@@ -8,7 +8,8 @@ renamed key is named with its new name, :func:`renamed_hint`).
 Values and units, the one convention of every schema: a physical value carries its unit —
 ``"59.5 deg"``, ``"0.05 m"``, ``"0.1 deg/sqrt(h)"``, ``[2 m, 2 m, 0.5 m]``, ``{value: [2, 2,
 0.5], unit: m}`` — converted to SI by :func:`navlab.units.parse_quantity` (a unit of another
-dimension is an error naming the key); **a bare number is SI** (m, s, rad, m/s, Hz). The one
+dimension is an error naming the key); **a bare number is SI** (m, s, rad, m/s, Hz; a bare
+angle beyond a full turn, ``yaw: 88``, is refused as degrees written without a unit). The one
 exception is an IMU datasheet (``imu.spec`` and a scenario's ``imu.gyro``/``imu.accel``), whose
 bare numbers are in the field's datasheet unit (``°/√h``, ``µg``, …; :class:`navlab.sensors.
 imu.ImuSpec`). Mounting, in scenarios, estimator configurations and one-click alike:
@@ -51,11 +52,25 @@ __all__ = [
 # quantities
 
 
+def _check_bare_angles(dim: str, value: Any) -> None:
+    """A bare number is rad; a bare angle beyond a full turn is degrees written without a unit
+    (``yaw: 88``): an error that says how to write it, never 88 rad taken silently."""
+    if dim != "angle":
+        return
+    items = value if isinstance(value, list | tuple) else [value]
+    for v in items:
+        if isinstance(v, int | float) and not isinstance(v, bool) and abs(v) > 2.0 * np.pi:
+            raise ValueError(f"{v!r} is a bare number, so rad, and more than a full turn (2π "
+                             f"rad): write '{v} deg' if degrees are meant")
+
+
 def _q(dim: str, value: Any) -> Any:
+    _check_bare_angles(dim, value)
     return parse_quantity(value, dim)
 
 
 def _q3(dim: str, value: Any) -> Any:
+    _check_bare_angles(dim, value)
     out = np.atleast_1d(parse_quantity(value, dim))
     if out.shape == (1,):
         out = np.repeat(out, 3)
