@@ -94,6 +94,9 @@ PREPARE = textwrap.dedent("""
 def _env(src: Path) -> dict[str, str]:
     env = dict(os.environ)
     env["PYTHONPATH"] = str(src)
+    # as a user's install: byte-code cached (the warm-up run writes it), not every module
+    # compiled from source in every run (≈ 0.3 s of either version's start-up)
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
     return env
 
 

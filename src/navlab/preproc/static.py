@@ -29,7 +29,6 @@ from dataclasses import dataclass, field
 
 import numba
 import numpy as np
-from scipy.stats import chi2
 
 from navlab.data import Stream
 from navlab.preproc.report import Report
@@ -112,6 +111,7 @@ def detect_static(
     name: str = "zupt",
 ) -> tuple[np.ndarray, Stream, StaticReport]:
     """Static intervals (K,2) [s], the ``zupt`` stream and the report (see the module doc)."""
+    from scipy.stats import chi2  # here, not at import: `navlab process` never needs it
     if imu.kind != "imu":
         raise ValueError(f"stream '{imu.name}' is of kind {imu.kind!r}, expected 'imu'")
     t = np.asarray(imu.t, dtype=float)
