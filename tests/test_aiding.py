@@ -400,6 +400,13 @@ def test_wrap_angle():
     x = np.array([-3 * math.pi, -math.pi, 0.0, math.pi, 3 * math.pi + 0.1, -0.5])
     np.testing.assert_allclose(wrap_angle(x), [math.pi, math.pi, 0.0, math.pi, -math.pi + 0.1,
                                                  -0.5], atol=1e-12)
+    # one rule for simulator, measurement models and report (navlab.rotations)
+    from navlab import rotations
+    from navlab.estimation.models import base as models_base
+    from navlab.report import errors as report_errors
+
+    assert wrap_angle is rotations.wrap_angle is models_base.wrap_angle \
+        is report_errors.wrap_angle
 
 
 def test_gnss_heading_closed_form_and_sigma_per_metre():

@@ -28,9 +28,16 @@ __all__ = [
     "rotvec2R",
     "skew",
     "unskew",
+    "wrap_angle",
     "xyz2R",
     "zyx2R",
 ]
+
+
+def wrap_angle(x: ArrayLike) -> Array:
+    """Angle(s) wrapped to (−π, π] [rad] — the one rule of simulator, models and report."""
+    x = np.asarray(x, dtype=float)
+    return x - 2.0 * np.pi * np.ceil((x - np.pi) / (2.0 * np.pi))
 
 
 def skew(v: ArrayLike) -> Array:

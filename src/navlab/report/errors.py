@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 
 from navlab import nvector as nv
 from navlab.export._point import point_track
-from navlab.rotations import R2rotvec, R2zyx, rotvec2R
+from navlab.rotations import R2rotvec, R2zyx, rotvec2R, wrap_angle
 
 Array = NDArray[np.float64]
 
@@ -37,9 +37,6 @@ class NavErrors:
     sigma_rpy: Array | None = None
 
 
-def wrap_angle(a: Array) -> Array:
-    """Angle(s) wrapped to (−π, π]."""
-    return np.pi - np.mod(np.pi - np.asarray(a, dtype=float), 2.0 * np.pi)
 
 
 def _bracket(t_ref: Array, t: Array) -> tuple[NDArray[np.intp], NDArray[np.intp], Array, Array]:

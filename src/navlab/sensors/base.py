@@ -40,6 +40,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from navlab import nvector as nv
+from navlab.rotations import wrap_angle
 from navlab.sim.errors import GaussMarkov, RandomConstant, WhiteNoise
 from navlab.sim.seeding import sensor_rng
 from navlab.units import parse_quantity
@@ -359,10 +360,6 @@ def cov_N_to_E(R_EN: Array, sigma_N: Array) -> Array:
     return (R_EN * s2[:, None, :]) @ np.swapaxes(R_EN, -1, -2)
 
 
-def wrap_angle(x: ArrayLike) -> Array:
-    """Angle wrapped to (−π, π] [rad]."""
-    x = np.asarray(x, dtype=float)
-    return x - 2.0 * np.pi * np.ceil((x - np.pi) / (2.0 * np.pi))
 
 
 # ---------------------------------------------------------------------------------------------

@@ -37,6 +37,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from navlab.data.errors import DatasetError
+from navlab.rotations import wrap_angle
 
 from ._geometry import check_gyro_blocks, check_kind, check_uncertainty, read_mounting
 
@@ -45,10 +46,6 @@ Array = NDArray[np.float64]
 __all__ = ["Model", "Nominal", "Samples", "stream_samples", "wrap_angle"]
 
 
-def wrap_angle(x: ArrayLike) -> Array:
-    """Angle wrapped to (−π, π] [rad] (same rule as the simulator)."""
-    x = np.asarray(x, dtype=float)
-    return x - 2.0 * np.pi * np.ceil((x - np.pi) / (2.0 * np.pi))
 
 
 @dataclass(frozen=True)
