@@ -593,6 +593,22 @@ def test_position_fix_gauss_markov_bias_decays_and_options_are_checked():
         GnssPosition(s, bias_psd=0.1)
 
 
+@pytest.mark.parametrize("model, kind, field, value", [
+    (Compass, "compass", "heading", [0.3]), (Depth, "depth", "depth", [10.0])])
+def test_bias_tau_options_are_checked_as_for_every_gauss_markov_block(model, kind, field,
+                                                                       value):
+    """``bias_tau`` without ``bias_sigma`` was silently ignored, and with ``bias_psd`` the PSD
+    silently dropped: both refused, as for the DVL and position-fix blocks."""
+    s = _one(kind, {field: value}, 1)
+    assert model(s, bias_sigma=0.02, bias_tau=600.0).blocks()[0].tau[0] == 600.0
+    with pytest.raises(ValueError, match="bias_tau needs bias_sigma"):
+        model(s, bias_tau=60.0)
+    with pytest.raises(ValueError, match=r"bias_tau \(Gauss–Markov\) or bias_psd"):
+        model(s, bias_sigma=0.02, bias_tau=60.0, bias_psd=0.1)
+    with pytest.raises(ValueError, match="bias_tau must be a finite time"):
+        model(s, bias_sigma=0.02, bias_tau=-1.0)
+
+
 def test_zupt_prediction_is_the_velocity(truth):
     out = simulate_zupt(truth, ZuptParams(speed_threshold=1e9, rate_threshold=None))
     np.testing.assert_allclose(predict_all(Zupt(out), truth, out), truth.v_EB_E, atol=1e-12)

@@ -22,7 +22,7 @@ from navlab.earth import WGS84, Ellipsoid
 from navlab.estimation.blocks import StateBlock
 
 from . import _geo
-from ._geometry import column_offsets, make_block
+from ._geometry import check_tau, column_offsets, make_block
 from .base import Model, Nominal
 
 Array = NDArray[np.float64]
@@ -82,6 +82,7 @@ class Depth(Model):
         super().__init__(stream, sigma=sigma, min_quality=min_quality)
         if not np.isfinite(self.known_bias):
             raise ValueError(f"{who}: known_bias must be finite, got {self.known_bias}")
+        bias_tau = check_tau(bias_tau, bias_sigma, bias_psd, who, "bias")
         self._blocks: list[StateBlock] = []
         if bias_sigma is not None:
             self._blocks.append(make_block(f"{self.name}.bias", ("depth",), bias_sigma,

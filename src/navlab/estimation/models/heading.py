@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 from navlab.estimation.blocks import StateBlock
 
 from . import _geo
-from ._geometry import column_offsets, make_block
+from ._geometry import check_tau, column_offsets, make_block
 from .base import Model, Nominal, wrap_angle
 
 Array = NDArray[np.float64]
@@ -87,6 +87,7 @@ class HeadingModel(Model):
                  min_quality: int = 1) -> None:
         self._estimated = bias_sigma is not None
         super().__init__(stream, sigma=sigma, min_quality=min_quality)
+        bias_tau = check_tau(bias_tau, bias_sigma, bias_psd, type(self).__name__, "bias")
         self._block = None if bias_sigma is None else make_block(
             self.bias_block, ("heading",), bias_sigma, bias_psd, bias_tau,
             truth=f"{self.name}.bias")
