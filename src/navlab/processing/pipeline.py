@@ -21,16 +21,19 @@ __all__ = ["prepare_run", "run_estimator"]
 def _mounted(config: EstimatorConfig, streams: dict) -> dict:
     """The dataset's streams with the mounting the configuration gives (``imu.mounting_rpy``,
     ``streams.<name>.lever_arm``/``mounting_rpy``) in place of the recorded one."""
+    given = {name: (sc.mounting_rpy, sc.lever_arm) for name, sc in config.streams.items()}
+    given[config.imu.stream] = (config.imu.mounting_rpy, None)
+    given = {name: g for name, g in given.items()
+             if name in streams and (g[0] is not None or g[1] is not None)}
+    if not given:  # the usual case: nothing to import or copy
+        return streams
     from navlab.preproc import set_mounting
     from navlab.schema import R_BS_from_rpy
 
-    given = {name: (sc.mounting_rpy, sc.lever_arm) for name, sc in config.streams.items()}
-    given[config.imu.stream] = (config.imu.mounting_rpy, None)
     out = dict(streams)
     for name, (rpy, lever) in given.items():
-        if name in out and (rpy is not None or lever is not None):
-            out[name], _ = set_mounting(out[name], p_BS_B=lever,
-                                        R_BS=None if rpy is None else R_BS_from_rpy(rpy))
+        out[name], _ = set_mounting(out[name], p_BS_B=lever,
+                                    R_BS=None if rpy is None else R_BS_from_rpy(rpy))
     return out
 
 
