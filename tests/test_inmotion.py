@@ -100,6 +100,39 @@ def test_the_imu_itself_vetoes_a_turning_start():
         _init(_cfg(streams=("depth",)), ds)
 
 
+def test_a_running_propeller_vetoes_static():
+    """A parked navigation-grade IMU with a ``vehicle_control`` stream (an AUV's propeller
+    rate): at 0 rev/s the static window is the whole alignment window; a propeller at 8 rev/s
+    from t = 10 s ends it 0.5 s before the last still sample (the IMU alone cannot tell steady
+    motion from rest); running from the first sample, there is no static start, and without
+    a heading source the error names the propeller."""
+    from navlab.data import Stream
+    from test_alignment import _auto_cfg, _car
+
+    ds = _car(end_static=True, imu="navigation", seed=2)
+    t0 = float(ds.streams["imu"].t[0] - ds.streams["imu"].fields["dt"][0])
+    tc = t0 + np.arange(0.0, 30.0, 1.0)
+    cfg = _auto_cfg("navigation", alignment_duration="20 s", lat="52 deg", lon="5 deg",
+                    height="10 m")
+
+    def run(on_from: float):
+        ctl = Stream("control", "vehicle_control", tc,
+                     {"prop_rate": np.where(tc >= t0 + on_from, 8.0, 0.0),
+                      "rudder": np.zeros(tc.size)})
+        return init_from_config(cfg.init, ds.streams["imu"], cfg.imu.error_model(), None,
+                                streams={"gnss_velocity": ds.streams["gnss_velocity"],
+                                         "control": ctl})
+
+    w = run(1e9).info["window_s"]
+    assert w[1] - w[0] == pytest.approx(20.0, abs=0.02)
+    ini = run(10.0)
+    assert ini.info["window_s"][1] - t0 == pytest.approx(8.5, abs=0.02)
+    assert "propeller rate of 'control'" in ini.info["window_end"]
+    with pytest.raises(ConfigError, match=r"(?s)propeller rate of 'control'.*reaches 8\.00 "
+                                          r"rev/s.*set init\.yaw and init\.sigma_yaw"):
+        run(0.0)
+
+
 def test_a_typed_heading_takes_priority_over_gyrocompassing():
     """Parked navigation-grade IMU (gyrocompassing works): a typed yaw is the heading prior,
     with its own σ (before, gyrocompassing came first and the typed yaw was ignored)."""
@@ -148,6 +181,49 @@ def test_initial_velocity_has_the_lever_arms_omega_cross_l():
     np.testing.assert_allclose(v_B, v_B_true, atol=2e-3)
     omega = np.deg2rad(4.0)  # the lever-arm term this checks is ω l = 0.35 m/s
     assert abs(v_B_true[1]) < 0.02 and omega * 5.0 > 0.3
+
+
+def test_drive_0708_case_initial_velocity_has_omega_cross_l():
+    """``navlab.cases.drive_0708.initial_state`` (the case's own start from a GNSS epoch):
+    an antenna 2 m ahead of the body origin on a car turning at 0.3 rad/s moves 0.6 m/s faster
+    to the right than the origin, which the initial velocity removes (before, it was the
+    antenna's), as the one-click ``initial_position`` does. Synthetic dataset, level, yaw 30°,
+    IMU mounted rotated (R_BS); closed form."""
+    import navlab.nvector as nv
+    from navlab.cases import drive_0708 as d
+    from navlab.data import Dataset, Stream
+    from navlab.earth import OMEGA_IE
+    from navlab.rotations import zyx2R
+
+    lat, lon, yaw, t0 = np.deg2rad(59.9), np.deg2rad(10.7), np.deg2rad(30.0), 10.0
+    R_EN = nv.n_E2R_EN(nv.lat_lon2n_E(lat, lon))
+    R_NB = zyx2R(yaw, 0.0, 0.0)
+    R_BS = zyx2R(np.deg2rad(185.0), np.deg2rad(-7.0), np.pi)
+    w_IB_B = np.array([0.0, 0.0, 0.3]) + R_NB.T @ np.array(
+        [OMEGA_IE * np.cos(lat), 0.0, -OMEGA_IE * np.sin(lat)])
+    t = np.arange(1, 2001) * 0.01
+    imu = Stream("imu", "imu", t, {"dt": np.full(t.size, 0.01),
+                                   "dtheta": np.tile(R_BS.T @ w_IB_B * 0.01, (t.size, 1)),
+                                   "dv": np.tile([0.0, 0.0, -0.098], (t.size, 1))}, R_BS=R_BS)
+    lever = np.array([2.0, 0.0, 0.0])
+    p_EA_E = nv.n_EB_E2p_EB_E(nv.lat_lon2n_E(lat, lon), depth=-100.0) + R_EN @ R_NB @ lever
+    v_EA_N = np.array([8.0, 3.0, 0.1])
+    g = Stream("gnss", "gnss_position", [t0], {"p_ES_E": p_EA_E[None]},
+               sigma=np.full((1, 3), 0.01), p_BS_B=lever)
+    gv = Stream("gnss_velocity", "gnss_velocity", [t0], {"v_ES_E": (R_EN @ v_EA_N)[None]},
+                sigma=np.full((1, 3), 0.01), p_BS_B=lever)
+    ds = Dataset(streams={"imu": imu, "gnss": g, "gnss_velocity": gv})
+    right_N = np.array([-np.sin(yaw), np.cos(yaw), 0.0])
+    out = d.initial_state(ds, t0, 0.0, 0.0, yaw)
+    np.testing.assert_allclose(out["v_EB_N"], v_EA_N - 0.6 * right_N, atol=1e-9)
+    assert np.rad2deg(out["lat"]) == pytest.approx(59.9, abs=1e-9)
+    # the one-click path (the same helper) on the same streams
+    from navlab.oneclick.config import InitPositionConfig
+    from navlab.oneclick.pipeline import initial_position
+
+    ip = InitPositionConfig(stream="gnss", velocity_stream="gnss_velocity")
+    out = initial_position(ip, ds.streams, t0, 0.0, 0.0, yaw, imu=imu)
+    np.testing.assert_allclose(out["v_EB_N"], v_EA_N - 0.6 * right_N, atol=1e-9)
 
 
 def test_in_motion_alignment_needs_no_typed_attitude(auv):

@@ -177,13 +177,29 @@ def _drive_dataset():
     return d.prepare()
 
 
+def _reference_start(ds, cfg):
+    """``cfg`` with the reference code's initial velocity: the GNSS velocity without the lever
+    arm's ``ω × l`` that ``drive_0708.initial_state`` now removes (a deliberate difference,
+    tested in tests/test_inmotion.py)."""
+    import navlab.nvector as nv
+    from navlab.processing.initial import lever_arm_velocity_N
+    from navlab.rotations import zyx2R
+
+    ini, gv = cfg.init, ds.streams["gnss_velocity"]
+    j = int(np.argmin(np.abs(gv.t - ini.t0)))
+    R_EN = nv.n_E2R_EN(nv.lat_lon2n_E(ini.lat, ini.lon))
+    v = np.asarray(ini.v_EB_N) + lever_arm_velocity_N(
+        ds.streams["imu"], float(gv.t[j]), zyx2R(ini.yaw, ini.pitch, ini.roll), R_EN, gv.p_BS_B)
+    return cfg.model_copy(update={"init": ini.model_copy(update={"v_EB_N": tuple(v)})})
+
+
 def drive_0708(duration: float | None = None):
     from navlab.cases import drive_0708 as d
 
     ds = _drive_dataset()
     if duration is not None:
         ds = ds.slice(None, d.T0 + duration)
-    return ds, d.load_config(ds)[0]
+    return ds, _reference_start(ds, d.load_config(ds)[0])
 
 
 def drive_0708_late(offset: float, duration: float):
@@ -205,7 +221,8 @@ def drive_0708_late(offset: float, duration: float):
     v_N = R_EN.T @ np.asarray(gv.fields[_field_name(gv, "v_ES_E", "v_EB_E")][j], dtype=float)
     yaw, pitch = np.arctan2(v_N[1], v_N[0]), np.arctan2(-v_N[2], np.hypot(v_N[0], v_N[1]))
     ds = ds.slice(None, t0 + duration)
-    return ds, d.load_config(ds, init={"t0": t0, "yaw": float(yaw), "pitch": float(pitch)})[0]
+    return ds, _reference_start(ds, d.load_config(ds, init={"t0": t0, "yaw": float(yaw),
+                                                            "pitch": float(pitch)})[0])
 
 
 def drive_available() -> bool:

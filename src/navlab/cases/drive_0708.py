@@ -33,6 +33,7 @@ import navlab.nvector as nv
 import navlab.preproc as npp
 from navlab.data import Dataset, Stream
 from navlab.processing.config import ConfigError, EstimatorConfig, parse_config, read_config_data
+from navlab.processing.initial import lever_arm_velocity_N
 from navlab.report.errors import reference_errors
 from navlab.rotations import zyx2R
 from navlab.units import parse_quantity
@@ -224,8 +225,9 @@ def initial_state(ds: Dataset, t0: float, roll: float, pitch: float, yaw: float
                   ) -> dict[str, Any]:
     """``init`` entries ``lat, lon, height, v_EB_N`` (SI) of the body origin from the
     GNSS antenna position and velocity at ``t0``; attitude (roll, pitch, yaw [rad]) moves the
-    antenna back by the lever arm: ``p_EB_E = p_EA_E − R_EN R_NB p_BA_B``. The ``ω × l``
-    velocity term (≤ 2 cm/s at 20 °/s) is neglected."""
+    antenna back by the lever arm: ``p_EB_E = p_EA_E − R_EN R_NB p_BA_B``, and the velocity
+    ``v_EB_N = R_ENᵀ v_EA_E − R_NB (ω_EB_B × p_BA_B)`` with the body rate of the IMU increment
+    holding the velocity's time (as the one-click ``initial_position``)."""
     g, gv = ds.streams["gnss"], ds.streams["gnss_velocity"]
     i, j = _sample_at(g, t0), _sample_at(gv, t0)
     p_EA_E = np.asarray(g.fields["p_ES_E"][i], dtype=float)
@@ -234,7 +236,9 @@ def initial_state(ds: Dataset, t0: float, roll: float, pitch: float, yaw: float
     p_EB_E = p_EA_E - R_EN @ zyx2R(yaw, pitch, roll) @ np.asarray(g.p_BS_B, dtype=float)
     n_EB_E, z_EB = nv.p_EB_E2n_EB_E(p_EB_E)
     lat, lon = nv.n_E2lat_lon(n_EB_E)
-    v_EB_N = nv.n_E2R_EN(n_EB_E).T @ np.asarray(gv.fields["v_ES_E"][j], dtype=float)
+    R_EN = nv.n_E2R_EN(n_EB_E)
+    v_EB_N = R_EN.T @ np.asarray(gv.fields["v_ES_E"][j], dtype=float) - lever_arm_velocity_N(
+        ds.streams["imu"], float(gv.t[j]), zyx2R(yaw, pitch, roll), R_EN, gv.p_BS_B)
     return {"lat": float(lat), "lon": float(lon), "height": float(-z_EB),
             "v_EB_N": [float(v) for v in v_EB_N]}
 

@@ -93,17 +93,11 @@ def initial_position(ip: InitPositionConfig, streams: dict[str, Stream], t0: flo
         j = _nearest(v, "v_ES_E", t0, ip.max_dt, "init_position.velocity_stream")
         R_EN = nv.n_E2R_EN(n_EB_E)
         v_N = R_EN.T @ np.asarray(v.fields["v_ES_E"][j], dtype=float)
-        lever = np.asarray(v.p_BS_B, dtype=float)
-        if imu is not None and np.any(lever != 0):
-            from navlab.earth import OMEGA_IE
-            from navlab.processing.initial import imu_arrays
+        if imu is not None:
+            from navlab.processing.initial import lever_arm_velocity_N
 
-            ti, dti, dth, _ = imu_arrays(imu)
-            k = min(int(np.searchsorted(ti, float(v.t[j]) - 1e-9)), ti.size - 1)
-            R_NB = zyx2R(yaw, pitch, roll)
-            w_IE_N = R_EN.T @ np.array([0.0, 0.0, OMEGA_IE])
-            w_EB_B = dth[k] / dti[k] - R_NB.T @ w_IE_N
-            v_N = v_N - R_NB @ np.cross(w_EB_B, lever)
+            v_N = v_N - lever_arm_velocity_N(imu, float(v.t[j]), zyx2R(yaw, pitch, roll), R_EN,
+                                             v.p_BS_B)
         out["v_EB_N"] = tuple(float(x) for x in v_N)
     return out
 

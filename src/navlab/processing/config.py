@@ -186,10 +186,12 @@ class InitConfig(_Strict):
     never moving). A typed ``yaw``/``sigma_yaw`` comes before every other heading source.
 
     Not static (docs/estimator.md §12): any speed stream (DVL, odometer, GNSS velocity) at
-    ``static_max_speed``, or the IMU's 1 s means off the Earth rate / gravity or changing by more
-    than ``static_max_rate`` / ``static_max_accel``, ends the static window. A start shorter
-    than ``static_min_duration`` is a moving start: levelled with the DVL's acceleration
-    removed, the velocity from the DVL (with ω × l) or GNSS velocity, the heading typed or, with
+    ``static_max_speed``, a ``vehicle_control`` stream's propeller rate at
+    ``static_max_prop_rate`` [rev/s], or the IMU's 1 s means off the Earth rate / gravity or
+    changing by more than ``static_max_rate`` / ``static_max_accel``, ends the static window. A
+    start shorter than ``static_min_duration`` is a moving start: levelled with the DVL's
+    acceleration removed, the velocity from the DVL (with ω × l) or GNSS velocity, the heading
+    typed or, with
     ``in_motion``, found by a bank of filters (``in_motion_hypotheses`` headings, then
     ``in_motion_refine`` around the winner, each run over ``in_motion_duration``)."""
 
@@ -214,6 +216,7 @@ class InitConfig(_Strict):
     static_min_duration: Annotated[Q("time"), Field(gt=0)] = 2.0
     static_max_rate: Annotated[Q("angular_rate"), Field(gt=0)] = float(np.deg2rad(0.1))
     static_max_accel: Annotated[Q("acceleration"), Field(gt=0)] = 0.05
+    static_max_prop_rate: Annotated[Q("frequency"), Field(gt=0)] = 0.1
     in_motion: bool = True
     in_motion_duration: Annotated[Q("time"), Field(gt=0)] = 120.0
     in_motion_hypotheses: int = Field(12, ge=2, le=72)

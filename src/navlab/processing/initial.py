@@ -288,8 +288,9 @@ def _static_end(cfg: InitConfig, t: Array, dt: Array, dth: Array, dv: Array,
     """End [s] of the static window from ``t_s`` and why it ends there: at most
     ``init.alignment_duration``; earlier where any evidence of motion starts — a speed
     stream (DVL bottom/water track, DVL beams, odometer: speed ≥ ``static_max_speed`` and 4σ;
-    GNSS velocity: horizontal speed likewise) or the IMU itself (1 s block means: ``|ω̄|``
-    off the Earth rate, or ``ω̄`` changing from the first block, by more than
+    GNSS velocity: horizontal speed likewise), a ``vehicle_control`` stream reporting
+    propulsion (``|prop_rate|`` ≥ ``static_max_prop_rate``) or the IMU itself (1 s block
+    means: ``|ω̄|`` off the Earth rate, or ``ω̄`` changing from the first block, by more than
     ``static_max_rate`` and 5σ of the gyro noise and bias; ``|f̄|`` off gravity or ``f̄``
     changing by more than ``static_max_accel`` and 5σ) — 0.5 s before the last still
     sample of a stream, the start of the moving IMU block. A vehicle in steady straight
@@ -309,17 +310,24 @@ def _static_end(cfg: InitConfig, t: Array, dt: Array, dth: Array, dv: Array,
         elif kind in SPEED_KINDS:
             tv, speed, sig = _stream_speed(s, *SPEED_KINDS[kind])
             what = f"the speed of {s.name!r} ({kind})"
+        elif kind == "vehicle_control":  # propulsion: |propeller rate| [rev/s]
+            tv, speed, sig = _stream_speed(s, "prop_rate", 1, _speed_norm)
         else:
             continue
-        moving = (tv >= t_s - tol) & (speed >= np.maximum(cfg.static_max_speed, 4 * sig))
+        if kind == "vehicle_control":
+            thr, unit, crit = cfg.static_max_prop_rate, "rev/s", "init.static_max_prop_rate"
+            what = f"the propeller rate of {s.name!r} (vehicle_control)"
+        else:
+            thr, unit, crit = np.maximum(cfg.static_max_speed, 4 * sig), "m/s", \
+                "init.static_max_speed and 4σ"
+        moving = (tv >= t_s - tol) & (speed >= thr)
         if not moving.any():
             continue
         k = int(np.argmax(moving))
         if tv[k] - 1e-9 < t_e:  # 0.5 s before the last slow epoch: motion starts earlier
             before = tv[(tv < tv[k]) & (tv >= t_s - tol)]
             t_e = float(before[-1]) - 0.5 if before.size else t_s
-            why = (f"{what} reaches {speed[k]:.2f} m/s (≥ init.static_max_speed and 4σ) at "
-                   f"t = {tv[k]:.3f} s")
+            why = f"{what} reaches {speed[k]:.2f} {unit} (≥ {crit}) at t = {tv[k]:.3f} s"
     # the IMU: 1 s blocks of the window
     i0 = int(np.searchsorted(t - dt, t_s - 1e-9))
     i1 = int(np.searchsorted(t, t_e + 1e-9, side="right"))
@@ -749,6 +757,23 @@ def alignment_summary(init: FilterInit) -> dict[str, Any]:
                 "gyro_bias_dph": from_si(np.asarray(init.comp.bias_g, dtype=float), "deg/h"),
                 "accel_bias_mg": from_si(np.asarray(init.comp.bias_a, dtype=float), "mg")})
     return out
+
+
+def lever_arm_velocity_N(imu: Any, t_v: float, R_NB: Array, R_EN: Array,
+                         p_BS_B: Array) -> Array:
+    """``R_NB (ω_EB_B × p_BS_B)`` [m/s, N]: how much faster than the body origin a sensor point
+    ``p_BS_B`` [m, B] moves, so ``v_EB_N = v_ES_N − R_NB (ω_EB_B × p_BS_B)``. The body rate
+    ``ω_EB_B = ω_IB_B − R_BN ω_IE_N`` is the ``imu`` increment's holding ``t_v`` [s] (its
+    ``R_BS`` applied); ``R_EN`` the local level frame at the position (Earth rate)."""
+    l_B = np.asarray(p_BS_B, dtype=float)
+    if not np.any(l_B != 0):
+        return np.zeros(3)
+    ti, dti, dth, _ = imu_arrays(imu)
+    k = min(int(np.searchsorted(ti, float(t_v) - 1e-9)), ti.size - 1)
+    R_NB = np.asarray(R_NB, dtype=float)
+    w_IE_N = np.asarray(R_EN, dtype=float).T @ np.array([0.0, 0.0, OMEGA_IE])
+    w_EB_B = dth[k] / dti[k] - R_NB.T @ w_IE_N
+    return R_NB @ np.cross(w_EB_B, l_B)
 
 
 def rotate_increments(R_BS: Array, x: Array) -> Array:
