@@ -227,9 +227,10 @@ def test_drive_0708_case_initial_velocity_has_omega_cross_l():
 
 
 def test_in_motion_alignment_needs_no_typed_attitude(auv):
-    """The bank of filters (8 headings σ 22.5°, refined by 3 of σ 7.5°, 40 s each) on the
-    moving AUV: the winning hypothesis is within 2σ of the true heading and the filter started
-    from it ends consistent (heading within 3σ after 150 s)."""
+    """The bank of filters (8 headings 45° apart, refined by 3 over 1.4 × 45°, 21° apart; σ of
+    each its cell's, step/√12; 40 s each) on the moving AUV: the winning hypothesis is within
+    2σ of the true heading and the filter started from it ends consistent (heading within 3σ
+    after 150 s)."""
     from navlab.processing.pipeline import prepare_run, run_estimator
 
     cfg = _cfg(in_motion_hypotheses=8, in_motion_refine=3, in_motion_duration="40 s")
@@ -241,7 +242,7 @@ def test_in_motion_alignment_needs_no_typed_attitude(auv):
     assert st[0]["weight"][st[0]["chosen"]] > 0.99
     err = (ini.nav.roll_pitch_yaw[2] - psi_true + np.pi) % (2 * np.pi) - np.pi
     assert abs(err) < 2.0 * ini.sigma_att_N[2] and ini.sigma_att_N[2] == \
-        pytest.approx(np.deg2rad(7.5))
+        pytest.approx(np.deg2rad(21.0 / np.sqrt(12.0)))
     res = run_estimator(cfg, dataset=auv)
     sol = res.solution("filter")
     i = int(np.argmin(np.abs(tr.t - sol.t[-1])))
@@ -255,9 +256,9 @@ def _wrap(a):
 
 def monte_carlo(runs: int = 50, seconds: float = 600.0, every: float = 30.0) -> dict:
     """``runs`` 10-minute AUV missions (random start heading per seed), each processed from
-    the first sample by the in-motion alignment (default bank: 12 × σ 15°, then 5 × σ 3°,
-    120 s) and, for comparison, from the true state with the bank winner's σ shrunk to the
-    navigation-grade values (``mode: truth``). Per epoch (every ``every`` s): heading error
+    the first sample by the in-motion alignment (default bank: 12 members 30° apart, 7 over
+    42°, 5 over 8.4°: σ 8.7°, 1.7°, 0.49°; 240 s) and, for comparison, from the true state
+    with navigation-grade σ (``mode: truth``). Per epoch (every ``every`` s): heading error
     and σ, horizontal position error and its covariance, for NEES."""
     from navlab import nvector as nv
     from navlab.processing.pipeline import run_estimator
@@ -349,23 +350,17 @@ def test_in_motion_alignment_monte_carlo_acceptance(mc):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured (50 runs, 30 s epochs): the horizontal ANEES "
-                   "is inside the 95 % bounds [0.74, 1.30] at 80 % of the epochs — 1.68 at "
-                   "120 s and 1.52 at 150 s (the position error made while the heading "
-                   "converges), 0.71/0.61 at 30/60 s; 0.97–1.26 from 180 s on")
 def test_in_motion_alignment_monte_carlo_horizontal_nees(mc):
     """The horizontal-position NEES (2-D, from the σ: the N–E cross term neglected) averaged
-    over the 50 runs inside its 95 % χ² bounds at ≥ 90 % of the 30 s epochs."""
+    over the 50 runs inside its 95 % χ² bounds at ≥ 90 % of the 30 s epochs (measured: 0.78–1.25
+    inside [0.74, 1.30] at all 20; with the former bank, σ 3° last stage over 120 s: 80 %, 1.68
+    at 120 s, 0.61 at 60 s; docs/estimator.md §12)."""
     assert mc["frac_h"] >= 0.9
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured (50 runs, 30 s epochs): the heading ANEES is "
-                   "inside the 95 % bounds [0.65, 1.43] at 85 % of the epochs — 1.78 at 120 s "
-                   "and 1.51 at 150 s while the heading converges from the bank's σ 3° "
-                   "(the EKF reads δψ × Δv̂ as heading information), 0.63 at 60 s; 0.94–1.21 "
-                   "from 180 s on")
 def test_in_motion_alignment_monte_carlo_heading_nees(mc):
     """The heading NEES averaged over the 50 runs inside its 95 % χ² bounds at ≥ 90 % of the
-    30 s epochs, from the first sample."""
+    30 s epochs, from the first sample (measured: 0.97–1.34 inside [0.65, 1.43] at all 20;
+    former bank 85 %, 1.78 at 120 s, 0.63 at 60 s)."""
     assert mc["frac_psi"] >= 0.9

@@ -191,9 +191,10 @@ class InitConfig(_Strict):
     changing by more than ``static_max_rate`` / ``static_max_accel``, ends the static window. A
     start shorter than ``static_min_duration`` is a moving start: levelled with the DVL's
     acceleration removed, the velocity from the DVL (with ω × l) or GNSS velocity, the heading
-    typed or, with
-    ``in_motion``, found by a bank of filters (``in_motion_hypotheses`` headings, then
-    ``in_motion_refine`` around the winner, each run over ``in_motion_duration``)."""
+    typed or, with ``in_motion``, found by a bank of filters (``in_motion_hypotheses``
+    headings, then for each entry of ``in_motion_refine`` as many over
+    ``in_motion_refine_span`` of the winner's cells, σ of each its cell's, step/√12; each run
+    over ``in_motion_duration``; :mod:`navlab.processing.inmotion`)."""
 
     mode: Literal["given", "alignment", "auto", "truth"] = "given"
     t0: Q("time") | None = None
@@ -218,9 +219,11 @@ class InitConfig(_Strict):
     static_max_accel: Annotated[Q("acceleration"), Field(gt=0)] = 0.05
     static_max_prop_rate: Annotated[Q("frequency"), Field(gt=0)] = 0.1
     in_motion: bool = True
-    in_motion_duration: Annotated[Q("time"), Field(gt=0)] = 120.0
+    in_motion_duration: Annotated[Q("time"), Field(gt=0)] = 240.0
     in_motion_hypotheses: int = Field(12, ge=2, le=72)
-    in_motion_refine: int = Field(5, ge=1, le=36)
+    in_motion_refine: Annotated[list[Annotated[int, Field(ge=1, le=36)]],
+                                Field(max_length=4)] = [7, 5]
+    in_motion_refine_span: float = Field(1.4, ge=1.0, le=5.0)
     course_min_speed: Annotated[Q("velocity"), Field(gt=0)] = 3.0
     course_steady_duration: Annotated[Q("time"), Field(ge=0)] = 2.0
     course_max_rate: Annotated[Q("angular_rate"), Field(gt=0)] = float(np.deg2rad(3.0))
@@ -229,6 +232,11 @@ class InitConfig(_Strict):
     gnss_velocity_stream: str | None = None
     heading_stream: str | None = None
     heading_stream_sigma: Annotated[Q("angle"), Field(gt=0)] | None = None
+
+    @field_validator("in_motion_refine", mode="before")
+    @classmethod
+    def _refine(cls, v: Any) -> Any:
+        return [v] if isinstance(v, int) else v
 
     @field_validator("v_EB_N", mode="before")
     @classmethod

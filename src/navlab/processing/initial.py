@@ -717,23 +717,28 @@ def _moving_start(cfg: InitConfig, imu_arr: tuple, imu: ImuErrorModel,
         raise ConfigError(
             f"init.mode 'auto': the vehicle moves from the start ({why}) and nothing gives "
             f"the heading ({reason}): set init.yaw and init.sigma_yaw")
-    N, M = int(cfg.in_motion_hypotheses), int(cfg.in_motion_refine)
+    refine = list(cfg.in_motion_refine)
     t_end = t_s + float(cfg.in_motion_duration)
     stages, centre, width = [], 0.0, 2.0 * np.pi
-    for n in (N, M) if M > 1 else (N,):
-        step = width / n  # n members spaced `step`, σ = step/2: together they cover `width`
+    for n in [int(cfg.in_motion_hypotheses)] + [int(m) for m in refine if m > 1]:
+        # n members spaced `step` over `width`; member i: "the heading is in its cell", a
+        # uniform over the cell moment-matched, σ = step/√12
+        step = width / n
         yaws = [float(np.angle(np.exp(1j * (centre + step * (i - (n - 1) / 2 if width <
                                                                2 * np.pi else i)))))
                 for i in range(n)]
-        members = [member(y, step / 2.0) for y in yaws]
+        s_yaw = step / np.sqrt(12.0)
+        members = [member(y, s_yaw) for y in yaws]
         ll = bank(members, t_end)
         w = np.exp(ll - ll.max())
         k = int(np.argmax(ll))
         stages.append({"yaw_deg": [float(np.rad2deg(y)) for y in yaws],
-                       "sigma_yaw_deg": float(np.rad2deg(step / 2.0)),
+                       "sigma_yaw_deg": float(np.rad2deg(s_yaw)),
                        "log_likelihood": [float(x) for x in ll],
                        "weight": [float(x) for x in w / w.sum()], "chosen": k})
-        centre, width = yaws[k], step
+        # the refinement covers `in_motion_refine_span` of the winner's cells (the truth
+        # may lie just beyond the winner's own cell)
+        centre, width = yaws[k], step * float(cfg.in_motion_refine_span)
     ini = members[k]
     ini.info.update(heading_source="in_motion", sigma_yaw_deg=stages[-1]["sigma_yaw_deg"],
                     in_motion={"duration_s": float(cfg.in_motion_duration), "stages": stages})

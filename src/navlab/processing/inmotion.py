@@ -4,18 +4,27 @@ from a DVL (with the lever arm's ``ω × l``) or GNSS velocity, and the heading 
 (``init.yaw``/``sigma_yaw``) or found by **in-motion alignment** — a bank of filters.
 
 The bank: ``N = init.in_motion_hypotheses`` copies of the estimator itself, each started at the
-heading ``ψ_i = 2π i / N`` with σ ``π / N`` (half the spacing: together they cover the circle),
-the velocity ``v_N = R_NB(ψ_i) v_B`` and its correlation with the heading error
-(``δv = δψ × v̂_N``), run with the configured aiding streams (ungated) over the first
-``init.in_motion_duration``. The velocity aiding makes the heading observable while moving as
-it is at rest — DVL-aided gyrocompassing: a heading error misprojects the Earth rate, the tilt
-drifts at ``Ω cos φ sin δψ`` and the aided velocity sees it. Each member works inside its
-linear range (errors ≲ 1–2 σ); the member whose innovations are the most likely
-(``Σ −½ (νᵀS⁻¹ν + ln det 2πS)``) wins, and its initial state is the filter's: the main run
-repeats the winner's run exactly, so no data are counted twice. Why a bank rather than a
-large-heading-error (sin/cos ψ) state: it reuses the validated error-state filter and all its
-models unchanged, each member stays linear, and the likelihoods give a checkable choice; the
-cost is ``N`` filter runs over the window only.
+heading ``ψ_i = 2π i / N``, then for each stage of ``init.in_motion_refine`` (default 7, then
+5) as many over ``init.in_motion_refine_span`` (1.4) of the previous winner's cells. Member
+``i`` stands for "the heading lies in its cell" (width ``step``), a uniform moment-matched to a
+Gaussian: σ ``step/√12``; with it the velocity ``v_N = R_NB(ψ_i) v_B`` and its correlation
+with the heading error (``δv = δψ × v̂_N``). Each member runs the configured aiding streams
+(ungated) over the first ``init.in_motion_duration`` (240 s). The velocity aiding makes the
+heading observable while moving as it is at rest — DVL-aided gyrocompassing: a heading error
+misprojects the Earth rate, the tilt drifts at ``Ω cos φ sin δψ`` and the aided velocity
+sees it. The member whose innovations are the most likely (``Σ −½ (νᵀS⁻¹ν + ln det 2πS)``)
+wins, and its initial state is the filter's: the main run repeats the winner's run exactly, so
+no data are counted twice.
+
+Why a bank rather than a large-heading-error (sin/cos ψ) state: it reuses the validated
+error-state filter and all its models unchanged and the likelihoods give a checkable choice;
+but the EKF is consistent only for heading errors ≲ 1.5° (docs/estimator.md §12: ANEES ≤ 1.1
+from typed priors of σ 0.5–1.5°, up to 1.7 from σ 3°), so the last stage must hand the filter
+a heading within that range with an honest σ — the cell σ matches the winner's error (the
+truth is uniform in the winner's cell; a half-spacing σ was 1.7× too wide), and a window long
+enough that its data outweigh the prior (σ 0.11° at 240 s against the last stage's 0.49°)
+keeps the winner's choice from counting the same data twice in effect. Cost: ``N + Σ refine``
+filter runs over the window, once per record.
 """
 
 from __future__ import annotations
