@@ -299,6 +299,51 @@ def test_pmf_over_hills_is_consistent_and_fixes_are_decorrelated():
     assert len(z_fix) >= 30 and 0.4 < z_fix.mean() < 2.0, (len(z_fix), z_fix.mean())
 
 
+def test_likelihood_fix_is_the_window_alone_and_honest():
+    """A likelihood fix (``fixes.likelihood_fix``) holds the window's soundings alone: moving
+    the PMF's mean it starts from by 1σ_P leaves it where it is (a posterior would follow the
+    prior by P_post/P_prior of the move); over the hills its normalised error² per direction
+    held has mean 1 (honest, 160 windows of 30 soundings, σ 0.3 m); on a plane it holds the
+    across-contour direction only, at σ_D/(|g|√n) (the Cramér–Rao bound)."""
+    from navlab.terrain.fixes import likelihood_fix
+    from navlab.terrain.pmf import NO_INFO, PmfOptions
+
+    m = synthetic_map("hills")
+    opt = PmfOptions()
+    rng = np.random.default_rng(3)
+    P = np.eye(2) * 1.5 ** 2
+    z, moved = [], []
+    n = 30
+    for k in range(160):
+        start = (rng.uniform(-1300, 1300), rng.uniform(-1400, -200))
+        d = rng.normal(0.0, 1.5, 2)  # δ = true − DR, constant over the window
+        t, la, lo, D, _ = _straight_track(m, n, rng, 0.3, d, drift=(0.0, 0.0), start=start,
+                                          v=(3.0 * math.cos(k), 3.0 * math.sin(k)))
+        args = (m, t, la, lo, np.zeros((n, 1)), np.zeros((n, 1)), D[:, None],
+                np.full((n, 1), 0.09))
+        m0 = d + rng.normal(0.0, 1.5, 2)
+        fx = likelihood_fix(*args, m0, P, opt)
+        if fx is None:
+            continue
+        w, V = np.linalg.eigh(fx.C)
+        held = w < 0.01 * NO_INFO ** 2
+        z.extend(((V.T @ (d - fx.m)) ** 2 / w)[held])
+        if held.all():
+            f2 = likelihood_fix(*args, m0 + np.array([1.5, -1.5]), P, opt)
+            if f2 is not None:
+                moved.append(np.abs(V.T @ (f2.m - fx.m)) / np.sqrt(w))
+    z = np.array(z)
+    assert z.size > 90 and 0.75 < z.mean() < 1.3, (z.size, z.mean())
+    assert len(moved) >= 5 and np.max(moved) < 0.01, np.max(moved)
+    pl = plane(gN=0.05, gE=0.0, n=201, step=10.0)  # across-contour north, |g| = 0.05
+    t, la, lo, D, _ = _straight_track(pl, n, rng, 0.3, (0.0, 0.0), drift=(0.0, 0.0),
+                                      start=(0.0, -30.0))
+    fx = likelihood_fix(pl, t, la, lo, np.zeros((n, 1)), np.zeros((n, 1)), D[:, None],
+                        np.full((n, 1), 0.09), np.zeros(2), np.eye(2) * 100.0, opt)
+    np.testing.assert_allclose(math.sqrt(fx.C[0, 0]), 0.3 / 0.05 / math.sqrt(n), rtol=0.02)
+    assert fx.C[1, 1] > 0.9 * NO_INFO ** 2  # along the contours: no information
+
+
 def test_tercom_recovers_an_offset_and_flat_profile_is_not_a_fix():
     from navlab.terrain.tercom import tercom
 

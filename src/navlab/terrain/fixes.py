@@ -39,13 +39,13 @@ from navlab.data import Stream
 
 from .geometry import offset_latlon
 from .maps import Map
-from .pmf import PmfOptions, PointMassFilter
+from .pmf import NO_INFO, Fix, PmfOptions, PointMassFilter
 from .tercom import tercom
 
 Array = NDArray[np.float64]
 
-__all__ = ["DrTrack", "Soundings2", "TerrainOptions", "fix_stream", "run_pmf", "run_tercom",
-           "soundings"]
+__all__ = ["DrTrack", "Soundings2", "TerrainOptions", "fix_stream", "likelihood_fix", "run_pmf",
+           "run_tercom", "soundings"]
 
 
 @dataclass(frozen=True)
@@ -94,9 +94,15 @@ class TerrainOptions:
     :func:`~navlab.terrain.pmf.map_error_inflation` of the distance since the previous ping;
     ``None``: white); ``vertical_sigma`` [m] of the
     fixes' depth (taken from the DR track); ``decimate``: use every n-th ping; TERCOM:
-    ``window`` [s], ``radius``, ``step`` [m], ``metric``, ``max_fix_sigma`` [m]."""
+    ``window`` [s], ``radius``, ``step`` [m], ``metric``, ``max_fix_sigma`` [m]. ``fix``: how
+    the PMF makes its fixes — ``"likelihood"`` (the soundings since the last fix alone,
+    :func:`likelihood_fix`) or ``"decorrelated"`` (posterior minus the shadow prior,
+    :meth:`~navlab.terrain.pmf.PointMassFilter.fix`); ``max_window`` [s]: the oldest sounding a
+    likelihood fix uses (the DR error must stay nearly constant over its window)."""
 
     method: str = "pmf"
+    fix: str = "likelihood"
+    max_window: float = 120.0
     pmf: PmfOptions = field(default_factory=PmfOptions)
     velocity_floor: float = 0.001
     map_correlation_length: float | None = None
@@ -111,6 +117,9 @@ class TerrainOptions:
     def __post_init__(self) -> None:
         if self.method not in ("pmf", "tercom"):
             raise ValueError(f"terrain method must be 'pmf' or 'tercom', got {self.method!r}")
+        if self.fix not in ("likelihood", "decorrelated"):
+            raise ValueError(f"terrain fix must be 'likelihood' or 'decorrelated', got "
+                             f"{self.fix!r}")
         if self.decimate < 1:
             raise ValueError(f"terrain decimate must be ≥ 1, got {self.decimate}")
 
@@ -174,6 +183,7 @@ def run_pmf(m: Map, snd: Soundings2, dr: DrTrack, P0: Array,
     sv = np.maximum(np.asarray(tr.sigma_v, dtype=float), opt.velocity_floor)
     t_ref = float(snd.t[0])  # the last fix (the prior's time before the first)
     factor = np.ones(K)
+    k0 = 0  # the first sounding since the last fix (likelihood fixes)
     if opt.map_correlation_length:  # along-track spacing of the pings on the DR track
         from .pmf import map_error_inflation
 
@@ -191,7 +201,18 @@ def run_pmf(m: Map, snd: Soundings2, dr: DrTrack, P0: Array,
                  snd.sigma[k], float(factor[k]))
         hm[k], hP[k] = f.moments()
         sp[k] = f.d
-        fx = f.fix()
+        if opt.fix == "decorrelated":
+            fx = f.fix()
+        elif f.t - f.last_fix_t < opt.pmf.fix_interval or f.multimodal():
+            fx = None
+        else:
+            w = slice(max(k0, int(np.searchsorted(snd.t, snd.t[k] - opt.max_window))), k + 1)
+            fx = likelihood_fix(m, snd.t[w], tr.lat[w], tr.lon[w], snd.o_N[w], snd.o_E[w],
+                                snd.depth[w], snd.sigma[w] ** 2 + factor[w, None] * m.sigma ** 2,
+                                hm[k], hP[k], opt.pmf)
+            if fx is not None:
+                f.last_fix_t = f.t
+                k0 = k + 1
         mm[k] = f.multimodal() if fx is None else False
         if fx is not None:
             fixes.append(fx)
@@ -199,12 +220,86 @@ def run_pmf(m: Map, snd: Soundings2, dr: DrTrack, P0: Array,
     return PmfHistory(snd.t, hm, hP, mm, sp, fixes)
 
 
+def likelihood_fix(m: Map, t: Array, lat: Array, lon: Array, o_N: Array, o_E: Array,
+                   depth: Array, var: Array, m0: Array, P: Array, opt: PmfOptions,
+                   cells: int = 41) -> Fix | None:
+    """A fix of the DR error from the soundings of one window alone — their likelihood
+    ``L(δ) = Π_s N(D_s; D_map(p_s + δ), var_s)`` under a flat prior, so the PMF's earlier
+    soundings are not counted again (the PMF only says where to look). Soundings at epochs
+    ``t`` (K,) [s], DR body positions ``lat``, ``lon`` (K,) [rad], offsets ``o_N``, ``o_E``,
+    depths and variances ``var`` (K, S) [m, m²]; the PMF's mean ``m0`` (2,) and covariance
+    ``P`` (2,2) [m N, E].
+
+    ``L`` is evaluated on a ``cells`` × ``cells`` grid in the eigen-axes of ``P`` (half-width
+    4σ_P + 4σ_J per axis, σ_J from the Fisher information ``J = Σ g gᵀ/var`` at ``m0``, ``g``
+    the map gradient), then on a grid zoomed to ±5σ of the first grid's moments in their
+    own eigen-axes (so a sharp axis is resolved: spacing ≤ σ/4); the fix is the mean and
+    covariance of the normalised ``L`` there. A sounding off the map at a cell counts there as
+    its worst residual (as in the PMF). A direction of the fix is kept when its σ is at most
+    ``max_fix_sigma``, its information at least ``min_gain`` × the PMF's own along it, and
+    ``L`` is not cut by the first grid's edge along it (≤ 1 % of the mass in the outer
+    cells); the others get σ :data:`NO_INFO`. The DR error is taken constant over the
+    window: the fix is at the soundings' mean time. ``None``: no direction kept."""
+    ok = np.isfinite(depth) & np.isfinite(o_N) & np.isfinite(o_E) & np.isfinite(var)
+    la = np.broadcast_to(np.asarray(lat, float)[:, None], np.shape(depth))[ok]
+    lo = np.broadcast_to(np.asarray(lon, float)[:, None], np.shape(depth))[ok]
+    tt = np.broadcast_to(np.asarray(t, float)[:, None], np.shape(depth))[ok]
+    oN, oE, D, v = (np.asarray(a, float)[ok] for a in (o_N, o_E, depth, var))
+    if D.size < 2:
+        return None
+    m0 = np.asarray(m0, float)
+    Pi = np.linalg.inv(P)
+
+    def loglik(c: Array, V: Array, h: Array) -> tuple[Array, Array]:
+        u = np.linspace(-1.0, 1.0, cells)
+        a, b = np.meshgrid(u * h[0], u * h[1], indexing="ij")
+        dN = c[0] + V[0, 0] * a + V[0, 1] * b
+        dE = c[1] + V[1, 0] * a + V[1, 1] * b
+        pl, po = offset_latlon(la[:, None], lo[:, None], oN[:, None] + dN.ravel(),
+                               oE[:, None] + dE.ravel())
+        Dm, _, st = m.lookup(pl, po)
+        r2 = ((D[:, None] - Dm.reshape(pl.shape)) ** 2 / v[:, None])
+        r2 = np.where(st.reshape(pl.shape) == 0, r2, np.nan)
+        worst = np.nanmax(r2, axis=1, initial=0.0)
+        ll = -0.5 * np.where(np.isnan(r2), worst[:, None], r2).sum(axis=0)
+        w = np.exp(ll - ll.max()).reshape(cells, cells)
+        return w / w.sum(), np.stack([dN, dE], axis=-1)
+
+    def moments(w: Array, x: Array) -> tuple[Array, Array]:
+        mu = np.einsum("ij,ijk->k", w, x)
+        e = x - mu
+        return mu, np.einsum("ij,ijk,ijl->kl", w, e, e)
+
+    pl, po = offset_latlon(la, lo, oN + m0[0], oE + m0[1])
+    _, g, st = m.lookup(pl, po)
+    if (st == 0).sum() < 2:
+        return None
+    J = (g[st == 0] / v[st == 0, None]).T @ g[st == 0]
+    lp, Vp = np.linalg.eigh(P)
+    sJ = 1.0 / np.sqrt(np.maximum(np.einsum("ji,jk,ki->i", Vp, J, Vp), 1e-12))
+    h1 = 4.0 * np.sqrt(np.maximum(lp, 0.0)) + 4.0 * np.minimum(sJ, opt.max_fix_sigma)
+    w1, x1 = loglik(m0, Vp, h1)
+    edge = np.array([w1[[0, -1], :].sum(), w1[:, [0, -1]].sum()]) > 0.01  # per axis of Vp
+    mu, C = moments(w1, x1)
+    l1, V1 = np.linalg.eigh(C)
+    h2 = 5.0 * np.sqrt(np.maximum(l1, 1e-8))
+    w2, x2 = loglik(mu, V1, h2)
+    mu, C = moments(w2, x2)
+    lam, V = np.linalg.eigh(0.5 * (C + C.T))
+    own = np.einsum("ji,jk,ki->i", V, Pi, V)
+    cut = np.abs(V.T @ Vp[:, edge]).max(axis=1) > 0.5 if edge.any() else np.zeros(2, bool)
+    keep = (lam < opt.max_fix_sigma ** 2) & (1.0 / lam >= opt.min_gain * own) & ~cut
+    if not keep.any():
+        return None
+    C = V @ np.diag(np.where(keep, lam, NO_INFO ** 2)) @ V.T
+    return Fix(float(tt.mean()), mu, 0.5 * (C + C.T))
+
+
 def run_tercom(m: Map, snd: Soundings2, dr: DrTrack, opt: TerrainOptions | None = None) -> list:
     """TERCOM fixes over consecutive, non-overlapping windows of ``opt.window`` [s]: each
     window's soundings at their DR positions correlated with the map (flat prior over the
     search area, so the fixes are independent); a fix at the window's last sounding, dropped
     when multimodal, at the search edge or with σ above ``max_fix_sigma``."""
-    from .pmf import Fix
 
     opt = opt or TerrainOptions()
     tr = dr.at(snd.t)
