@@ -56,22 +56,25 @@ __all__ = [
 ]
 
 
-def dr_track(run: Any) -> DrTrack:
-    """The DR track of a :class:`~navlab.processing.loop.FilterRun` at its output rows."""
+def dr_track(run: Any, smoothed: Any = None) -> DrTrack:
+    """The DR track of a :class:`~navlab.processing.loop.FilterRun` at its output rows (of its
+    :class:`~navlab.processing.smoothing.SmoothedRun` ``smoothed`` when given)."""
     from navlab.processing.result import wander_R_NL
 
-    nav = run.out_nav
+    src = run if smoothed is None else smoothed
+    nav = src.out_nav
     n_E = -nav["R_EL"][:, :, 2]
     lat, lon = nv.n_E2lat_lon(n_E)
     R_NL = wander_R_NL(nav["R_EL"])
-    sv = np.sqrt(np.maximum(np.linalg.eigvalsh(run.out_cov["vel"][:, :2, :2])[:, 1], 0.0))
-    sz = np.sqrt(np.maximum(run.out_cov["pos"][:, 2, 2], 0.0))
+    sv = np.sqrt(np.maximum(np.linalg.eigvalsh(src.out_cov["vel"][:, :2, :2])[:, 1], 0.0))
+    sz = np.sqrt(np.maximum(src.out_cov["pos"][:, 2, 2], 0.0))
     return DrTrack(np.asarray(run.out_t, float), np.asarray(lat), np.asarray(lon),
                    np.asarray(nav["z_EB"], float), R_NL @ nav["R_LB"], sz, sv)
 
 
 def horizontal_cov_N(run: Any, row: int) -> Array:
-    """The filter's horizontal N/E position covariance [m²] at output row ``row``."""
+    """The horizontal N/E position covariance [m²] at output row ``row`` of a filter or
+    smoothed run."""
     from navlab.processing.initial import pos_jacobian_NED
 
     nav = run.out_nav
@@ -119,16 +122,18 @@ def run_terrain(config: Any, dataset: Dataset, terrain_map: Any, stream: str,
     init = init0 if init is None else init
     with threadpool_limits(limits=1, user_api="blas"):
         free = run_filter(imu, used, models, init, config, imu_model=imu_model)
+        free_sm = smooth(free) if opt.dr == "smoothed" else None
     sec["free"] = time.perf_counter() - tic
     tic = time.perf_counter()
-    dr = dr_track(free)
+    dr = dr_track(free, free_sm)
     snd = soundings(dataset.streams[stream], dr, opt.decimate)
     if snd.t.size == 0:
         raise ValueError(f"terrain: stream {stream!r} has no valid sounding in the track's span")
     hist = None
     if opt.method == "pmf":
         row = int(np.clip(np.searchsorted(free.out_t, snd.t[0]), 0, free.out_t.size - 1))
-        hist = run_pmf(m, snd, dr, horizontal_cov_N(free, row), opt)
+        hist = run_pmf(m, snd, dr, horizontal_cov_N(free if free_sm is None else free_sm, row),
+                       opt)
         fixes = hist.fixes
     else:
         fixes = run_tercom(m, snd, dr, opt)

@@ -11,6 +11,9 @@ the file)::
     method: pmf                               # or tercom
     decimate: 2                               # every 2nd ping
     fix_interval: 30 s
+    dr: smoothed                              # DR track: the free run smoothed (or filtered)
+    fix: likelihood                           # or decorrelated (posterior − shadow prior)
+    max_window: 120 s                         # the oldest sounding of a likelihood fix
     velocity_floor: 1 mm/s                    # least DR velocity σ of the process noise
     fixes: fixes.h5                           # optional: the fix stream as a dataset file
 
@@ -51,6 +54,9 @@ class TerrainConfig(BaseModel):
     min_spacing: Q("length") = 1.0
     max_fix_sigma: Q("length") = 30.0
     min_gain: float = 0.1
+    dr: Literal["smoothed", "filtered"] = "smoothed"
+    fix: Literal["likelihood", "decorrelated"] = "likelihood"
+    max_window: Q("time") = 120.0
     window: Q("time") = 120.0
     radius: Q("length") = 60.0
     step: Q("length") = 2.0
@@ -62,7 +68,8 @@ class TerrainConfig(BaseModel):
         from .pmf import PmfOptions
 
         return TerrainOptions(
-            method=self.method, decimate=self.decimate,
+            method=self.method, decimate=self.decimate, dr=self.dr, fix=self.fix,
+            max_window=self.max_window,
             map_correlation_length=self.map_correlation_length,
             velocity_floor=self.velocity_floor, vertical_sigma=self.vertical_sigma,
             window=self.window, radius=self.radius, step=self.step, metric=self.metric,

@@ -88,7 +88,10 @@ class Soundings2:
 
 @dataclass(frozen=True)
 class TerrainOptions:
-    """``method`` ``pmf`` or ``tercom``; ``pmf`` options; ``velocity_floor`` [m/s]: the least
+    """``method`` ``pmf`` or ``tercom``; ``dr``: the DR track is the free run's RTS-smoothed
+    solution (``"smoothed"``: its errors change smoothly, the soundings of a window keep their
+    relative positions) or its filtered one (``"filtered"``: corrected at every update);
+    ``pmf`` options; ``velocity_floor`` [m/s]: the least
     DR velocity σ of the process noise (module docstring); ``map_correlation_length`` [m]:
     the map error's correlation length along the track (its σ inflated per sounding by
     :func:`~navlab.terrain.pmf.map_error_inflation` of the distance since the previous ping;
@@ -101,6 +104,7 @@ class TerrainOptions:
     likelihood fix uses (the DR error must stay nearly constant over its window)."""
 
     method: str = "pmf"
+    dr: str = "smoothed"
     fix: str = "likelihood"
     max_window: float = 120.0
     pmf: PmfOptions = field(default_factory=PmfOptions)
@@ -117,6 +121,8 @@ class TerrainOptions:
     def __post_init__(self) -> None:
         if self.method not in ("pmf", "tercom"):
             raise ValueError(f"terrain method must be 'pmf' or 'tercom', got {self.method!r}")
+        if self.dr not in ("smoothed", "filtered"):
+            raise ValueError(f"terrain dr must be 'smoothed' or 'filtered', got {self.dr!r}")
         if self.fix not in ("likelihood", "decorrelated"):
             raise ValueError(f"terrain fix must be 'likelihood' or 'decorrelated', got "
                              f"{self.fix!r}")
@@ -209,7 +215,8 @@ def run_pmf(m: Map, snd: Soundings2, dr: DrTrack, P0: Array,
             w = slice(max(k0, int(np.searchsorted(snd.t, snd.t[k] - opt.max_window))), k + 1)
             fx = likelihood_fix(m, snd.t[w], tr.lat[w], tr.lon[w], snd.o_N[w], snd.o_E[w],
                                 snd.depth[w], snd.sigma[w] ** 2 + factor[w, None] * m.sigma ** 2,
-                                hm[k], hP[k], opt.pmf)
+                                hm[k], hP[k], opt.pmf,
+                                sigma_v=float(sv[w].mean()))
             if fx is not None:
                 f.last_fix_t = f.t
                 k0 = k + 1
@@ -222,7 +229,7 @@ def run_pmf(m: Map, snd: Soundings2, dr: DrTrack, P0: Array,
 
 def likelihood_fix(m: Map, t: Array, lat: Array, lon: Array, o_N: Array, o_E: Array,
                    depth: Array, var: Array, m0: Array, P: Array, opt: PmfOptions,
-                   cells: int = 41) -> Fix | None:
+                   sigma_v: float = 0.0, cells: int = 41) -> Fix | None:
     """A fix of the DR error from the soundings of one window alone — their likelihood
     ``L(δ) = Π_s N(D_s; D_map(p_s + δ), var_s)`` under a flat prior, so the PMF's earlier
     soundings are not counted again (the PMF only says where to look). Soundings at epochs
@@ -239,7 +246,13 @@ def likelihood_fix(m: Map, t: Array, lat: Array, lon: Array, o_N: Array, o_E: Ar
     ``max_fix_sigma``, its information at least ``min_gain`` × the PMF's own along it, and
     ``L`` is not cut by the first grid's edge along it (≤ 1 % of the mass in the outer
     cells); the others get σ :data:`NO_INFO`. The DR error is taken constant over the
-    window: the fix is at the soundings' mean time. ``None``: no direction kept."""
+    window, the fix is at the soundings' mean time t_c, and the DR error's own change over the
+    window is added to its covariance: a constant DR velocity error of σ ``sigma_v`` [m/s] per
+    axis moves the DR error by ``δv (t_s − t_c)``, so along a fix direction v, whose
+    information comes from the soundings at their Fisher weights ``(vᵀg_s)²/var_s``, the fix
+    is of the DR error at their weighted mean time ``t_v`` and is off by ``δv·v (t_v − t_c)``:
+    variance ``σ_v² (t_v − t_c)²`` added along v.
+    ``None``: no direction kept."""
     ok = np.isfinite(depth) & np.isfinite(o_N) & np.isfinite(o_E) & np.isfinite(var)
     la = np.broadcast_to(np.asarray(lat, float)[:, None], np.shape(depth))[ok]
     lo = np.broadcast_to(np.asarray(lon, float)[:, None], np.shape(depth))[ok]
@@ -291,7 +304,12 @@ def likelihood_fix(m: Map, t: Array, lat: Array, lon: Array, o_N: Array, o_E: Ar
     keep = (lam < opt.max_fix_sigma ** 2) & (1.0 / lam >= opt.min_gain * own) & ~cut
     if not keep.any():
         return None
-    C = V @ np.diag(np.where(keep, lam, NO_INFO ** 2)) @ V.T
+    pl, po = offset_latlon(la, lo, oN + mu[0], oE + mu[1])
+    _, g, st = m.lookup(pl, po)
+    wv = np.where(st[:, None] == 0, (g @ V) ** 2 / v[:, None], 0.0)  # (S, 2) per direction
+    t_v = (wv * tt[:, None]).sum(axis=0) / np.maximum(wv.sum(axis=0), 1e-300)
+    drift = sigma_v ** 2 * (t_v - tt.mean()) ** 2
+    C = V @ np.diag(np.where(keep, lam + drift, NO_INFO ** 2)) @ V.T
     return Fix(float(tt.mean()), mu, 0.5 * (C + C.T))
 
 
