@@ -58,16 +58,18 @@ def lawnmower():
 def test_lawn_mower_cancels_the_drift(straight, lawnmower):
     """1 km lines cut the drift of the straight line in both directions — at least 3×, a
     clear cancelling effect (measured 6.6× along, 5.5× across; Paper V: 11×, 30×, limited here
-    by the DVL's white noise, docs/paper5.md)."""
+    by the DVL errors' τ and white noise, docs/paper5.md)."""
     assert lawnmower["along_pct"] * 3 <= straight["along_pct"], (lawnmower, straight)
     assert lawnmower["across_pct"] * 3 <= straight["across_pct"], (lawnmower, straight)
 
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="lawn mower 0.020 % along, 0.0072 % across against "
-                   "Table 3's 0.01 %, 0.001 %: the DVL's 5 mm/s white noise alone is 0.004 % "
-                   "after one hour and its τ = 30 min errors change between lines; with 1 mm/s "
-                   "and τ 6 h: 0.0064 %, 0.0027 % (docs/paper5.md)")
+                   "Table 3's 0.01 %, 0.001 %: the DVL's τ = 30 min errors change between "
+                   "lines (τ 100 h: 0.0050 %, 0.0048 %; white noise 0.1 mm/s too: 0.0025 %, "
+                   "0.0017 %), but τ 100 h takes the straight line to 0.0275 %/0.0213 % "
+                   "against 0.11/0.03 %: no single τ of the unpublished DVL model gives both "
+                   "columns (docs/paper5.md)")
 def test_lawn_mower_drift_within_25_percent_of_table_3(lawnmower):
     b = _bench()
     assert _within(lawnmower["along_pct"], b.PAPER["lawnmower"]["along"]), lawnmower
