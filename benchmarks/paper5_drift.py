@@ -73,13 +73,23 @@ def scenario(case: str, *, gap_s: float = GAP_S, imu_rate: str = "20 Hz",
     return parse_scenario(d, d["name"])
 
 
-def config(dvl: dict[str, str] | None = None) -> Any:
+def config(dvl: dict[str, str] | None = None, imu: dict[str, float] | None = None) -> Any:
     """The shipped paper4_dvl_gap estimator without the DVL misalignment states (the scenario
     has none), output every 10 s; ``dvl``: the scenario's changed DVL errors (``scale_tau``,
     ``bias_tau`` are copied into the model's options; a changed white ``sigma`` reaches the
-    filter through the stream's σ)."""
+    filter through the stream's σ); ``imu``: the estimator's navigation-preset figures changed,
+    ``{"gyro.white": 0.0, …}`` in the preset's units (a sensitivity: covariance analysis
+    follows the filter's model only)."""
     d = read_config_data(shipped_configs()["paper4_dvl_gap"])
     d.pop("dataset", None)
+    if imu:
+        from navlab.sensors.imu import PRESETS
+
+        spec = {tri: dict(v) for tri, v in PRESETS["navigation"].items()}
+        for key, val in imu.items():
+            tri, fld = key.split(".", 1)
+            spec[tri][fld] = float(val)
+        d["imu"]["spec"] = {"name": "navigation, changed", **spec}
     opts = d["streams"]["dvl"]["options"]
     for k in ("misalignment_sigma", "misalignment_tau"):
         opts.pop(k, None)
@@ -94,7 +104,8 @@ def drift(case: str, **kw: Any) -> dict[str, Any]:
 
     gap_s = kw.get("gap_s", GAP_S)
     tic = time.perf_counter()
-    ca = covariance_analysis(scenario(case, **kw), config(kw.get("dvl")), smoother=False)
+    imu = kw.pop("imu", None)
+    ca = covariance_analysis(scenario(case, **kw), config(kw.get("dvl"), imu), smoother=False)
     t = ca.t
     i0 = int(np.argmin(np.abs(t - FIX_S)))
     i1 = int(np.argmin(np.abs(t - (FIX_S + gap_s))))
@@ -148,11 +159,14 @@ def main() -> None:
     ap.add_argument("--cases", nargs="*", default=["straight", "lawnmower"])
     ap.add_argument("--dvl", nargs="*", default=[], metavar="KEY=VALUE",
                     help="DVL errors changed, e.g. sigma='1 mm/s' scale_tau='6 h'")
+    ap.add_argument("--imu", nargs="*", default=[], metavar="TRIAD.FIELD=VALUE",
+                    help="the estimator's IMU figures changed (preset units), e.g. gyro.white=0")
     a = ap.parse_args()
     dvl = dict(x.split("=", 1) for x in a.dvl)
+    imu = dict(x.split("=", 1) for x in a.imu)
     out = {}
     for case in a.cases:
-        r = drift(case, dvl=dvl)
+        r = drift(case, dvl=dvl, imu=imu)
         out[case] = r
         p = PAPER[case]
         print(f"{case:10} along {r['sigma_along_m']:.2f} m = {r['along_pct']:.4f} % "
@@ -160,7 +174,7 @@ def main() -> None:
               f"{r['across_pct']:.4f} % (paper {p['across']} %) after "
               f"{r['distance_m'] / 1000:.1f} km; {r['along_m_per_h']:.2f} / "
               f"{r['across_m_per_h']:.2f} m/h; {r['seconds']:.0f} s")
-    if not dvl and set(out) == set(PAPER) - {"straight_m_per_h"}:
+    if not dvl and not imu and set(out) == set(PAPER) - {"straight_m_per_h"}:
         plot(out)
         print(f"wrote {FIGURE}")
     if a.json:
