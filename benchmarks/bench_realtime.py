@@ -104,6 +104,7 @@ def latency(seconds: float | None = None, max_interval: str | None = None,
     warmup = 10.0  # s of data not counted (the start of the TCP stream)
     max_interval = max_interval or os.environ.get("NAVLAB_RT_MAX_INTERVAL", "50 ms")
     gnss = gnss or os.environ.get("NAVLAB_RT_GNSS", "1 Hz")
+    priority = os.environ.get("NAVLAB_RT_PRIORITY", "")
     with tempfile.TemporaryDirectory() as d:
         d = Path(d)
         _simulate(max(seconds, 100.0), "200 Hz", d / "drive.h5", gnss)
@@ -131,7 +132,8 @@ def latency(seconds: float | None = None, max_interval: str | None = None,
                                       f"tcp-listen://127.0.0.1:{p_in}", "--to",
                                       f"udp://127.0.0.1:{p_out}", "--quiet", "--summary",
                                       str(d / "summary.json"), "--warmup", str(warmup),
-                                      "--early" if early else "--complete"))
+                                      "--early" if early else "--complete",
+                                      *(["--priority", priority] if priority else [])))
         subprocess.run(_navlab("replay", str(d / "drive.h5"), "--speed", "1", "--to",
                                f"tcp://127.0.0.1:{p_in}?wait=120", "--stop", str(seconds)),
                        check=True)
@@ -141,20 +143,45 @@ def latency(seconds: float | None = None, max_interval: str | None = None,
         mon.join()
         s = json.loads((d / "summary.json").read_text())
     lat, push = s["latency"]["receive_to_output"], s["latency"]["push"]
-    ep = {k: (float("nan") if v is None else v)
-          for k, v in s["latency"].get("receive_to_output_epoch", {}).items()}
+
+    def part(key: str) -> dict:  # (a run of an older navlab may lack one)
+        return {k: (float("nan") if v is None else v)
+                for k, v in s["latency"].get(key, {}).items()}
+
+    ep, no = part("receive_to_output_epoch"), part("receive_to_output_no_epoch")
+    nan = float("nan")
     return {"seconds": seconds, "imu_rate_hz": 200, "gnss": gnss, "max_interval": max_interval,
-            "early": early, "p50_ms": lat["p50"] * 1e3, "p99_ms": lat["p99"] * 1e3,
+            "early": early, "priority": priority or None, "p50_ms": lat["p50"] * 1e3,
+            "p99_ms": lat["p99"] * 1e3,
             "max_ms": lat["max"] * 1e3, "n": lat["n"],
-            "epoch_p50_ms": ep.get("p50", float("nan")) * 1e3,
-            "epoch_p99_ms": ep.get("p99", float("nan")) * 1e3,
-            "epoch_max_ms": ep.get("max", float("nan")) * 1e3, "epoch_n": ep.get("n", 0),
+            "no_epoch_p50_ms": no.get("p50", nan) * 1e3,
+            "no_epoch_p99_ms": no.get("p99", nan) * 1e3,
+            "no_epoch_max_ms": no.get("max", nan) * 1e3, "no_epoch_n": no.get("n", 0),
+            "epoch_p50_ms": ep.get("p50", nan) * 1e3, "epoch_p99_ms": ep.get("p99", nan) * 1e3,
+            "epoch_max_ms": ep.get("max", nan) * 1e3, "epoch_n": ep.get("n", 0),
             "push_p50_ms": push["p50"] * 1e3, "push_p99_ms": push["p99"] * 1e3,
             "warm_up_s": s.get("warm_up"), "solutions_read": got["lines"],
-            "load_min": min(loads, default=float("nan")),
-            "load_median": sorted(loads)[len(loads) // 2] if loads else float("nan"),
-            "load_max": max(loads, default=float("nan")),
+            "load_min": min(loads, default=nan),
+            "load_median": sorted(loads)[len(loads) // 2] if loads else nan,
+            "load_max": max(loads, default=nan),
             "cpus": os.cpu_count(), "lost": sum(i["lost"] for i in s["inputs"].values())}
+
+
+def latency_text(m: dict) -> str:
+    """The acceptance figures of one :func:`latency` run as a few lines."""
+    return (f"receive → row out, {m['imu_rate_hz']} Hz IMU + {m['gnss']} GNSS, "
+            f"{m['seconds']:g} s ({m['n']} IMU samples counted), {m['cpus']} CPUs, "
+            f"{'SCHED_FIFO ' + m['priority'] if m['priority'] else 'normal scheduling'}, "
+            f"load {m['load_min']:.2f}–{m['load_max']:.2f}:\n"
+            f"  every IMU sample         p50 {m['p50_ms']:.3f}  p99 {m['p99_ms']:.3f}  "
+            f"max {m['max_ms']:.2f} ms\n"
+            f"  samples without an epoch p50 {m['no_epoch_p50_ms']:.3f}  "
+            f"p99 {m['no_epoch_p99_ms']:.3f}  max {m['no_epoch_max_ms']:.2f} ms "
+            f"(n {m['no_epoch_n']})\n"
+            f"  samples with an epoch    p50 {m['epoch_p50_ms']:.3f}  "
+            f"p99 {m['epoch_p99_ms']:.3f}  max {m['epoch_max_ms']:.2f} ms (n {m['epoch_n']})\n"
+            f"  push alone               p50 {m['push_p50_ms']:.3f}  p99 {m['push_p99_ms']:.3f} ms"
+            f"\n  target p99 < 1 ms: {'met' if m['p99_ms'] < 1.0 else 'NOT met'}")
 
 
 def _rss(pid: int) -> tuple[float, float]:
@@ -241,6 +268,9 @@ if __name__ == "__main__":
         res = [latency(gnss=g, max_interval=m, early=e) for g, m, e in (
             ("1 Hz", "50 ms", True), ("10 Hz", "50 ms", True), ("1 Hz", "1 s", True),
             ("1 Hz", "50 ms", False))]
+    elif which == "latency":
+        res = latency()
+        print(latency_text(res), file=sys.stderr)
     else:
-        res = latency() if which == "latency" else memory()
+        res = memory()
     print(json.dumps(res, indent=1))

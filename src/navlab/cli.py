@@ -723,6 +723,9 @@ def realtime(
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No status line."),
     summary: Path | None = typer.Option(None, "--summary", help="Write the final status as "
                                         "JSON."),
+    priority: int | None = typer.Option(None, "--priority", help="Run the loop under the "
+                                        "real-time scheduler (SCHED_FIFO) at this priority "
+                                        "(1-99; needs CAP_SYS_NICE or root)."),
 ) -> None:
     """Run the streaming filter on live inputs: sources → filter → sinks, with a status line."""
     check_outputs_or_exit(files={"--summary": summary, "--checkpoint": checkpoint},
@@ -737,7 +740,7 @@ def realtime(
                              duration=duration, idle_exit=idle_exit, warmup=warmup,
                              early=early, checkpoint=checkpoint,
                              checkpoint_every=checkpoint_every, resume=resume, quiet=quiet,
-                             summary=summary, console=_stderr())
+                             summary=summary, console=_stderr(), priority=priority)
 
 
 @app.command()

@@ -20,6 +20,7 @@ solution is :func:`navlab.export.csv.export_csv`.
 from __future__ import annotations
 
 import hashlib
+import math
 import re
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
@@ -388,6 +389,41 @@ def nav_solution_arrays(R_EL: Array, v_EB_L: Array, R_LB: Array) -> tuple[Array,
     v_N = np.einsum("kij,kj->ki", R_NL, v_EB_L)
     yaw, pitch, roll = R2zyx(R_NL @ R_LB)
     return -R_EL[:, :, 2], lat, lon, v_N, roll, pitch, yaw, R_NL
+
+
+def nav_solution_row(nav: Array) -> tuple[float, ...]:
+    """One row of :func:`nav_solution_arrays` with scalar arithmetic where it gives the same
+    bits (a few µs: the streaming filter's rows written at each IMU sample): from a
+    navigation vector ``nav`` (``[R_EL (9), z_EB, v_EB_L (3), R_LB (9)]``, row-major) the
+    ``(lat, lon, height, v_N, v_E, v_D, roll, pitch, yaw)`` [rad, m, m/s]. The same formulas
+    and operation order (``R_NL = rot_z(α)``: its exact zeros drop out of the products; the
+    hypotenuse numpy's; ``R_NL @ R_LB`` numpy's product), so the values equal the array
+    version's bit for bit."""
+    r = nav.tolist()
+    n0, n1, n2 = -r[2], -r[5], -r[8]
+    x0, x1, x2 = r[0], r[3], r[6]
+    hor = float(_hypot(n0, n1))
+    lat, lon = math.atan2(n2, hor), math.atan2(n1, n0)
+    if hor == 0.0:
+        east, north = x1, -n2 * x0
+    else:
+        east, north = n0 * x1 - n1 * x0, hor * hor * x2 - n2 * (n0 * x0 + n1 * x1)
+    alpha = math.atan2(east, north)
+    c, s = math.cos(alpha), math.sin(alpha)
+    v0, v1, v2 = r[10], r[11], r[12]
+    M = (np.array(((c, -s, 0.0), (s, c, 0.0), (0.0, 0.0, 1.0)))[None]
+         @ nav[13:22].reshape(1, 3, 3))[0].tolist()
+    cos_y = float(_hypot(M[0][0], M[1][0]))
+    pitch = math.atan2(-M[2][0], cos_y)
+    if cos_y <= _LOCK:
+        yaw, roll = math.atan2(-M[0][1], M[1][1]), 0.0
+    else:
+        yaw, roll = math.atan2(M[1][0], M[0][0]), math.atan2(M[2][1], M[2][2])
+    return lat, lon, -r[9], c * v0 - s * v1, s * v0 + c * v1, v2, roll, pitch, yaw
+
+
+_LOCK = 1e3 * float(np.finfo(float).eps)  # (R2zyx's gimbal-lock threshold)
+_hypot = np.hypot  # (the C library's: math.hypot rounds differently)
 
 
 def wander_R_NL(R_EL: Array) -> Array:

@@ -332,6 +332,9 @@ class StreamingFilter:
         self._pv: dict | None = None  # the navigation preview of the open sub-chunk (early)
         self._pv_last = -math.inf  # navigation-only rows emitted up to this time
         self._pv_rows: deque = deque()  # (t, revision) of those not yet completed
+        #: epochs (aiding updates after the first) processed so far, re-runs included: a push
+        #: that changes it carried an epoch
+        self.epochs_run = 0
 
     # --- construction from a dataset -------------------------------------------------------
     @classmethod
@@ -651,6 +654,7 @@ class StreamingFilter:
         while self.next_ev < len(self.events) and self._ready(self.events[self.next_ev].t,
                                                               imu_last):
             evs = self._take_group(None)
+            self.epochs_run += 1
             T = evs[0].t
             deferred = self._call(T, True)
             L.kf.predict(self.Phi_acc, self.Qd_acc, T)
@@ -908,7 +912,7 @@ class StreamingFilter:
         sample). ``urgent``: leave the "cov" rows for a later call (unless a revision is
         among the rows, or more than 512 rows wait: then all come, in order), so a caller
         writing the navigation rows at once does not convert the completions first."""
-        from navlab.processing.result import nav_solution_arrays, solution_from_arrays
+        from navlab.processing.result import nav_solution_row, solution_from_arrays
 
         if (urgent and self.early and len(self._solutions) <= _URGENT_KEEP
                 and not any(r[8] for r in self._solutions)):
@@ -925,17 +929,12 @@ class StreamingFilter:
         out: list[dict | None] = [None] * len(rows)
         nav_only = [q for q, r in enumerate(rows) if r[9] == _PART_NAV]
         full = [q for q, r in enumerate(rows) if r[9] != _PART_NAV]
-        if nav_only:  # the navigation part only (the same conversion), σ NaN
-            nav = NominalLayout.nav_arrays(np.array([rows[q][1] for q in nav_only]))
-            _, lat, lon, v_N, roll, pitch, yaw, _ = nav_solution_arrays(
-                nav["R_EL"], nav["v_EB_L"], nav["R_LB"])
-            for i, q in enumerate(nav_only):
-                out[q] = {"t": rows[q][0], "lat": float(lat[i]), "lon": float(lon[i]),
-                          "height": float(-nav["z_EB"][i]), "v_EB_N": v_N[i],
-                          "roll": float(roll[i]), "pitch": float(pitch[i]),
-                          "yaw": float(yaw[i]), "sigma_p_EB_N": _NAN3.copy(),
-                          "sigma_v_EB_N": _NAN3.copy(), "sigma_rpy": _NAN3.copy(),
-                          "revision": rows[q][8]}
+        for q in nav_only:  # the navigation part only (the same formulas, scalar), σ NaN
+            lat, lon, h, vn, ve, vd, roll, pitch, yaw = nav_solution_row(rows[q][1])
+            out[q] = {"t": rows[q][0], "lat": lat, "lon": lon, "height": h,
+                      "v_EB_N": np.array((vn, ve, vd)), "roll": roll, "pitch": pitch,
+                      "yaw": yaw, "sigma_p_EB_N": _NAN3.copy(), "sigma_v_EB_N": _NAN3.copy(),
+                      "sigma_rpy": _NAN3.copy(), "revision": rows[q][8]}
         if full:
             col = [np.array([rows[q][i] for q in full]) for i in range(8)]
             sol = solution_from_arrays(col[0], NominalLayout.nav_arrays(col[1]),

@@ -19,6 +19,7 @@ bounded size (:class:`Latency`), so an unbounded run keeps flat memory.
 from __future__ import annotations
 
 import datetime as _dt
+import gc
 import math
 import time
 from collections import OrderedDict
@@ -147,6 +148,76 @@ class Outputs:
             s.close()
 
 
+class _Scheduler:
+    """The calling thread under ``SCHED_FIFO`` at ``priority`` (``None``: unchanged) until
+    :meth:`restore`: a woken real-time thread runs at once instead of waiting for the other
+    processes' time slices (on a loaded machine most of a sample's latency)."""
+
+    def __init__(self, priority: int | None) -> None:
+        self.old: tuple[int, Any] | None = None
+        if priority is None:
+            return
+        import os
+
+        if not hasattr(os, "sched_setscheduler"):
+            raise InputError("--priority: this system has no real-time scheduler "
+                             "(os.sched_setscheduler)")
+        lo, hi = os.sched_get_priority_min(os.SCHED_FIFO), os.sched_get_priority_max(
+            os.SCHED_FIFO)
+        if not lo <= priority <= hi:
+            raise InputError(f"--priority {priority}: SCHED_FIFO priorities are {lo}…{hi}")
+        old = (os.sched_getscheduler(0), os.sched_getparam(0))
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        except PermissionError:
+            raise InputError(f"--priority {priority}: not permitted (SCHED_FIFO needs root or "
+                             "CAP_SYS_NICE, or an rtprio limit: ulimit -r)") from None
+        self.old = old
+
+    def restore(self) -> None:
+        if self.old is not None:
+            import os
+
+            os.sched_setscheduler(0, *self.old)
+            self.old = None
+
+
+class _IdleGC:
+    """Python's garbage collector out of the samples' way. Made once the kernels are loaded:
+    the objects alive then (modules, kernels) are collected and frozen (``gc.freeze``: never
+    scanned again); :meth:`start` (the loop begins) freezes the filter too and turns
+    automatic collection off; :meth:`idle` (between samples) runs the collection the
+    interpreter would have run — generation 0 when the allocations since the last reach its
+    threshold, the older ones by their counts — and :meth:`busy` (samples waiting) only at 20
+    times the threshold, so a loop that is never idle (a replay at maximum speed) keeps flat
+    memory. :meth:`restore` undoes it all."""
+
+    def __init__(self) -> None:
+        self.enabled = gc.isenabled()
+        self.thresholds = gc.get_threshold()
+        gc.collect()
+        gc.freeze()
+
+    def start(self) -> None:
+        gc.collect()
+        gc.freeze()
+        gc.disable()
+
+    def idle(self, factor: int = 1) -> None:
+        t0, t1, t2 = self.thresholds
+        c0, c1, c2 = gc.get_count()
+        if t0 > 0 and c0 >= factor * t0:
+            gc.collect(0 if c1 < t1 else 1 if c2 < t2 else 2)
+
+    def busy(self) -> None:
+        self.idle(20)
+
+    def restore(self) -> None:
+        gc.unfreeze()
+        if self.enabled:
+            gc.enable()
+
+
 def _first(sol: Mapping[str, Any]) -> bool:
     """The first output of its time: not a revision, not the covariance completing an earlier
     navigation row (``part`` "cov")."""
@@ -225,7 +296,7 @@ def run_realtime(config: Any, sources: Sequence[str | Spec], sinks: Sequence[str
                  status_every: float = 0.5, warmup: float = 0.0,
                  started: Callable[[Inputs], None] | None = None, early: bool = True,
                  checkpoint: Any = None, checkpoint_every: float = 10.0,
-                 resume: Any = None) -> RealtimeRun:
+                 resume: Any = None, priority: int | None = None) -> RealtimeRun:
     """Run until every input has ended (``end`` from every sender, or end of file/connection),
     ``duration`` s of wall time, ``idle_exit`` s without data, or Ctrl-C; then flush the
     filter (the remaining epochs) and return the final status. ``status(dict)`` is called
@@ -237,6 +308,9 @@ def run_realtime(config: Any, sources: Sequence[str | Spec], sinks: Sequence[str
     state is written to every ``checkpoint_every`` s (wall time, while idle) and at the end
     (before the final flush); ``resume``: such a file to continue from (a filter built with
     the same configuration and streams; outputs up to the saved run's are not repeated).
+    ``priority``: run the calling thread under the real-time scheduler (``SCHED_FIFO``) at
+    this priority (1–99) while inputs are read, restored at the end; an
+    :class:`~navlab.errors.InputError` if the system does not permit it.
 
     The compiled kernels are loaded before the inputs are opened (:func:`~navlab.realtime.
     engine.warm_up`), so the first samples meet a ready filter; the status says ``ready``."""
@@ -249,7 +323,14 @@ def run_realtime(config: Any, sources: Sequence[str | Spec], sinks: Sequence[str
     ready.update(ready=True, warm_up_s=warm_up(config))
     if status is not None:
         status({"wall": time.perf_counter() - t_start, "ready": ready})
-    inputs = Inputs(sources, stale=stale)
+    sched = _Scheduler(priority)
+    collector = _IdleGC()
+    try:
+        inputs = Inputs(sources, stale=stale)
+    except BaseException:
+        collector.restore()
+        sched.restore()
+        raise
     if started is not None:
         started(inputs)
     outputs: Outputs | None = None
@@ -280,8 +361,8 @@ def run_realtime(config: Any, sources: Sequence[str | Spec], sinks: Sequence[str
                 saved["n"] += 1
             saved["last"] = time.perf_counter()
         outputs = Outputs(sinks, inputs.meta)
-        recv: OrderedDict[float, float] = OrderedDict()
-        lat_out, lat_push, lat_epoch = Latency(), Latency(), Latency()
+        recv: OrderedDict[float, tuple[float, bool]] = OrderedDict()
+        lat_out, lat_push, lat_epoch, lat_imu = Latency(), Latency(), Latency(), Latency()
         ignored: dict[str, int] = {}
         wanted = set(needed)
         last_status = time.perf_counter()
@@ -294,11 +375,12 @@ def run_realtime(config: Any, sources: Sequence[str | Spec], sinks: Sequence[str
             out = time.perf_counter()
             for sol in sols:
                 if _first(sol):
-                    t_in = recv.pop(sol["t"], None)
-                    if t_in is not None:
+                    got = recv.pop(sol["t"], None)
+                    if got is not None:
+                        t_in, epoch = got
                         lat_out.add(out - t_in)
-                        if sol.get("part") == "full":  # an epoch's row (its update done)
-                            lat_epoch.add(out - t_in)
+                        # a sample whose push ran an epoch (its update) / the others
+                        (lat_epoch if epoch else lat_imu).add(out - t_in)
         t_imu0: float | None = None
         reason = "inputs ended"
 
@@ -316,12 +398,13 @@ def run_realtime(config: Any, sources: Sequence[str | Spec], sinks: Sequence[str
             return {"wall": now - t_start, "ready": ready, "checkpoints": saved["n"],
                     "inputs": ins, "engine": engine.status(),
                     "latency": lat_out.summary(), "push": lat_push.summary(),
-                    "latency_epoch": lat_epoch.summary(),
+                    "latency_epoch": lat_epoch.summary(), "latency_imu": lat_imu.summary(),
                     "solutions": outputs.solutions, "smoothed": outputs.smoothed,
                     "ignored": dict(ignored)}
 
         work = False  # the filter has deferred work (covariance rows) to do when idle
         try:
+            collector.start()
             while True:
                 now = time.perf_counter()
                 if duration is not None and now - t_start >= duration:
@@ -332,7 +415,7 @@ def run_realtime(config: Any, sources: Sequence[str | Spec], sinks: Sequence[str
                     break
                 if inputs.done:
                     break
-                got = inputs.poll(0.0 if work else 0.05)
+                got = inputs.poll(0.0 if work else 0.05)  # (a blocking wait when idle)
                 batch = inputs.ready()
                 for r in batch:
                     s = r.sample
@@ -340,28 +423,37 @@ def run_realtime(config: Any, sources: Sequence[str | Spec], sinks: Sequence[str
                         ignored[s.stream] = ignored.get(s.stream, 0) + 1
                         continue
                     tic = time.perf_counter()
+                    n_epochs = engine.epochs_run
                     engine.push(s.stream, s.t, s.values)
                     if s.stream == imu:
                         if t_imu0 is None:
                             t_imu0 = s.t
                         if s.t - t_imu0 >= warmup:
                             lat_push.add(time.perf_counter() - tic)
-                            recv[s.t] = r.t_recv
+                            recv[s.t] = (r.t_recv, engine.epochs_run != n_epochs)
                             if len(recv) > 100_000:
                                 recv.popitem(last=False)
                     write(engine.solutions(urgent=True), engine.smoothed())
                     work = True
-                if not batch and work:  # idle: the deferred work, one piece at a time
-                    work = engine.work()
-                    write(engine.solutions(), engine.smoothed())
-                    if not work and checkpoint is not None and \
-                            time.perf_counter() - saved["last"] >= checkpoint_every:
-                        save()
+                if batch:
+                    collector.busy()
+                else:  # idle: the deferred work, one piece at a time, then the rest
+                    if work:
+                        work = engine.work()
+                        write(engine.solutions(), engine.smoothed())
+                    if not work:
+                        collector.idle()
+                        if checkpoint is not None and \
+                                time.perf_counter() - saved["last"] >= checkpoint_every:
+                            save()
                 if got or batch:  # idle is measured from the end of the last work
                     last_data = time.perf_counter()
-                if status is not None and time.perf_counter() - last_status >= status_every:
-                    status(snapshot())
-                    last_status = time.perf_counter()
+                if status is not None:  # when idle (or, never idle, late)
+                    late = time.perf_counter() - last_status
+                    if late >= status_every and (late >= 4 * status_every or
+                                                 not (batch or work)):
+                        status(snapshot())
+                        last_status = time.perf_counter()
         except KeyboardInterrupt:
             reason = "interrupted"
         save()
@@ -374,11 +466,14 @@ def run_realtime(config: Any, sources: Sequence[str | Spec], sinks: Sequence[str
             status(snap)
         run = RealtimeRun(snap["inputs"], snap["engine"],
                           {"receive_to_output": snap["latency"], "push": snap["push"],
-                           "receive_to_output_epoch": snap["latency_epoch"]},
+                           "receive_to_output_epoch": snap["latency_epoch"],
+                           "receive_to_output_no_epoch": snap["latency_imu"]},
                           outputs.solutions, outputs.smoothed, dict(ignored),
                           time.perf_counter() - t_start, reason, ready["warm_up_s"], saved["n"])
         return run
     finally:
+        collector.restore()
+        sched.restore()
         inputs.close()
         if outputs is not None:
             outputs.close()

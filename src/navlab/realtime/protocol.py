@@ -157,6 +157,8 @@ class End:
 
 
 _EXTRA = ("sigma", "cov", "quality")
+_repr, _irepr = float.__repr__, int.__repr__  # json's number text
+_str = json.encoder.encode_basestring_ascii  # json's string text (ensure_ascii)
 
 
 def jsonable(x: Any) -> Any:
@@ -189,6 +191,7 @@ class Encoder:
     def __init__(self, source: str = "") -> None:
         self.source = source
         self.seq = 0
+        self._keys: dict[str, str] = {}  # a solution key as its JSON text ',"key":'
 
     def _line(self, obj: dict[str, Any]) -> bytes:
         obj["seq"] = self.seq
@@ -229,18 +232,34 @@ class Encoder:
         return self._line({"type": "end", "source": self.source})
 
     def solution(self, sol: Mapping[str, Any]) -> bytes:
-        """A solution row (floats, numpy vectors, ints, strings): the flat rows of the
-        streaming filter without :func:`jsonable`'s generic walk (once per IMU sample)."""
-        obj: dict[str, Any] = {"type": "solution"}
+        """A solution row (floats, numpy vectors, ints, strings) as a line: the text written
+        here (the flat rows of the streaming filter, once per IMU sample, without building a
+        JSON tree), the bytes :meth:`_line` writes (``json.dumps``: the shortest round-trip
+        float repr, NaN and ±inf as ``null``, ``seq`` last)."""
+        keys = self._keys
+        parts = ['{"type":"solution"']
         for k, v in sol.items():
-            if type(v) is np.ndarray and v.dtype.kind == "f" and v.ndim == 1:
-                v = [x if x == x and abs(x) != math.inf else None for x in v.tolist()]
-            elif type(v) is float:
-                v = v if v == v and abs(v) != math.inf else None
-            elif not isinstance(v, int | str | bool | type(None)):
-                v = jsonable(v)
-            obj[k] = v
-        return self._line(obj)
+            key = keys.get(k)
+            if key is None:
+                key = keys[k] = "," + json.dumps(str(k)) + ":"
+            tv = type(v)
+            if tv is float:
+                parts.append(key + (_repr(v) if v - v == 0.0 else "null"))
+            elif tv is np.ndarray and v.dtype.kind == "f" and v.ndim == 1:
+                parts.append(key + "[" + ",".join([_repr(x) if x - x == 0.0 else "null"
+                                                   for x in v.tolist()]) + "]")
+            elif tv is int:
+                parts.append(key + _irepr(v))
+            elif tv is str:
+                parts.append(key + _str(v))
+            elif v is None or tv is bool:
+                parts.append(key + ("null" if v is None else "true" if v else "false"))
+            else:
+                parts.append(key + json.dumps(jsonable(v), allow_nan=False,
+                                              separators=(",", ":")))
+        parts.append(f',"seq":{self.seq}}}\n')
+        self.seq += 1
+        return "".join(parts).encode()
 
     def status(self, status: Mapping[str, Any]) -> bytes:
         return self._line({"type": "status", **jsonable(dict(status))})
