@@ -342,8 +342,10 @@ NAV_KEYS = ("lat", "lon", "height", "v_EB_N", "roll", "pitch", "yaw", "position/
 def test_early_rows_at_their_sample_equal_batch():
     """``early``: every output row's navigation state comes out on the push of its own IMU
     sample (before its sub-chunk closes), equal to the batch filter's row; its covariance
-    follows (``part`` "cov") when ``work()`` closes the sub-chunk or at the next epoch; an
-    epoch's row comes out whole (``part`` "full") on the push of the sample at the epoch."""
+    follows (``part`` "cov") when ``work()`` closes the sub-chunk or at the next epoch. An
+    epoch's row too: its navigation after the update on the push of the sample at the epoch
+    (``solutions(urgent=True)``), its covariance at the next drain; drained at once
+    (``urgent=False``) it comes out whole (``part`` "full")."""
     from navlab.processing.pipeline import run_estimator
 
     ds, cfg = _early_case()
@@ -351,9 +353,11 @@ def test_early_rows_at_their_sample_equal_batch():
     sf = StreamingFilter.from_dataset(cfg, ds, early=True, defer=True)
     rng = np.random.default_rng(0)
     first, complete, where = {}, {}, {}
-    for name, t, v in dataset_samples(ds, _names(cfg)):
+    epochs = set(ds.streams["gnss"].t[1:].tolist())
+    for k, (name, t, v) in enumerate(dataset_samples(ds, _names(cfg))):
         sf.push(name, t, v)
-        rows = sf.solutions(urgent=True)  # (the completions wait, as in navlab realtime)
+        urgent = k < 700  # (the completions wait, as in navlab realtime; later all at once)
+        rows = sf.solutions(urgent=urgent)
         if rng.random() < 0.3:  # idle now and then: the deferred covariance rows
             sf.work()
             rows += sf.solutions()
@@ -372,8 +376,11 @@ def test_early_rows_at_their_sample_equal_batch():
         assert r["part"] == "cov"
         complete[r["t"]] = r
     assert all(w == ("imu", t) for t, w in where.items())  # each row on its own sample's push
-    parts = [r["part"] for r in first.values()]
-    assert parts.count("full") == ds.streams["gnss"].t.size - 1  # the epochs after the start
+    t_cut = dataset_samples(ds, _names(cfg))[699][1]
+    for t, r in first.items():  # an epoch's row: nav first when urgent, else whole
+        assert r["part"] == ("full" if t in epochs and t > t_cut else "nav"), (t, r["part"])
+    assert any(t in epochs and t <= t_cut for t in first)
+    assert any(t in epochs and t > t_cut for t in first)
     nav = worst_difference([first[t] for t in sorted(first)], ref)
     full = worst_difference([complete[t] for t in sorted(complete)], ref)
     print("early rows: navigation at the sample's push", {k: nav[k] for k in NAV_KEYS},

@@ -388,7 +388,8 @@ class StreamingFilter:
         except (KeyError, ValueError):
             self._reject(self.imu_name, "missing or malformed dtheta/dv")
             return
-        if not math.isfinite(t + float(dth.sum()) + float(dv.sum())):  # NaN/inf propagate
+        x, y = dth.tolist(), dv.tolist()
+        if not math.isfinite(t + (x[0] + x[1] + x[2]) + (y[0] + y[1] + y[2])):  # NaN/inf
             self._reject(self.imu_name, "non-finite value")
             return
         last = self._imu_last()
@@ -764,11 +765,7 @@ class StreamingFilter:
                 _orthonormalize(R_LB, *pv["tmp"])
                 _orthonormalize(R_EL, *pv["tmp"])
             if b.out[i] and ti > self._pv_last and ti > self._emit_after:
-                nav = np.empty(K.NAV_SIZE)
-                nav[K.NAV_R_EL:K.NAV_R_EL + 9] = R_EL.ravel()
-                nav[K.NAV_Z] = z[0]
-                nav[K.NAV_V:K.NAV_V + 3] = v
-                nav[K.NAV_R_LB:K.NAV_R_LB + 9] = R_LB.ravel()
+                nav = np.concatenate((R_EL.ravel(), z, v, R_LB.ravel()))  # (NAV_* order)
                 rev = int(ti <= self._revise_until)
                 self._emit(self._solutions, (ti, nav, None, None, None, None, None, None,
                                              rev, _PART_NAV))
@@ -909,43 +906,58 @@ class StreamingFilter:
         push of its IMU sample; the σ's NaN), "cov" (the same row completed with its σ's,
         when its sub-chunk is propagated: :meth:`work` or the next epoch), "full" (a row
         complete when first emitted: an epoch's row, or rows re-propagated after a delayed
-        sample). ``urgent``: leave the "cov" rows for a later call (unless a revision is
-        among the rows, or more than 512 rows wait: then all come, in order), so a caller
-        writing the navigation rows at once does not convert the completions first."""
+        sample). ``urgent``: leave the "cov" rows for a later call, and give a complete row
+        that was not emitted before (an epoch's) as its "nav" part now and its "cov" part
+        later (unless a revision is among the rows, or more than 512 rows wait: then all
+        come, in order, whole), so a caller writing the navigation rows at once does not
+        convert covariances first."""
+        sols = self._solutions
+        if not sols:
+            return []
         from navlab.processing.result import nav_solution_row, solution_from_arrays
 
-        if (urgent and self.early and len(self._solutions) <= _URGENT_KEEP
-                and not any(r[8] for r in self._solutions)):
+        early = self.early
+        if urgent and early and len(sols) <= _URGENT_KEEP and not any(r[8] for r in sols):
             rows, keep = [], deque()  # the completions ("cov") stay for a later call
-            for r in self._solutions:
-                (keep if r[9] == _PART_COV else rows).append(r)
+            for r in sols:
+                part = r[9]
+                if part == _PART_NAV:
+                    rows.append(r)
+                elif part == _PART_COV:
+                    keep.append(r)
+                else:  # complete at once (an epoch's row): the navigation now, the rest later
+                    rows.append((r[0], r[1], None, None, None, None, None, None, r[8],
+                                 _PART_NAV))
+                    keep.append((*r[:9], _PART_COV))
             self._solutions = keep
         else:
-            rows = list(self._solutions)
-            self._solutions.clear()
+            rows = list(sols)
+            sols.clear()
         if not rows:
             return []
-        L = self.loop
         out: list[dict | None] = [None] * len(rows)
-        nav_only = [q for q, r in enumerate(rows) if r[9] == _PART_NAV]
-        full = [q for q, r in enumerate(rows) if r[9] != _PART_NAV]
-        for q in nav_only:  # the navigation part only (the same formulas, scalar), σ NaN
-            lat, lon, h, vn, ve, vd, roll, pitch, yaw = nav_solution_row(rows[q][1])
-            out[q] = {"t": rows[q][0], "lat": lat, "lon": lon, "height": h,
+        full = []
+        for q, r in enumerate(rows):
+            if r[9] != _PART_NAV:
+                full.append(q)
+                continue
+            # the navigation part only (the same conversion, scalar), σ NaN (early filters)
+            lat, lon, h, vn, ve, vd, roll, pitch, yaw = nav_solution_row(r[1])
+            out[q] = {"t": r[0], "lat": lat, "lon": lon, "height": h,
                       "v_EB_N": np.array((vn, ve, vd)), "roll": roll, "pitch": pitch,
                       "yaw": yaw, "sigma_p_EB_N": _NAN3.copy(), "sigma_v_EB_N": _NAN3.copy(),
-                      "sigma_rpy": _NAN3.copy(), "revision": rows[q][8]}
+                      "sigma_rpy": _NAN3.copy(), "revision": r[8], "part": "nav"}
         if full:
+            L = self.loop
             col = [np.array([rows[q][i] for q in full]) for i in range(8)]
             sol = solution_from_arrays(col[0], NominalLayout.nav_arrays(col[1]),
                                        {"var": col[2], "pos": col[3], "vel": col[4],
                                         "att": col[5]}, L.layout,
                                        L.nominal.split_estimates(col[6]), col[7])
             for i, q in enumerate(full):
-                out[q] = _row(sol, i, rows[q][8])
-        if self.early:
-            for o, r in zip(out, rows, strict=True):
-                o["part"] = _PART_NAMES[r[9]]
+                o = out[q] = _row(sol, i, rows[q][8])
+                if early:
+                    o["part"] = _PART_NAMES[rows[q][9]]
         return out  # type: ignore[return-value]
 
     def smoothed(self) -> list[dict]:

@@ -241,12 +241,15 @@ class Inputs:
                        key=lambda r: r.sample.t)
         for r in batch:
             self._seen(r)
+        files = [i for i in self.inputs if not i.live]
+        if not files:  # live inputs only: in arrival order
+            self.emitted += len(batch)
+            return batch
         active = [i for i in self.inputs if i.live and not i.done and i.last_t is not None
                   and not (i.last_recv is not None and now - i.last_recv > self.stale)]
         clock = max((i.last_t for i in active), default=None)  # type: ignore[type-var]
         out: list[Received] = []
         k = nf = 0
-        files = [i for i in self.inputs if not i.live]
         while True:
             for f in files:
                 if not f.queue and not f.source.done:
