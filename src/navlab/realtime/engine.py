@@ -375,10 +375,14 @@ class StreamingFilter:
         d[reason] = d.get(reason, 0) + 1
 
     def _seen(self, stream: str, t: float) -> None:
-        c = self.counts.setdefault(stream, {"received": 0, "used": 0})
+        c = self.counts.get(stream)
+        if c is None:
+            c = self.counts[stream] = {"received": 0, "used": 0}
         c["received"] += 1
         self.first_t.setdefault(stream, t)
-        self.last_t[stream] = max(t, self.last_t.get(stream, -math.inf))
+        last = self.last_t.get(stream)
+        if last is None or t > last:
+            self.last_t[stream] = t
 
     def _push_imu(self, t: float, values: Mapping[str, Any]) -> None:
         self._seen(self.imu_name, t)
@@ -964,6 +968,8 @@ class StreamingFilter:
         """Drain the fixed-lag smoother's outputs (``lag``): the same keys as
         :meth:`solutions` at epoch times, plus ``lag`` [s] (newest epoch time − ``t``) and
         ``epoch`` (its index)."""
+        if not self._lagged:
+            return []
         rows = list(self._lagged)
         self._lagged.clear()
         out = []

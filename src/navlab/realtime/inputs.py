@@ -22,8 +22,7 @@ import selectors
 import time
 from collections import Counter, deque
 from collections.abc import Iterable
-from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 from navlab.realtime.net import Source, Spec, SpecError, open_source, parse_spec
 from navlab.realtime.protocol import Decoder, End, Header, Sample, StreamInfo
@@ -31,8 +30,7 @@ from navlab.realtime.protocol import Decoder, End, Header, Sample, StreamInfo
 __all__ = ["Input", "Inputs", "Received"]
 
 
-@dataclass(frozen=True, slots=True)
-class Received:
+class Received(NamedTuple):
     """A decoded sample with its arrival time (``time.perf_counter()``) and its input."""
 
     sample: Sample

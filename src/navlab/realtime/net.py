@@ -265,6 +265,8 @@ class _StreamSource(Source):
                     break
                 n += len(data)
                 out.extend((c.peer, ln, t) for ln in _split(c.buf, data))
+                if len(data) < 1 << 16:  # all there was (the selector reports the rest)
+                    break
         self._count(out, n)
         return out
 

@@ -159,6 +159,7 @@ class End:
 _EXTRA = ("sigma", "cov", "quality")
 _repr, _irepr = float.__repr__, int.__repr__  # json's number text
 _str = json.encoder.encode_basestring_ascii  # json's string text (ensure_ascii)
+_scan = json.decoder.JSONDecoder().scan_once  # json.loads' scanner
 
 
 def jsonable(x: Any) -> Any:
@@ -431,9 +432,14 @@ class Decoder:
         if not line:
             return None
         try:
-            obj = json.loads(line)
-        except ValueError as exc:
-            raise ProtocolError("not JSON", f"{exc.args[0]} in {line[:60]!r}") from None
+            obj, end = _scan(line, 0)  # (json.loads' scanner without its wrapping)
+            if end != len(line):
+                raise ValueError("extra data")
+        except (ValueError, StopIteration):
+            try:  # json.loads' own message
+                obj = json.loads(line)
+            except ValueError as exc:
+                raise ProtocolError("not JSON", f"{exc.args[0]} in {line[:60]!r}") from None
         if not isinstance(obj, dict):
             raise ProtocolError("not an object", f"a message is a JSON object, got "
                                 f"{line[:60]!r}")
