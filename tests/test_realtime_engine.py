@@ -412,3 +412,28 @@ def test_early_rows_with_delayed_fixes_equal_batch_on_time():
     assert any(r["revision"] and r["part"] == "nav" for r in rows)
     worst = worst_difference(_latest(rows), ref)
     assert max(worst.values()) <= 1e-6, worst
+
+
+def test_nav_rows_scalar_conversion_equals_the_array_one():
+    """``nav_solution_row`` (the early rows' conversion, scalar) gives the bits of
+    ``nav_solution_arrays`` (the batch filter's) — random navigation states, the poles and
+    gimbal lock included."""
+    from navlab import nvector as nv
+    from navlab.processing.result import nav_solution_arrays, nav_solution_row
+    from navlab.rotations import rot_z, zyx2R
+
+    rng = np.random.default_rng(3)
+    navs = []
+    for k in range(400):
+        lat = [np.pi / 2, -np.pi / 2][k % 2] if k % 50 < 2 else rng.uniform(-1.5, 1.5)
+        R_EL = nv.n_E2R_EN(nv.lat_lon2n_E(lat, rng.uniform(-3, 3))) @ rot_z(rng.uniform(-3, 3))
+        R_LB = zyx2R(rng.uniform(-3, 3), np.pi / 2 if k % 40 == 5 else rng.uniform(-1.5, 1.5),
+                     rng.uniform(-3, 3))
+        navs.append(np.concatenate([R_EL.ravel(), [rng.normal() * 100],
+                                    rng.normal(size=3) * 10, R_LB.ravel()]))
+    N = np.array(navs)
+    _, lat, lon, v_N, roll, pitch, yaw, _ = nav_solution_arrays(
+        N[:, :9].reshape(-1, 3, 3), N[:, 10:13], N[:, 13:].reshape(-1, 3, 3))
+    ref = np.column_stack([lat, lon, -N[:, 9], v_N, roll, pitch, yaw])
+    got = np.array([nav_solution_row(n) for n in N])
+    np.testing.assert_array_equal(got, ref)

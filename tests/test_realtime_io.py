@@ -533,3 +533,30 @@ def test_a_port_in_use_is_a_clear_error():
             open_source(f"udp://127.0.0.1:{s.getsockname()[1]}")
     finally:
         s.close()
+
+
+def test_solution_lines_are_json_of_the_row():
+    """``Encoder.solution`` writes the text itself (once per IMU sample): parsed back it is
+    the row — floats bit for bit (the shortest round-trip repr), NaN and ±inf as null, numpy
+    vectors and scalars, ints, bools, strings, nested arrays — and its bytes are those of
+    ``json.dumps`` of the row made JSON (``seq`` last)."""
+    import math
+
+    from navlab.realtime.protocol import jsonable
+
+    rng = np.random.default_rng(2)
+    enc = Encoder()
+    for k in range(200):
+        v = rng.normal(size=3) * 10.0 ** rng.integers(-300, 300, 3)
+        row = {"t": float(k) * 0.005, "lat": float(rng.normal()), "lon": -0.0,
+               "height": float(rng.normal()) * 1e300, "v_EB_N": v,
+               "sigma_p_EB_N": np.array([np.nan, np.inf, 1e-320]), "roll": math.nan,
+               "pitch": -math.inf, "revision": k % 2, "part": "nav\"é", "flag": k % 3 == 0,
+               "none": None, "x": np.float64(2.5), "i": np.int64(-7), "m": np.eye(2)}
+        line = enc.solution(row)
+        obj = json.loads(line)
+        assert list(obj) == ["type", *row, "seq"] and obj["seq"] == k
+        assert obj["v_EB_N"] == v.tolist() and obj["sigma_p_EB_N"] == [None, None, 1e-320]
+        assert obj["roll"] is None and obj["pitch"] is None and obj["part"] == "nav\"é"
+        ref = {"type": "solution", **jsonable(row), "seq": k}
+        assert line == json.dumps(ref, allow_nan=False, separators=(",", ":")).encode() + b"\n"

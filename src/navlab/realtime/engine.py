@@ -741,34 +741,44 @@ class StreamingFilter:
                 "o": (np.empty((1, 3, 3)), np.empty(1), np.empty((1, 3)), np.empty((1, 3, 3))),
                 "acc": np.empty(N_ACC), "mask": np.ones(1, dtype=np.bool_),
                 "tmp": (np.empty((3, 3)), np.empty((3, 3)))}
-        fq = L.fq
-        while pv["next"] - base < c:
+        args = pv.get("args")
+        if args is None:  # the kernel's arguments (arrays updated in place): built once
+            fq = L.fq
+            args = pv["args"] = (pv["R_EL"], pv["z"], pv["v"], pv["R_LB"], pv["prev"],
+                                 pv["dts"], pv["dth"], pv["dv"], pv["comp"], fq.a, fq.e2,
+                                 fq.omega_ie, _FLAGS, _HOLD_Z, _OUT_MASKED, *pv["o"],
+                                 pv["acc"], pv["mask"])
+        R_EL, z, v, R_LB = pv["R_EL"], pv["z"], pv["v"], pv["R_LB"]
+        dts, dth0, dv0 = pv["dts"], pv["dth"][0], pv["dv"][0]
+        tb, sb, db, out = b.t, b.start, b.dt, b.out
+        t_int, s0, mi = self.t_int, self.s0, self.mi
+        while True:
             i = pv["next"] - base
-            ti = float(b.t[i])
+            if i >= c:
+                break
+            ti = float(tb[i])
             if ti >= limit:
                 break
-            g = self._group(i)
+            a = max(float(sb[i]), t_int)
+            g = math.floor(((ti - (ti - a)) - s0) / mi + 1e-9)  # (as _group)
             if pv["g"] is not None and g != pv["g"]:
                 self._pv_boundary(pv)
             pv["g"] = g
             pv["next"] += 1
-            seg = ti - max(float(b.start[i]), self.t_int)
+            seg = ti - a
             if seg <= tol:  # (as the kernel's cursor: nothing of it after the cut)
                 continue
-            f = seg / float(b.dt[i])
-            pv["dts"][0] = seg
-            np.multiply(b.dth[i], f, out=pv["dth"][0])
-            np.multiply(b.dv[i], f, out=pv["dv"][0])
-            R_EL, z, v, R_LB = pv["R_EL"], pv["z"], pv["v"], pv["R_LB"]
-            _nav_loop(R_EL, z, v, R_LB, pv["prev"], pv["dts"], pv["dth"], pv["dv"],
-                      pv["comp"], fq.a, fq.e2, fq.omega_ie, _FLAGS, _HOLD_Z, _OUT_MASKED,
-                      *pv["o"], pv["acc"], pv["mask"])
+            f = seg / float(db[i])
+            dts[0] = seg
+            np.multiply(b.dth[i], f, out=dth0)
+            np.multiply(b.dv[i], f, out=dv0)
+            _nav_loop(*args)
             pv["Tsub"] += seg
-            pv["n"] += 1
-            if pv["n"] % 100 == 0:  # nav_loop's orthonormalisation in a sub-chunk's run
+            n = pv["n"] = pv["n"] + 1
+            if n % 100 == 0:  # nav_loop's orthonormalisation in a sub-chunk's run
                 _orthonormalize(R_LB, *pv["tmp"])
                 _orthonormalize(R_EL, *pv["tmp"])
-            if b.out[i] and ti > self._pv_last and ti > self._emit_after:
+            if out[i] and ti > self._pv_last and ti > self._emit_after:
                 nav = np.concatenate((R_EL.ravel(), z, v, R_LB.ravel()))  # (NAV_* order)
                 rev = int(ti <= self._revise_until)
                 self._emit(self._solutions, (ti, nav, None, None, None, None, None, None,
