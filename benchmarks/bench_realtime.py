@@ -10,6 +10,10 @@ p50/p99/max over every IMU sample after the first 10 s (``--warmup``), apart for
 that carry an epoch (a GNSS update on that push), and the per-sample push into the filter.
 The machine load (1-minute load average, sampled every second during the run: min, median,
 max) is reported beside them: on a shared machine the latency tail is the scheduler's.
+``python benchmarks/bench_realtime.py latency`` prints the acceptance figures (stderr; JSON on
+stdout): every IMU sample, the samples without and with an epoch, the push alone, the load —
+under normal scheduling, then (where permitted) with ``navlab realtime --priority 10``
+(``SCHED_FIFO``); ``NAVLAB_RT_PRIORITY=N`` runs only that one (``0``: only the normal one).
 ``python benchmarks/bench_realtime.py latency-all`` runs the variants of docs/realtime.md.
 
 ``memory()``: ``NAVLAB_RT_HOURS`` (default 24) hours of 100 Hz IMU + 1 Hz GNSS, simulated into a
@@ -93,8 +97,19 @@ def _load_monitor(stop: threading.Event, out: list) -> None:
         out.append(os.getloadavg()[0])
 
 
+def fifo_permitted() -> bool:
+    """Whether this process may use SCHED_FIFO (what ``navlab realtime --priority`` needs)."""
+    try:
+        old = (os.sched_getscheduler(0), os.sched_getparam(0))
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
+        os.sched_setscheduler(0, *old)
+        return True
+    except (AttributeError, OSError):
+        return False
+
+
 def latency(seconds: float | None = None, max_interval: str | None = None,
-            gnss: str | None = None, early: bool = True) -> dict:
+            gnss: str | None = None, early: bool = True, priority: str | None = None) -> dict:
     """``max_interval``: the filter's sub-chunk length (``NAVLAB_RT_MAX_INTERVAL``, default
     ``50 ms``: the covariance rows of a sub-chunk are computed while the filter is idle, an
     epoch propagates at most one sub-chunk); ``gnss``: the position-fix rate
@@ -104,7 +119,7 @@ def latency(seconds: float | None = None, max_interval: str | None = None,
     warmup = 10.0  # s of data not counted (the start of the TCP stream)
     max_interval = max_interval or os.environ.get("NAVLAB_RT_MAX_INTERVAL", "50 ms")
     gnss = gnss or os.environ.get("NAVLAB_RT_GNSS", "1 Hz")
-    priority = os.environ.get("NAVLAB_RT_PRIORITY", "")
+    priority = os.environ.get("NAVLAB_RT_PRIORITY", "") if priority is None else priority
     with tempfile.TemporaryDirectory() as d:
         d = Path(d)
         _simulate(max(seconds, 100.0), "200 Hz", d / "drive.h5", gnss)
@@ -133,7 +148,8 @@ def latency(seconds: float | None = None, max_interval: str | None = None,
                                       f"udp://127.0.0.1:{p_out}", "--quiet", "--summary",
                                       str(d / "summary.json"), "--warmup", str(warmup),
                                       "--early" if early else "--complete",
-                                      *(["--priority", priority] if priority else [])))
+                                      *(["--priority", priority] if priority not in ("", "0")
+                                        else [])))
         subprocess.run(_navlab("replay", str(d / "drive.h5"), "--speed", "1", "--to",
                                f"tcp://127.0.0.1:{p_in}?wait=120", "--stop", str(seconds)),
                        check=True)
@@ -151,7 +167,8 @@ def latency(seconds: float | None = None, max_interval: str | None = None,
     ep, no = part("receive_to_output_epoch"), part("receive_to_output_no_epoch")
     nan = float("nan")
     return {"seconds": seconds, "imu_rate_hz": 200, "gnss": gnss, "max_interval": max_interval,
-            "early": early, "priority": priority or None, "p50_ms": lat["p50"] * 1e3,
+            "early": early, "priority": priority if priority not in ("", "0") else None,
+            "p50_ms": lat["p50"] * 1e3,
             "p99_ms": lat["p99"] * 1e3,
             "max_ms": lat["max"] * 1e3, "n": lat["n"],
             "no_epoch_p50_ms": no.get("p50", nan) * 1e3,
@@ -268,9 +285,16 @@ if __name__ == "__main__":
         res = [latency(gnss=g, max_interval=m, early=e) for g, m, e in (
             ("1 Hz", "50 ms", True), ("10 Hz", "50 ms", True), ("1 Hz", "1 s", True),
             ("1 Hz", "50 ms", False))]
-    elif which == "latency":
-        res = latency()
-        print(latency_text(res), file=sys.stderr)
+    elif which == "latency":  # the acceptance figures: normal scheduling, then SCHED_FIFO
+        res = [latency()]
+        print(latency_text(res[0]), file=sys.stderr)
+        if "NAVLAB_RT_PRIORITY" not in os.environ:
+            if fifo_permitted():
+                res.append(latency(priority="10"))
+                print(latency_text(res[1]), file=sys.stderr)
+            else:
+                print("(SCHED_FIFO not permitted here: no `--priority 10` run)",
+                      file=sys.stderr)
     else:
         res = memory()
     print(json.dumps(res, indent=1))
