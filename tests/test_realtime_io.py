@@ -560,3 +560,18 @@ def test_solution_lines_are_json_of_the_row():
         assert obj["roll"] is None and obj["pitch"] is None and obj["part"] == "nav\"é"
         ref = {"type": "solution", **jsonable(row), "seq": k}
         assert line == json.dumps(ref, allow_nan=False, separators=(",", ":")).encode() + b"\n"
+
+
+def test_latency_histogram_quantiles_within_a_bin():
+    """The bounded latency histogram (``navlab.realtime.live.Latency``, 50 bins a decade)
+    gives numpy's p50/p99 of the same samples to a bin's width (±2.3 %), the exact max."""
+    from navlab.realtime.live import Latency
+
+    x = np.random.default_rng(4).lognormal(-7.0, 1.0, 20_000)
+    lat = Latency()
+    for v in x.tolist():
+        lat.add(v)
+    s = lat.summary()
+    assert s["n"] == x.size and s["max"] == x.max()
+    for q, key in ((50, "p50"), (99, "p99")):
+        assert abs(s[key] / np.percentile(x, q) - 1.0) < 0.024, (key, s[key])

@@ -64,6 +64,7 @@ _NAN = float("nan")
 _PART_NAV, _PART_COV, _PART_FULL = 1, 2, 0
 _PART_NAMES = {_PART_NAV: "nav", _PART_COV: "cov", _PART_FULL: "full"}
 _NAN3 = np.full(3, _NAN)
+_F64 = np.dtype(np.float64)
 #: ``solutions(urgent=True)`` leaves completions for later while fewer rows than this wait
 #: (a caller that is never idle, e.g. a replay at maximum speed, still gets them all)
 _URGENT_KEEP = 512
@@ -387,8 +388,11 @@ class StreamingFilter:
     def _push_imu(self, t: float, values: Mapping[str, Any]) -> None:
         self._seen(self.imu_name, t)
         try:
-            dth = np.asarray(values["dtheta"], dtype=float).reshape(3)
-            dv = np.asarray(values["dv"], dtype=float).reshape(3)
+            dth, dv = values["dtheta"], values["dv"]
+            if type(dth) is not np.ndarray or dth.shape != (3,) or dth.dtype != _F64:
+                dth = np.asarray(dth, dtype=float).reshape(3)
+            if type(dv) is not np.ndarray or dv.shape != (3,) or dv.dtype != _F64:
+                dv = np.asarray(dv, dtype=float).reshape(3)
         except (KeyError, ValueError):
             self._reject(self.imu_name, "missing or malformed dtheta/dv")
             return

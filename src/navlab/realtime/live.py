@@ -44,14 +44,14 @@ class Latency:
     def __init__(self, per_decade: int = 50) -> None:
         self.per_decade = per_decade
         self.lo = 1e-7
-        self.counts = np.zeros(10 * per_decade + 2, dtype=np.int64)
+        self.counts = [0] * (10 * per_decade + 2)  # (a list: one cheap increment a sample)
         self.n = 0
         self.max = 0.0
         self.sum = 0.0
 
     def add(self, x: float) -> None:
         k = 0 if x <= self.lo else min(int(math.log10(x / self.lo) * self.per_decade) + 1,
-                                       self.counts.size - 1)
+                                       len(self.counts) - 1)
         self.counts[k] += 1
         self.n += 1
         self.sum += x
