@@ -76,3 +76,16 @@ def test_numba_cache_lives_outside_the_source_tree(tmp_path):
     out = subprocess.run([sys.executable, "-c", _CACHE_PROBE], env=env, capture_output=True,
                          text=True, check=True).stdout.split()
     assert Path(out[0]) == tmp_path / "given" and list((tmp_path / "given").rglob("*.nbi"))
+
+
+def test_demo_knows_when_the_kernels_are_not_compiled_yet(tmp_path, monkeypatch):
+    """The demo says a first run compiles (``kernels_compiled`` False) with an empty cache and
+    not once the propagation kernel's index is there."""
+    from navlab.demo import kernels_compiled
+
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    assert not kernels_compiled()
+    sub = tmp_path / "processing_abc"
+    sub.mkdir()
+    (sub / "_kernels.propagate_interval-479.py312.nbi").write_bytes(b"")
+    assert kernels_compiled()

@@ -85,6 +85,15 @@ def nvector_examples() -> list[tuple[str, str]]:
     return rows
 
 
+def kernels_compiled() -> bool:
+    """Whether numba's cache (``NUMBA_CACHE_DIR``) holds the filter's propagation kernel — a
+    hint only (a changed source recompiles), used to say that a first run compiles."""
+    import os
+
+    cache = Path(os.environ.get("NUMBA_CACHE_DIR", ""))
+    return cache.is_dir() and any(cache.rglob("*propagate_interval*.nbi"))
+
+
 def run_demo(console: Console | None = None, outdir: str | Path = "navlab-demo") -> Path:
     """The whole chain on the shipped ``demo_auv`` scenario (an AUV survey with two USBL
     outages): simulate → process (filter + smoother) → export → report, then print the actual
@@ -127,7 +136,9 @@ def run_demo(console: Console | None = None, outdir: str | Path = "navlab-demo")
             "outputs": cfg.outputs.model_copy(update={"result": "demo_auv_result.h5", "csv": None})
         }
     )
-    with console.status("estimating: strapdown INS + Kalman filter + optimal smoother ..."):
+    note = "" if kernels_compiled() else (
+        " (the first run compiles navlab's kernels once: about 2 minutes)")
+    with console.status(f"estimating: strapdown INS + Kalman filter + optimal smoother{note} ..."):
         result = run_estimator(cfg, cfg_text, base_dir=out)
     export_csv(result, out / "demo_auv_smoother.csv", solution="smoother")
     write_kml(result.solution("smoother"), out / "demo_auv_smoother.kml")
