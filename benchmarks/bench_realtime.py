@@ -13,7 +13,9 @@ max) is reported beside them: on a shared machine the latency tail is the schedu
 ``python benchmarks/bench_realtime.py latency`` prints the acceptance figures (stderr; JSON on
 stdout): every IMU sample, the samples without and with an epoch, the push alone, the load —
 under normal scheduling, then (where permitted) with ``navlab realtime --priority 10``
-(``SCHED_FIFO``); ``NAVLAB_RT_PRIORITY=N`` runs only that one (``0``: only the normal one).
+(``SCHED_FIFO``), then normal scheduling with ``--spin`` (the loop polls without sleeping);
+``NAVLAB_RT_PRIORITY=N`` runs only that one (``0``: only the normal one), ``NAVLAB_RT_SPIN=1``
+adds ``--spin`` to it.
 ``python benchmarks/bench_realtime.py latency-all`` runs the variants of docs/realtime.md.
 
 ``memory()``: ``NAVLAB_RT_HOURS`` (default 24) hours of 100 Hz IMU + 1 Hz GNSS, simulated into a
@@ -109,7 +111,8 @@ def fifo_permitted() -> bool:
 
 
 def latency(seconds: float | None = None, max_interval: str | None = None,
-            gnss: str | None = None, early: bool = True, priority: str | None = None) -> dict:
+            gnss: str | None = None, early: bool = True, priority: str | None = None,
+            spin: bool | None = None) -> dict:
     """``max_interval``: the filter's sub-chunk length (``NAVLAB_RT_MAX_INTERVAL``, default
     ``50 ms``: the covariance rows of a sub-chunk are computed while the filter is idle, an
     epoch propagates at most one sub-chunk); ``gnss``: the position-fix rate
@@ -120,6 +123,7 @@ def latency(seconds: float | None = None, max_interval: str | None = None,
     max_interval = max_interval or os.environ.get("NAVLAB_RT_MAX_INTERVAL", "50 ms")
     gnss = gnss or os.environ.get("NAVLAB_RT_GNSS", "1 Hz")
     priority = os.environ.get("NAVLAB_RT_PRIORITY", "") if priority is None else priority
+    spin = os.environ.get("NAVLAB_RT_SPIN", "") not in ("", "0") if spin is None else spin
     with tempfile.TemporaryDirectory() as d:
         d = Path(d)
         _simulate(max(seconds, 100.0), "200 Hz", d / "drive.h5", gnss)
@@ -149,7 +153,7 @@ def latency(seconds: float | None = None, max_interval: str | None = None,
                                       str(d / "summary.json"), "--warmup", str(warmup),
                                       "--early" if early else "--complete",
                                       *(["--priority", priority] if priority not in ("", "0")
-                                        else [])))
+                                        else []), *(["--spin"] if spin else [])))
         subprocess.run(_navlab("replay", str(d / "drive.h5"), "--speed", "1", "--to",
                                f"tcp://127.0.0.1:{p_in}?wait=120", "--stop", str(seconds)),
                        check=True)
@@ -168,6 +172,7 @@ def latency(seconds: float | None = None, max_interval: str | None = None,
     nan = float("nan")
     return {"seconds": seconds, "imu_rate_hz": 200, "gnss": gnss, "max_interval": max_interval,
             "early": early, "priority": priority if priority not in ("", "0") else None,
+            "spin": spin,
             "p50_ms": lat["p50"] * 1e3,
             "p99_ms": lat["p99"] * 1e3,
             "max_ms": lat["max"] * 1e3, "n": lat["n"],
@@ -188,7 +193,8 @@ def latency_text(m: dict) -> str:
     """The acceptance figures of one :func:`latency` run as a few lines."""
     return (f"receive → row out, {m['imu_rate_hz']} Hz IMU + {m['gnss']} GNSS, "
             f"{m['seconds']:g} s ({m['n']} IMU samples counted), {m['cpus']} CPUs, "
-            f"{'SCHED_FIFO ' + m['priority'] if m['priority'] else 'normal scheduling'}, "
+            f"{'SCHED_FIFO ' + m['priority'] if m['priority'] else 'normal scheduling'}"
+            f"{', --spin' if m.get('spin') else ''}, "
             f"load {m['load_min']:.2f}–{m['load_max']:.2f}:\n"
             f"  every IMU sample         p50 {m['p50_ms']:.3f}  p99 {m['p99_ms']:.3f}  "
             f"max {m['max_ms']:.2f} ms\n"
@@ -295,6 +301,8 @@ if __name__ == "__main__":
             else:
                 print("(SCHED_FIFO not permitted here: no `--priority 10` run)",
                       file=sys.stderr)
+            res.append(latency(priority="0", spin=True))
+            print(latency_text(res[-1]), file=sys.stderr)
     else:
         res = memory()
     print(json.dumps(res, indent=1))

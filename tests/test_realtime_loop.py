@@ -8,15 +8,18 @@ in order through TCP at maximum speed; the streamed filter output equals the bat
 
 from __future__ import annotations
 
+import io
+import re
 import threading
 
 import numpy as np
 import pytest
+from rich.console import Console
 
 from navlab.data import write_dataset
 from navlab.processing.config import parse_config
 from navlab.processing.pipeline import run_estimator
-from navlab.realtime.live import run_realtime
+from navlab.realtime.live import run_realtime, run_realtime_command
 from navlab.realtime.net import open_sink, open_source
 from navlab.realtime.protocol import Decoder, End
 from navlab.realtime.replay import open_recording, replay
@@ -242,7 +245,12 @@ def test_checkpoint_restart_continues_as_the_uninterrupted_run(tmp_path):
         return _solutions_in(out), r
 
     ck = tmp_path / "rt.npz"
-    whole, _ = run("all")
+    # the uninterrupted run through the command's path, polling without sleeping (--spin)
+    buf = io.StringIO()
+    run_realtime_command(cfg, [f"file:{files['all']}"], [f"file:{tmp_path / 'out_all.jsonl'}"],
+                         quiet=True, console=Console(file=buf, width=200), spin=True)
+    whole = _solutions_in(tmp_path / "out_all.jsonl")
+    assert re.search(r"kernels loaded in \d+\.\d s", buf.getvalue()), buf.getvalue()
     first, r1 = run("a", checkpoint=ck)
     second, r2 = run("b", resume=ck, checkpoint=ck)
     assert r1.checkpoints >= 1 and ck.is_file()

@@ -726,6 +726,8 @@ def realtime(
     priority: int | None = typer.Option(None, "--priority", help="Run the loop under the "
                                         "real-time scheduler (SCHED_FIFO) at this priority "
                                         "(1-99; needs CAP_SYS_NICE or root)."),
+    spin: bool = typer.Option(False, "--spin", help="Poll the inputs without sleeping "
+                              "between samples: lower, steadier latency, one core at 100 %."),
 ) -> None:
     """Run the streaming filter on live inputs: sources → filter → sinks, with a status line."""
     check_outputs_or_exit(files={"--summary": summary, "--checkpoint": checkpoint},
@@ -740,7 +742,8 @@ def realtime(
                              duration=duration, idle_exit=idle_exit, warmup=warmup,
                              early=early, checkpoint=checkpoint,
                              checkpoint_every=checkpoint_every, resume=resume, quiet=quiet,
-                             summary=summary, console=_stderr(), priority=priority)
+                             summary=summary, console=_stderr(), priority=priority,
+                             spin=spin)
 
 
 @app.command()

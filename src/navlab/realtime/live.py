@@ -296,7 +296,8 @@ def run_realtime(config: Any, sources: Sequence[str | Spec], sinks: Sequence[str
                  status_every: float = 0.5, warmup: float = 0.0,
                  started: Callable[[Inputs], None] | None = None, early: bool = True,
                  checkpoint: Any = None, checkpoint_every: float = 10.0,
-                 resume: Any = None, priority: int | None = None) -> RealtimeRun:
+                 resume: Any = None, priority: int | None = None,
+                 spin: bool = False) -> RealtimeRun:
     """Run until every input has ended (``end`` from every sender, or end of file/connection),
     ``duration`` s of wall time, ``idle_exit`` s without data, or Ctrl-C; then flush the
     filter (the remaining epochs) and return the final status. ``status(dict)`` is called
@@ -310,7 +311,9 @@ def run_realtime(config: Any, sources: Sequence[str | Spec], sinks: Sequence[str
     the same configuration and streams; outputs up to the saved run's are not repeated).
     ``priority``: run the calling thread under the real-time scheduler (``SCHED_FIFO``) at
     this priority (1–99) while inputs are read, restored at the end; an
-    :class:`~navlab.errors.InputError` if the system does not permit it.
+    :class:`~navlab.errors.InputError` if the system does not permit it. ``spin``: poll the
+    inputs without blocking between samples (one core busy at 100 %): no wake-up from a
+    sleep per sample, so a lower, steadier latency where a core can be given to navlab.
 
     The compiled kernels are loaded before the inputs are opened (:func:`~navlab.realtime.
     engine.warm_up`), so the first samples meet a ready filter; the status says ``ready``."""
@@ -415,7 +418,7 @@ def run_realtime(config: Any, sources: Sequence[str | Spec], sinks: Sequence[str
                     break
                 if inputs.done:
                     break
-                got = inputs.poll(0.0 if work else 0.05)  # (a blocking wait when idle)
+                got = inputs.poll(0.0 if work or spin else 0.05)  # (blocking when idle)
                 batch = inputs.ready()
                 for r in batch:
                     s = r.sample
@@ -540,7 +543,8 @@ def run_realtime_command(config: Any, sources: Sequence[str], sinks: Sequence[st
                   refresh_per_second=4, transient=True) as live:
             run = run_realtime(config, specs, outs,
                                status=lambda snap: live.update(Text(status_text(snap))), **kw)
-    final = {"wall": run.wall, "inputs": run.inputs, "engine": run.engine,
+    final = {"wall": run.wall, "ready": {"ready": True, "warm_up_s": run.warm_up},
+             "inputs": run.inputs, "engine": run.engine,
              "latency": run.latency["receive_to_output"], "push": run.latency["push"],
              "solutions": run.solutions, "smoothed": run.smoothed, "ignored": run.ignored}
     console.print(Text(f"navlab realtime: {run.reason}\n{status_text(final)}"))
