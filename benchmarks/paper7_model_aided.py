@@ -44,11 +44,16 @@ CASES = {
              "(1500–3300 s)",
     "paper_steady": "as 'paper' with a steadier current (random walk 1e-4 m/s/√s instead of "
                     "5e-4)",
+    "shipped_constant": "attribution, not an acceptance case: the shipped case with a constant "
+                        "current (no walk, in the scenario and the filter) — the thesis's "
+                        "condition for drift-free water-relative aiding ('assuming that the sea "
+                        "current is relatively constant')",
 }
 
 
 TITLES = {"shipped": "DVL + USBL out 10 min", "paper": "no DVL, USBL out 30 min",
-          "paper_steady": "no DVL, USBL out 30 min, steadier current"}
+          "paper_steady": "no DVL, USBL out 30 min, steadier current",
+          "shipped_constant": "DVL + USBL out 10 min, constant current"}
 
 
 def scenario_data(case: str = "shipped", seed: int | None = None) -> tuple[dict, tuple]:
@@ -62,6 +67,8 @@ def scenario_data(case: str = "shipped", seed: int | None = None) -> tuple[dict,
         d["sensors"]["usbl"]["times"]["dropouts"] = [[f"{gap[0]} s", f"{gap[1]} s"]]
     if case == "paper_steady":
         d["trajectory"]["pattern"]["current_psd"] = 1e-4
+    if case == "shipped_constant":
+        d["trajectory"]["pattern"]["current_psd"] = 0.0
     if seed is not None:
         d["seed"] = int(seed)
     return d, gap
@@ -77,6 +84,8 @@ def config(model: bool, case: str = "shipped") -> Any:
         c["streams"]["dvl"]["enabled"] = False
     if case == "paper_steady":
         c["streams"]["control"]["options"]["current_psd"] = [1e-4, 1e-4, 0.0]
+    if case == "shipped_constant":
+        c["streams"]["control"]["options"]["current_psd"] = [0.0, 0.0, 0.0]
     c["filter"] = {**c["filter"], "smoother": False}
     return parse_config(c, f"auv_model_aided {case}" + ("" if model else " (free INS)"))
 
@@ -96,6 +105,7 @@ def run_case(case: str, seed: int | None) -> dict[str, Any]:
         out[key] = {"t": e.t, "h": h, "sigma": s, "max": float(h[inside].max()),
                     "growth": float(h[inside].max() - h[k0]),
                     "end": float(h[k_end]), "sigma_end": float(s[k_end]),
+                    "sigma_start": float(s[k0]),
                     "rms_before": float(np.sqrt(np.mean(h[e.t < gap[0]] ** 2)))}
         if model:
             ig = res.meta.get("integrity", {}).get("control")
@@ -143,7 +153,8 @@ def main() -> None:
                   f"horizontal error growth in the gap free INS {f['growth']:.1f} m, "
                   f"model-aided {m['growth']:.2f} m (ratio {c['ratio']:.1f}); max "
                   f"{f['max']:.1f} / {m['max']:.2f} m; at the gap's end {f['end']:.1f} / "
-                  f"{m['end']:.2f} m, σ {f['sigma_end']:.1f} / {m['sigma_end']:.2f} m; RMS "
+                  f"{m['end']:.2f} m, σ {f['sigma_end']:.1f} / {m['sigma_end']:.2f} m "
+                  f"(at its start {f['sigma_start']:.2f} / {m['sigma_start']:.2f} m); RMS "
                   f"before {f['rms_before']:.2f} / {m['rms_before']:.2f} m; integrity flags "
                   f"{c['integrity_flags']} ({time.process_time() - t0:.0f} s CPU)", flush=True)
             if seed == (a.seeds or [None])[0]:

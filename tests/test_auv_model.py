@@ -177,6 +177,25 @@ def test_simulated_trajectory_is_the_models_motion(survey):
     assert np.degrees(np.abs(c["rudder"]).max()) > 5  # it turned, on the autopilot
 
 
+def test_strapdown_on_the_ideal_increments_reproduces_the_models_motion(survey):
+    """The pattern's IMU increments are those of its truth: an independent strapdown from the
+    true start follows it through the turns (the kinetic model's inputs are piecewise
+    constant on the control grid, which the IMU grid meets; docs/dvl.md §7)."""
+    from navlab import nvector as nv
+    from navlab.ins.strapdown import NavState, integrate
+    from navlab.rotations import R2rotvec
+
+    t = np.arange(0.0, survey.t_end - survey.t0, 0.05)
+    truth, imu = survey.simulate(t)
+    sol = integrate(NavState.from_truth(truth, 0), t[1:], imu.dt, imu.dtheta_IB_B,
+                    imu.dv_IB_B, vertical_aid=truth.z_EB[1:])
+    d = nv.delta(truth.n_EB_E[1:], sol.n_EB_E, truth.z_EB[1:], sol.z_EB).distance
+    dv = np.linalg.norm(sol.v_EB_E - truth.v_EB_E[1:], axis=-1)
+    da = np.linalg.norm(R2rotvec(np.swapaxes(truth.R_EB[1:], -1, -2) @ sol.R_EB), axis=-1)
+    assert np.ptp(np.unwrap(R2zyx(truth.R_NB)[0])) > 3.0  # two turns of 90°
+    assert d.max() < 1e-3 and dv.max() < 1e-5 and da.max() < 1e-8
+
+
 def test_control_sensor_gives_the_flown_controls_and_true_errors(survey):
     from navlab.sensors.vehicle_control import VehicleControlParams, simulate_vehicle_control
     from navlab.sim.run import _TruthRows
@@ -268,9 +287,9 @@ def test_model_aided_monte_carlo_is_consistent_through_a_10_minute_dvl_dropout()
 
     scn, cfg = _mc_case()
     res = monte_carlo(scn, cfg, seeds=range(2000, 2050), workers=1)
-    figs = {s: (res.inside(s).round(3).tolist(), res.time_mean_nees(s)[0].round(2).tolist())
-            for s in ("filter", "smoother")}
-    print(figs)
+    figs = {s: (res.inside(s).round(3).tolist(), res.time_mean_nees(s)[0].round(2).tolist(),
+                res.time_mean_nees(s)[1].round(2).tolist()) for s in ("filter", "smoother")}
+    print(figs, res.outcome())
     assert res.passes(), figs
 
 
