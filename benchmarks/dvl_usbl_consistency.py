@@ -3,11 +3,15 @@
     python benchmarks/dvl_usbl_consistency.py base 4000 4150     # DVL + USBL + depth
     python benchmarks/dvl_usbl_consistency.py model 4000 4100    # + the vehicle model
     python benchmarks/dvl_usbl_consistency.py base 2000 2050
+    python benchmarks/dvl_usbl_consistency.py monterey_flat 1000 1020
 
 The case is the 50-run Monte Carlo's of ``tests/test_auv_model.py`` (the shipped
 ``auv_model_aided`` pair on two 1 km lines, DVL and USBL out 400–1000 s, 20 Hz IMU), forward
 filter only, the initial error drawn from P0 per run as in ``navlab.verify``. ``base`` disables
-the vehicle-model stream. Per run and block (pos, vel, att): the time-mean NEES (3 for a
+the vehicle-model stream. ``monterey_flat`` is the Monterey terrain mission's free DVL-INS
+(``src/navlab/terrain/missions/terrain_monterey*.yaml``: tactical IMU, DVL, depth) on two of
+its lines at constant depth, without the altimeter and the map (the time spans printed are
+the AUV case's). Per run and block (pos, vel, att): the time-mean NEES (3 for a
 consistent filter) and, per N-E-D component, the mean of (error/σ)² (1); per stream the mean
 NIS and its per-component normalised innovation² (accepted samples). Printed: the means over
 the runs with their standard errors (from the spread of the per-run means: the runs are
@@ -26,10 +30,22 @@ import yaml
 BLOCKS = ("pos", "vel", "att")
 
 
-def case(model: bool):
-    """The Monte Carlo case's scenario and configuration (vehicle model on or off)."""
+def case(variant: str):
+    """The scenario and configuration of ``variant`` (module docstring)."""
     from navlab.processing.config import parse_config, read_config_data, shipped_configs
     from navlab.sim.scenario import parse_scenario, shipped_scenarios
+
+    if variant == "monterey_flat":
+        from pathlib import Path
+
+        mission = Path(__file__).resolve().parents[1] / "src/navlab/terrain/missions"
+        d = yaml.safe_load((mission / "terrain_monterey.yaml").read_text())
+        d["sensors"].pop("altimeter")
+        d["trajectory"]["segments"][1]["n_lines"] = 2
+        c = yaml.safe_load((mission / "terrain_monterey.estimator.yaml").read_text())
+        c.pop("dataset")
+        c["filter"] = {**c["filter"], "smoother": False}
+        return parse_scenario(d, "monterey flat"), parse_config(c, "monterey flat")
 
     d = yaml.safe_load(shipped_scenarios()["auv_model_aided"].read_text())
     d["trajectory"]["pattern"].update(n_lines=2)
@@ -38,7 +54,7 @@ def case(model: bool):
     d["imu"]["rate"] = "20 Hz"
     c = read_config_data(shipped_configs()["auv_model_aided"])
     c.pop("dataset")
-    c["streams"]["control"]["enabled"] = model
+    c["streams"]["control"]["enabled"] = variant == "model"
     c["filter"] = {**c["filter"], "smoother": False}
     return parse_scenario(d, "auv_model_aided mc"), parse_config(c, "auv_model_aided mc")
 
@@ -112,11 +128,11 @@ def _mean_sem(x: np.ndarray) -> str:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("variant", choices=["base", "model"])
+    ap.add_argument("variant", choices=["base", "model", "monterey_flat"])
     ap.add_argument("first", type=int)
     ap.add_argument("stop", type=int)
     a = ap.parse_args()
-    scn, cfg = case(a.variant == "model")
+    scn, cfg = case(a.variant)
     seeds = range(a.first, a.stop)
     tic = time.process_time()
     runs = [run(scn, cfg, s) for s in seeds]

@@ -273,10 +273,14 @@ def _mc_case():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured (50 runs, 50 min wall on the loaded machine): "
-                   "inside fractions filter 0.868/0.738/0.642, smoother 1.0/0.974/0.502 "
-                   "(pos/vel/att); time-mean NEES filter 3.24/3.37/3.58, smoother "
-                   "2.97/3.07/3.74 — attitude ≈ 20 % over-confident, docs/vehicle_model.md §5")
+@pytest.mark.xfail(strict=True, reason="measured again in session 19 (50 runs, 41 min wall, "
+                   "load 6-8), the same figures: inside fractions filter 0.868/0.738/0.642, "
+                   "smoother 1.0/0.974/0.502 (pos/vel/att); time-mean NEES filter "
+                   "3.24/3.37/3.58 (±0.14/0.14/0.29), smoother 2.97/3.07/3.74 (±0.18/0.16/0.52); "
+                   "outcome undecided (≈170 runs would resolve). Not a base-configuration "
+                   "mismatch: these seeds' extreme draws (attitude) and the vehicle model's "
+                   "closed-loop split after turns (velocity), docs/vehicle_model.md §5, "
+                   "docs/dvl.md §7")
 def test_model_aided_monte_carlo_is_consistent_through_a_10_minute_dvl_dropout():
     """50 seeded runs (seeds 2000–2049, fixed before the run): the true coefficients, the
     disturbances, the current's walk, the sensors and the initial error drawn per run. The
