@@ -327,8 +327,10 @@ def _paper7():
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="measured 7.7× (free INS 39.7 m, model-aided 5.2 m, "
-                   "seed 7): the model-aided growth is set by the shipped current's random "
-                   "walk (5e-4 m/s/√s: 4.2 m 1σ over 10 min), docs/vehicle_model.md §5")
+                   "seed 7; RMS over seeds 7, 1-5: 33.8 / 8.54 m = 4.0): the model-aided growth "
+                   "is set by the shipped current's random walk (5e-4 m/s/√s, not a thesis "
+                   "figure: 4.2 m 1σ over 10 min; constant, the RMS ratio is 17.3) and the free "
+                   "INS's spread (5.7-46 m), docs/vehicle_model.md §5")
 def test_paper7_ten_minute_dvl_dropout_growth_is_ten_times_smaller():
     """The issue's acceptance: the shipped case (DVL + USBL out 10 min), forward filter."""
     c = _paper7().run_case("shipped", None)
