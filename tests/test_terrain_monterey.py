@@ -59,10 +59,6 @@ def _out() -> Path:
 
 @needs_dem
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured (session 18, 50 runs, docs/terrain.md §7.1): "
-                   "aided horizontal ≤ 8.18 m throughout and the PMF honest where flat, but the "
-                   "aided filter's mean pos/att NEES (2.33/2.50) inside the χ² band at only "
-                   "42/76 % of the epochs (< 0.9): cautious")
 def test_monterey_two_hour_mission_monte_carlo():
     from navlab.terrain.aided import (
         MONTEREY_FOLLOW,
@@ -75,7 +71,7 @@ def test_monterey_two_hour_mission_monte_carlo():
 
     sc, cfg = monterey_mission()
     runs = monte_carlo(sc, cfg, str(NC), "altimeter", TerrainOptions(decimate=2),
-                       seeds=range(1000, 1050), workers=int(os.environ.get("NAVLAB_WORKERS", 2)),
+                       seeds=range(1000, 1050), workers=int(os.environ.get("NAVLAB_WORKERS", 1)),
                        follow=MONTEREY_FOLLOW,
                        save_dir=os.environ.get("NAVLAB_TERRAIN_RUNS") or None)
     s = summary(runs)
