@@ -12,10 +12,10 @@ The machine load (1-minute load average, sampled every second during the run: mi
 max) is reported beside them: on a shared machine the latency tail is the scheduler's.
 ``python benchmarks/bench_realtime.py latency`` prints the acceptance figures (stderr; JSON on
 stdout): every IMU sample, the samples without and with an epoch, the push alone, the load —
-under normal scheduling, then (where permitted) with ``navlab realtime --priority 10``
-(``SCHED_FIFO``), then normal scheduling with ``--spin`` (the loop polls without sleeping);
-``NAVLAB_RT_PRIORITY=N`` runs only that one (``0``: only the normal one), ``NAVLAB_RT_SPIN=1``
-adds ``--spin`` to it.
+under normal scheduling, then with ``--spin`` (the loop polls without sleeping);
+``NAVLAB_RT_PRIORITY=N`` runs only one, with ``navlab realtime --priority N`` (``SCHED_FIFO``,
+opt-in only: it takes the CPU from the machine's other work; ``0``: normal scheduling),
+``NAVLAB_RT_SPIN=1`` only the ``--spin`` one.
 ``python benchmarks/bench_realtime.py latency-all`` runs the variants of docs/realtime.md.
 
 ``memory()``: ``NAVLAB_RT_HOURS`` (default 24) hours of 100 Hz IMU + 1 Hz GNSS, simulated into a
@@ -97,17 +97,6 @@ def _simulate(seconds: float, rate: str, path: Path, gnss: str = "1 Hz") -> None
 def _load_monitor(stop: threading.Event, out: list) -> None:
     while not stop.wait(1.0):
         out.append(os.getloadavg()[0])
-
-
-def fifo_permitted() -> bool:
-    """Whether this process may use SCHED_FIFO (what ``navlab realtime --priority`` needs)."""
-    try:
-        old = (os.sched_getscheduler(0), os.sched_getparam(0))
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
-        os.sched_setscheduler(0, *old)
-        return True
-    except (AttributeError, OSError):
-        return False
 
 
 def latency(seconds: float | None = None, max_interval: str | None = None,
@@ -294,13 +283,7 @@ if __name__ == "__main__":
     elif which == "latency":  # the acceptance figures: normal scheduling, then SCHED_FIFO
         res = [latency()]
         print(latency_text(res[0]), file=sys.stderr)
-        if "NAVLAB_RT_PRIORITY" not in os.environ:
-            if fifo_permitted():
-                res.append(latency(priority="10"))
-                print(latency_text(res[1]), file=sys.stderr)
-            else:
-                print("(SCHED_FIFO not permitted here: no `--priority 10` run)",
-                      file=sys.stderr)
+        if not {"NAVLAB_RT_PRIORITY", "NAVLAB_RT_SPIN"} & set(os.environ):
             res.append(latency(priority="0", spin=True))
             print(latency_text(res[-1]), file=sys.stderr)
     else:

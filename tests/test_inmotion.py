@@ -254,22 +254,30 @@ def _wrap(a):
     return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
 
 
-def monte_carlo(runs: int = 50, seconds: float = 600.0, every: float = 30.0) -> dict:
-    """``runs`` 10-minute AUV missions (random start heading per seed), each processed from
-    the first sample by the in-motion alignment (default bank: 12 members 30° apart, 7 over
-    42°, 5 over 8.4°: σ 8.7°, 1.7°, 0.49°; 240 s) and, for comparison, from the true state
-    with navigation-grade σ (``mode: truth``). Per epoch (every ``every`` s): heading error
-    and σ, horizontal position error and its covariance, for NEES."""
+#: the scored Monte Carlo's first seed: its runs are disjoint from the design studies'
+#: (``benchmarks/inmotion_consistency.py``: seeds 100–119), so the bank is not scored on the
+#: runs it was chosen on
+SCORED_SEED = 500
+
+
+def monte_carlo(runs: int = 50, seconds: float = 600.0, every: float = 30.0,
+                first_seed: int = 100) -> dict:
+    """``runs`` 10-minute AUV missions (seeds ``first_seed`` on, a random start heading
+    each), each processed from the first sample by the in-motion alignment (default bank: 12
+    members 30° apart, 7 over 42°, 5 over 8.4°: σ 8.7°, 1.7°, 0.49°; 240 s) and, for
+    comparison, from the true state with navigation-grade σ (``mode: truth``). Per epoch
+    (every ``every`` s): heading error and σ, horizontal position error and its covariance,
+    for NEES."""
     from navlab import nvector as nv
     from navlab.processing.pipeline import run_estimator
 
-    rng = np.random.default_rng(2026)
+    rng = np.random.default_rng(2026 + first_seed - 100)
     yaws = rng.uniform(-180.0, 180.0, runs)
     out: dict = {"yaw_deg": [], "e_psi": [], "s_psi": [], "nees_h": [], "end_h": [],
                  "end_h_truth": [], "end_psi_truth": [], "s_psi_truth": [], "chosen_err": []}
     t_chk = None
     for r in range(runs):
-        ds = _auv(seed=100 + r, seconds=seconds, yaw_deg=float(yaws[r]))
+        ds = _auv(seed=first_seed + r, seconds=seconds, yaw_deg=float(yaws[r]))
         tr = ds.truth
         for mode in ("auto", "truth"):  # the start position known to 0.1 m in both
             init = {"sigma_pos": "0.1 m"} if mode == "auto" else {
@@ -310,7 +318,7 @@ def monte_carlo(runs: int = 50, seconds: float = 600.0, every: float = 30.0) -> 
 def mc():
     from scipy.stats import chi2
 
-    m = monte_carlo(50)
+    m = monte_carlo(50, first_seed=SCORED_SEED)
     n = m["e_psi"].shape[0]
     z = m["e_psi"] / m["s_psi"]
     m["anees_psi"] = np.mean(z**2, axis=0)

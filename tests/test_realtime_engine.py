@@ -415,9 +415,10 @@ def test_early_rows_with_delayed_fixes_equal_batch_on_time():
 
 
 def test_nav_rows_scalar_conversion_equals_the_array_one():
-    """``nav_solution_row`` (the early rows' conversion, scalar) gives the bits of
-    ``nav_solution_arrays`` (the batch filter's) — random navigation states, the poles and
-    gimbal lock included."""
+    """``nav_solution_row`` (the early rows' conversion, scalar) gives the values of
+    ``nav_solution_arrays`` (the batch filter's) to 4 ulp — random navigation states, the
+    poles and gimbal lock included. (Bit-identical where numpy's sin/cos/atan2 are libm's;
+    numpy's SIMD versions, e.g. SVML on AVX-512, may differ in the last bits.)"""
     from navlab import nvector as nv
     from navlab.processing.result import nav_solution_arrays, nav_solution_row
     from navlab.rotations import rot_z, zyx2R
@@ -436,4 +437,4 @@ def test_nav_rows_scalar_conversion_equals_the_array_one():
         N[:, :9].reshape(-1, 3, 3), N[:, 10:13], N[:, 13:].reshape(-1, 3, 3))
     ref = np.column_stack([lat, lon, -N[:, 9], v_N, roll, pitch, yaw])
     got = np.array([nav_solution_row(n) for n in N])
-    np.testing.assert_array_equal(got, ref)
+    np.testing.assert_array_max_ulp(got, ref, maxulp=4)

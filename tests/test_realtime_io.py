@@ -575,3 +575,40 @@ def test_latency_histogram_quantiles_within_a_bin():
     assert s["n"] == x.size and s["max"] == x.max()
     for q, key in ((50, "p50"), (99, "p99")):
         assert abs(s[key] / np.percentile(x, q) - 1.0) < 0.024, (key, s[key])
+
+
+def test_spin_with_priority_is_refused_before_anything_starts():
+    """``--spin --priority``: a real-time thread that never sleeps would hold its core — a
+    clear InputError naming both, before the kernels load or an input opens."""
+    from navlab.errors import InputError
+    from navlab.realtime.live import run_realtime
+
+    with pytest.raises(InputError, match="--spin with --priority"):
+        run_realtime(None, ["udp://127.0.0.1:0"], [], spin=True, priority=10)
+
+
+def test_the_idle_collector_leaves_a_callers_frozen_objects_frozen():
+    """The realtime loop's garbage-collector handling restores the collector and leaves
+    objects the caller froze before it frozen; with nothing frozen before it unfreezes."""
+    import gc
+
+    from navlab.realtime.live import _IdleGC
+
+    enabled = gc.isenabled()
+    try:
+        gc.freeze()
+        before = gc.get_freeze_count()
+        c = _IdleGC()
+        c.start()
+        c.restore()
+        assert gc.get_freeze_count() >= before > 0 and gc.isenabled() == enabled
+        gc.unfreeze()
+        c = _IdleGC()
+        c.start()
+        assert gc.get_freeze_count() > 0 and not gc.isenabled()
+        c.restore()
+        assert gc.get_freeze_count() == 0 and gc.isenabled() == enabled
+    finally:
+        gc.unfreeze()
+        if enabled:
+            gc.enable()

@@ -398,7 +398,8 @@ def nav_solution_row(nav: Array) -> tuple[float, ...]:
     ``(lat, lon, height, v_N, v_E, v_D, roll, pitch, yaw)`` [rad, m, m/s]. The same formulas
     and operation order (``R_NL = rot_z(α)``: its exact zeros drop out of the products; the
     hypotenuse numpy's; ``R_NL @ R_LB`` numpy's product), so the values equal the array
-    version's bit for bit."""
+    version's to the last bits (bit for bit where numpy's sin/cos/atan2 are libm's; numpy's
+    SIMD versions, e.g. SVML on AVX-512 CPUs, may differ by an ulp)."""
     r = nav.tolist()
     n0, n1, n2 = -r[2], -r[5], -r[8]
     x0, x1, x2 = r[0], r[3], r[6]

@@ -190,9 +190,11 @@ class _IdleGC:
     interpreter would have run — generation 0 when the allocations since the last reach its
     threshold, the older ones by their counts — and :meth:`busy` (samples waiting) only at 20
     times the threshold, so a loop that is never idle (a replay at maximum speed) keeps flat
-    memory. :meth:`restore` undoes it all."""
+    memory. :meth:`restore` undoes it all (the freeze only when nothing was frozen before:
+    a caller's own frozen objects stay frozen, with ours)."""
 
     def __init__(self) -> None:
+        self.was_frozen = gc.get_freeze_count() > 0
         self.enabled = gc.isenabled()
         self.thresholds = gc.get_threshold()
         gc.collect()
@@ -213,7 +215,8 @@ class _IdleGC:
         self.idle(20)
 
     def restore(self) -> None:
-        gc.unfreeze()
+        if not self.was_frozen:
+            gc.unfreeze()
         if self.enabled:
             gc.enable()
 
@@ -313,12 +316,16 @@ def run_realtime(config: Any, sources: Sequence[str | Spec], sinks: Sequence[str
     this priority (1–99) while inputs are read, restored at the end; an
     :class:`~navlab.errors.InputError` if the system does not permit it. ``spin``: poll the
     inputs without blocking between samples (one core busy at 100 %): no wake-up from a
-    sleep per sample, so a lower, steadier latency where a core can be given to navlab.
+    sleep per sample, so a lower, steadier latency where a core can be given to navlab
+    (refused with ``priority``: a real-time thread that never sleeps holds its core).
 
     The compiled kernels are loaded before the inputs are opened (:func:`~navlab.realtime.
     engine.warm_up`), so the first samples meet a ready filter; the status says ``ready``."""
     from navlab.realtime.engine import warm_up
 
+    if spin and priority is not None:
+        raise InputError("--spin with --priority: a loop that never sleeps under the real-time "
+                         "scheduler would hold its core from every other process; use one")
     t_start = time.perf_counter()
     ready = {"ready": False, "warm_up_s": math.nan}
     if status is not None:
@@ -334,11 +341,11 @@ def run_realtime(config: Any, sources: Sequence[str | Spec], sinks: Sequence[str
         collector.restore()
         sched.restore()
         raise
-    if started is not None:
-        started(inputs)
     outputs: Outputs | None = None
     run = RealtimeRun()
     try:
+        if started is not None:
+            started(inputs)
         imu = config.imu.stream
         needed = [imu, *(n for n, sc in config.streams.items() if sc.enabled)]
         missing = inputs.wait_streams(needed, wait)
