@@ -344,6 +344,40 @@ def test_likelihood_fix_is_the_window_alone_and_honest():
     assert fx.C[1, 1] > 0.9 * NO_INFO ** 2  # along the contours: no information
 
 
+def test_likelihood_fix_resolves_a_likelihood_sharper_than_the_first_grid():
+    """A multibeam swath (21 beams ±40 m, σ_D 0.1 m, 40 pings) against a PMF σ of 5 m: the
+    likelihood is narrower than the first grid's cell (0.2σ_P + 0.2σ_J ≈ 1 m); the zooms
+    resolve it, so every direction held is honest — normalised error² below 25 (a χ²(1)
+    exceeds it with probability 6e-7). The former single zoom from the first grid's moments
+    gave σ ≈ 0.3 mm and error² up to 1e5 here."""
+    from navlab.terrain.fixes import likelihood_fix
+    from navlab.terrain.pmf import NO_INFO, PmfOptions
+
+    m, opt = synthetic_map("hills"), PmfOptions()
+    n, S, sD, sP = 40, 21, 0.1, 5.0
+    rng = np.random.default_rng(1)
+    oE = np.linspace(-40.0, 40.0, S)[None].repeat(n, 0)
+    oN = np.zeros((n, S))
+    z = []
+    for _ in range(6):
+        d = rng.normal(0.0, sP, 2)  # δ = true − DR
+        N0, E0 = rng.uniform(-1000, 1000), rng.uniform(-1400, -600)
+        t = np.arange(n) * 1.0
+        E_t = E0 + 2.0 * t
+        lat_t, lon_t = offset_latlon(LAT0, LON0, N0 + oN, E_t[:, None] + oE)
+        la, lo = offset_latlon(LAT0, LON0, N0 - d[0] + 0.0 * t, E_t - d[1])
+        D = (np.asarray(m.depth_at(lat_t.ravel(), lon_t.ravel())).reshape(n, S)
+             + rng.normal(0.0, sD, (n, S)))
+        fx = likelihood_fix(m, t, la, lo, oN, oE, D, np.full((n, S), sD ** 2),
+                            d + rng.normal(0.0, sP, 2), np.eye(2) * sP ** 2, opt)
+        assert fx is not None
+        w, V = np.linalg.eigh(fx.C)
+        held = w < 0.01 * NO_INFO ** 2
+        z.extend(((V.T @ (d - fx.m)) ** 2 / w)[held])
+    z = np.array(z)
+    assert z.size >= 10 and z.max() < 25.0 and 0.3 < z.mean() < 2.5, z.round(2)
+
+
 def test_tercom_recovers_an_offset_and_flat_profile_is_not_a_fix():
     from navlab.terrain.tercom import tercom
 

@@ -42,6 +42,9 @@ from .maps import Map
 from .pmf import NO_INFO, Fix, PmfOptions, PointMassFilter
 from .tercom import tercom
 
+#: most zooms of :func:`likelihood_fix`'s grid (one past an unresolved peak: 10× finer)
+ZOOMS = 6
+
 Array = NDArray[np.float64]
 
 __all__ = ["DrTrack", "Soundings2", "TerrainOptions", "fix_stream", "likelihood_fix", "run_pmf",
@@ -240,7 +243,10 @@ def likelihood_fix(m: Map, t: Array, lat: Array, lon: Array, o_N: Array, o_E: Ar
     ``L`` is evaluated on a ``cells`` × ``cells`` grid in the eigen-axes of ``P`` (half-width
     4σ_P + 4σ_J per axis, σ_J from the Fisher information ``J = Σ g gᵀ/var`` at ``m0``, ``g``
     the map gradient), then on a grid zoomed to ±5σ of the first grid's moments in their
-    own eigen-axes (so a sharp axis is resolved: spacing ≤ σ/4); the fix is the mean and
+    own eigen-axes (so a sharp axis is resolved: spacing ≤ σ/4), at least ±2 spacings of
+    the grid before, and again until the moments' σ spans 2 spacings on both axes (a
+    likelihood narrower than the first grid's cell; ``None`` when :data:`ZOOMS` zooms do not
+    resolve it); the fix is the mean and
     covariance of the normalised ``L`` there. A sounding off the map at a cell counts there as
     its worst residual (as in the PMF). A direction of the fix is kept when its σ is at most
     ``max_fix_sigma``, its information at least ``min_gain`` × the PMF's own along it, and
@@ -294,10 +300,21 @@ def likelihood_fix(m: Map, t: Array, lat: Array, lon: Array, o_N: Array, o_E: Ar
     w1, x1 = loglik(m0, Vp, h1)
     edge = np.array([w1[[0, -1], :].sum(), w1[:, [0, -1]].sum()]) > 0.01  # per axis of Vp
     mu, C = moments(w1, x1)
-    l1, V1 = np.linalg.eigh(C)
-    h2 = 5.0 * np.sqrt(np.maximum(l1, 1e-8))
-    w2, x2 = loglik(mu, V1, h2)
-    mu, C = moments(w2, x2)
+    Vg, step = Vp, 2.0 * h1 / (cells - 1)  # the axes and spacings of the grid used
+    for _ in range(ZOOMS):
+        # zoom to ±5σ of the moments, at least ±2 of the last grid's spacings along each new
+        # axis (a cell's extent along it): a likelihood narrower than a cell (one cell holds
+        # the mass, its moments say σ ≈ 0) is within a spacing of that cell; then again until
+        # σ spans 2 spacings on both axes
+        l1, V1 = np.linalg.eigh(0.5 * (C + C.T))
+        h2 = np.maximum(5.0 * np.sqrt(np.maximum(l1, 0.0)), 2.0 * np.abs(V1.T @ Vg) @ step)
+        w2, x2 = loglik(mu, V1, h2)
+        mu, C = moments(w2, x2)
+        Vg, step = V1, 2.0 * h2 / (cells - 1)
+        if np.all(np.einsum("ji,jk,ki->i", V1, C, V1) >= (2.0 * step) ** 2):
+            break
+    else:
+        return None  # not resolved by the zooms (a likelihood sharper than 1e-6 of the grid)
     lam, V = np.linalg.eigh(0.5 * (C + C.T))
     own = np.einsum("ji,jk,ki->i", V, Pi, V)
     cut = np.abs(V.T @ Vp[:, edge]).max(axis=1) > 0.5 if edge.any() else np.zeros(2, bool)
