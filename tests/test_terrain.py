@@ -465,6 +465,20 @@ def test_navlab_terrain_command_on_the_synthetic_mission(tmp_path):
     assert "terrain" in r.series["innovations"]
 
 
+@pytest.mark.parametrize("key", ["max_window", "fix_interval", "window", "decimate"])
+def test_terrain_configuration_refuses_a_non_positive_length_or_interval(tmp_path, key):
+    """A zero window or interval would give no fixes or single-ping ones without a word: a
+    ConfigError naming the file and the key."""
+    from navlab.errors import ConfigError
+    from navlab.terrain.command import load_terrain_config
+
+    p = tmp_path / "t.terrain.yaml"
+    p.write_text(f"estimator: e.yaml\nmap: synthetic:hills\n{key}: 0\n", encoding="utf-8")
+    with pytest.raises(ConfigError, match=key) as e:
+        load_terrain_config(p)
+    assert str(p) in str(e.value)
+
+
 def test_each_terrain_kernel_has_one_signature():
     """After the tests above ran them every way they are used: one compiled signature each."""
     from navlab.terrain.maps import map_lookup

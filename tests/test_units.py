@@ -31,6 +31,8 @@ from navlab.units import (
         (1.0, "kn", 1852 / 3600),
         (1.0, "arcsec", math.pi / 180 / 3600),
         (1.0, "mm/s", 1e-3),
+        (0.1, "rev/s", 0.1),  # a propeller rate [rev/s = Hz]
+        (600.0, "rpm", 10.0),
     ],
 )
 def test_datasheet_units(value, unit, si):

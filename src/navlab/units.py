@@ -89,6 +89,8 @@ _FACTORS: dict[str, float] = {
     "min": 60.0,
     "h": HOUR,
     "Hz": 1.0,
+    "rev/s": 1.0,  # a rotation rate counted in revolutions (a propeller's): 1 rev/s = 1 Hz
+    "rpm": 1.0 / 60.0,
     # pressure
     "Pa": 1.0,
     "kPa": 1e3,
@@ -128,7 +130,7 @@ _DIMENSION_UNITS: dict[str, tuple[str, ...]] = {
     ),
     "ratio": ("1", "%", "ppm"),
     "time": ("s", "ms", "us", "min", "h"),
-    "frequency": ("Hz",),
+    "frequency": ("Hz", "rev/s", "rpm"),
     "pressure": ("Pa", "kPa", "bar", "dbar"),
 }
 _DIMENSION: dict[str, str] = {u: d for d, us in _DIMENSION_UNITS.items() for u in us}

@@ -25,9 +25,9 @@ fix stream's statistics printed. ``docs/terrain.md``.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from navlab.errors import ConfigError
 from navlab.schema import Q, format_validation_errors, read_yaml_file
@@ -42,24 +42,24 @@ class TerrainConfig(BaseModel):
 
     estimator: str
     map: str
-    map_sigma: Q("length") = 0.0
+    map_sigma: Annotated[Q("length"), Field(ge=0)] = 0.0
     map_correlation_length: Q("length") | None = None
     stream: str = "altimeter"
     method: Literal["pmf", "tercom"] = "pmf"
-    decimate: int = 1
-    fix_interval: Q("time") = 30.0
-    velocity_floor: Q("velocity") = 0.001
-    vertical_sigma: Q("length") = 1.0
-    cells: int = 71
-    min_spacing: Q("length") = 1.0
-    max_fix_sigma: Q("length") = 30.0
-    min_gain: float = 0.1
+    decimate: int = Field(1, ge=1)
+    fix_interval: Annotated[Q("time"), Field(gt=0)] = 30.0
+    velocity_floor: Annotated[Q("velocity"), Field(gt=0)] = 0.001
+    vertical_sigma: Annotated[Q("length"), Field(gt=0)] = 1.0
+    cells: int = Field(71, ge=3)
+    min_spacing: Annotated[Q("length"), Field(gt=0)] = 1.0
+    max_fix_sigma: Annotated[Q("length"), Field(gt=0)] = 30.0
+    min_gain: float = Field(0.1, ge=0)
     dr: Literal["smoothed", "filtered"] = "smoothed"
     fix: Literal["likelihood", "decorrelated"] = "likelihood"
-    max_window: Q("time") = 120.0
-    window: Q("time") = 120.0
-    radius: Q("length") = 60.0
-    step: Q("length") = 2.0
+    max_window: Annotated[Q("time"), Field(gt=0)] = 120.0
+    window: Annotated[Q("time"), Field(gt=0)] = 120.0
+    radius: Annotated[Q("length"), Field(gt=0)] = 60.0
+    step: Annotated[Q("length"), Field(gt=0)] = 2.0
     metric: Literal["msd", "mad"] = "msd"
     fixes: str | None = None
 
