@@ -365,8 +365,8 @@ def test_in_motion_alignment_monte_carlo_acceptance(mc):
 def test_in_motion_alignment_monte_carlo_horizontal_nees(mc):
     """The horizontal-position NEES (2-D, from the σ: the N–E cross term neglected) averaged
     over the 50 runs inside its 95 % χ² bounds at ≥ 90 % of the 30 s epochs (on the design
-    study's seeds 100–149: 0.78–1.25 inside [0.74, 1.30] at all 20; with the former bank, σ 3° last stage over 120 s: 80 %, 1.68
-    at 120 s, 0.61 at 60 s; docs/estimator.md §12)."""
+    study's seeds 100–149: 0.78–1.25 inside [0.74, 1.30] at all 20; with the former bank, σ 3°
+    last stage over 120 s: 80 %, 1.68 at 120 s, 0.61 at 60 s; docs/estimator.md §12)."""
     assert mc["frac_h"] >= 0.9
 
 
