@@ -480,9 +480,21 @@ def test_terrain_configuration_refuses_a_non_positive_length_or_interval(tmp_pat
 
 
 def test_each_terrain_kernel_has_one_signature():
-    """After the tests above ran them every way they are used: one compiled signature each."""
+    """Called through their wrappers with inputs of every form (lists, float32, strided and
+    2-D arrays, two maps; and whatever this process ran before — under xdist a worker may
+    not have run the tests above): one compiled signature each."""
     from navlab.terrain.maps import map_lookup
-    from navlab.terrain.pmf import pmf_update
+    from navlab.terrain.pmf import PmfOptions, PointMassFilter, pmf_update
+
+    lat = LAT0 + np.linspace(-1e-5, 1e-5, 12).reshape(3, 4)
+    lon = LON0 + np.linspace(-1e-5, 1e-5, 12).reshape(3, 4)
+    for m in (synthetic_map("hills"), plane(gN=0.01, gE=0.0, n=51)):
+        m.lookup([LAT0], [LON0])
+        m.lookup(lat.astype(np.float32), lon.astype(np.float32))
+        m.lookup(lat[:, ::2], lon[:, ::2])
+        f = PointMassFilter(m, np.eye(2), options=PmfOptions(cells=11))
+        f.update(LAT0, LON0, [0.0, 1.0], np.zeros(4)[::2], np.float32([150.0, 150.0]),
+                 np.full(2, 0.3))
 
     assert len(map_lookup.signatures) == 1, map_lookup.signatures
     assert len(pmf_update.signatures) == 1, pmf_update.signatures
